@@ -1,6 +1,6 @@
 """Run :class:`robustid.plid.RobustPLID` through the compiled kernel and sync its state.
 
-:func:`robustid._kernels.plid_filter_kernel` advances plain arrays; :func:`run_compiled`
+:func:`robustid._plid_kernel.plid_filter_kernel` advances plain arrays; :func:`run_compiled`
 prepares them from a filter object, runs the kernel and leaves on the object exactly the
 attributes that the per-sample reference path (``update(zs[k])`` then ``predict(us[k])``
 for every ``k``, ALGORITHMS.md §4) would leave.  Only built-in ψ functions have a kernel
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import esr
-from ._kernels import (
+from ._plid_kernel import (
     COUNT_MISSING,
     COUNT_REASON,
     COUNT_REJECTED,
@@ -117,10 +117,11 @@ def run_compiled(
         counts,
         int(plid.max_rejections or 0),
     )
+    kernel = plid_filter_kernel(plid.order)
     events = []
     start = 0
     while start < N:  # the kernel stops after each re-initialisation
-        start = plid_filter_kernel(*args, start)
+        start = kernel(*args, start)
         if counts[COUNT_REASON]:
             reason = DIVERGENCE_REASONS[counts[COUNT_REASON]]
             events.append((int(counts[COUNT_SAMPLES]) - 1, reason))

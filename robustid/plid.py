@@ -54,7 +54,7 @@ Each event is counted in ``n_resets``, recorded as ``(sample index, reason)`` in
 
 The methods below are the readable reference path of the recursion;
 :meth:`RobustPLID.batch_filter` and :meth:`RobustPLID.run` run the same recursion over
-whole sequences, compiled (:mod:`robustid._kernels`) for the built-in ψ family.
+whole sequences, compiled (:mod:`robustid._plid_kernel`) for the built-in ψ family.
 """
 
 from __future__ import annotations
@@ -66,7 +66,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import esr
-from ._kernels import DIVERGENCE_REASONS, psd_floor
+from ._kernels import psd_floor
+from ._plid_kernel import DIVERGENCE_REASONS
 from ._plid_kernel_bridge import run_compiled
 from ._validation import (
     MAX_ORDER,
