@@ -9,8 +9,19 @@ import sys
 import tempfile
 import time
 
+import numba
 import numpy as np
 from filterpy.kalman import KalmanFilter
+
+
+def describe_setup() -> str:
+    """Which robustid is measured (a stale installed copy is a classic pitfall) and where."""
+    import robustid
+
+    return (
+        f"robustid from {os.path.dirname(robustid.__file__)}, numba {numba.__version__}, "
+        f"numpy {np.__version__}, load {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+    )
 
 
 def median_times(fns: dict, repeats: int) -> dict:

@@ -24,7 +24,7 @@ import os
 import time
 
 import numpy as np
-from _timing import filterpy_pass, fresh_process_runs, median_times
+from _timing import describe_setup, filterpy_pass, fresh_process_runs, median_times
 
 from robustid import RLS, identify, identify_many
 from robustid._parallel import default_workers
@@ -122,7 +122,7 @@ def main(argv=None) -> None:
     parser.add_argument("--repeats", type=int, default=15, help="rounds of (a)")
     parser.add_argument("--seeds", type=int, default=1000, help="streams S of (b)")
     args = parser.parse_args(argv)
-    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(describe_setup())
     print(f"\n== (a) identify() on {N} samples vs a filterpy pass, medians of {args.repeats}")
     single(args.repeats)
     print(f"\n== (b) identify_many, {args.seeds} seeds x {N} samples")

@@ -6,7 +6,8 @@ over repeats measured in this run; ratios are against baselines measured in the 
 (a) filterpy ``KalmanFilter`` predict/update loop, ``dim_x = 9``, ``dim_z = 1``;
 (b) ``RobustPLID.batch_filter``, order 3, Hampel ψ, and its ratio to (a);
 (c) a dense compiled loop of the same step (numba, plain arrays, ``F P Fᵀ`` by full
-    matrix products, written below) and the ratio (b) / (c), also for ``run()``;
+    matrix products, written below), with the state dimension known at run time and with
+    ``d = 9`` compiled in (as robustid's kernel has the order), and the ratios (b) / (c);
 (d) µs per sample for orders 1..6;
 (e) first-call compilation time (fresh ``NUMBA_CACHE_DIR``) and the cached call;
 (f) memory of ``run(history=False)``: tracemalloc peak for 10⁵ and 10⁶ samples.
@@ -15,6 +16,7 @@ over repeats measured in this run; ratios are against baselines measured in the 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import time
 import tracemalloc
@@ -22,7 +24,7 @@ import warnings
 
 import numba
 import numpy as np
-from _timing import filterpy_pass, fresh_process_runs, median_times
+from _timing import describe_setup, filterpy_pass, fresh_process_runs, median_times
 
 from robustid import RobustPLID
 from robustid.online import check_sequences
@@ -32,13 +34,12 @@ from robustid.simulate import simulate, thesis_plant
 N = 2000
 
 
-@numba.njit(cache=True)
-def dense_plid(zs, us, x, P, Q, R, p0, p1, p2, p3):
+@numba.njit(cache=True, inline="always")
+def _dense_plid(d, zs, us, x, P, Q, R, p0, p1, p2, p3):
     """(c) the same robust step with dense matrices: F, F̃ and C formed, F̃ P F̃ᵀ by loops.
 
     ψ is the HampelTanh ``(p, r, c, d)``; open-loop correction and the stochastic terms on.
     """
-    d = x.shape[0]
     n = d // 3
     F = np.zeros((d, d))
     FP = np.zeros((d, d))
@@ -98,6 +99,23 @@ def dense_plid(zs, us, x, P, Q, R, p0, p1, p2, p3):
                 P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
 
 
+@numba.njit(cache=True)
+def dense_plid(zs, us, x, P, Q, R, p0, p1, p2, p3):
+    """The dense loop with the state dimension known at run time only."""
+    _dense_plid(x.shape[0], zs, us, x, P, Q, R, p0, p1, p2, p3)
+
+
+@functools.cache
+def dense_plid_for(d: int):
+    """The dense loop with ``d`` a compile-time constant, as in robustid's kernel."""
+
+    @numba.njit(cache=True)
+    def dense(zs, us, x, P, Q, R, p0, p1, p2, p3):
+        _dense_plid(d, zs, us, x, P, Q, R, p0, p1, p2, p3)
+
+    return dense
+
+
 def section(title: str) -> None:
     print(f"\n== {title}")
 
@@ -155,17 +173,20 @@ def main() -> None:
     zs, us = data.z, data.u
     opts = {"R": 0.02, "Q": 0.02, "P0": 1e3}
     warnings.simplefilter("ignore", RuntimeWarning)
-    print(f"numba {numba.__version__}, numpy {np.__version__}, N = {N}, medians of {reps}")
+    print(describe_setup())
+    print(f"N = {N}, medians of {reps}")
 
     f = RobustPLID(3, psi="hampel", **opts)  # built once: construction is not per sample
     f.batch_filter(zs[:5], us[:5])  # compile / load from the cache
     p = as_kernel_spec(f.norm)[1]
     Q = 0.02 * np.eye(3)
 
-    def dense():
-        dense_plid(zs, us, np.zeros(9), 1e3 * np.eye(9), Q, 0.02, *p)
+    def dense(loop=dense_plid):
+        loop(zs, us, np.zeros(9), 1e3 * np.eye(9), Q, 0.02, *p)
 
+    dense9 = functools.partial(dense, dense_plid_for(9))
     dense()
+    dense9()
     t = median_times(
         {
             "filterpy": lambda: filterpy_pass(zs),
@@ -173,6 +194,7 @@ def main() -> None:
             "run()": lambda: f.run(zs, us),
             "run(history=False)": lambda: f.run(zs, us, history=False),
             "dense": dense,
+            "dense9": dense9,
         },
         reps,
     )
@@ -187,9 +209,13 @@ def main() -> None:
         print(f"{label:32s} {t[label] * 1e6:8.3f} µs/sample  {ratio:6.0f}x filterpy (target >= 30)")
 
     section("(c) dense compiled loop of the same step (numba, plain arrays)")
-    print(f"dense loop                       {t['dense'] * 1e6:8.3f} µs/sample")
+    print(f"dense loop, sizes known at run time {t['dense'] * 1e6:8.3f} µs/sample")
+    print(f"dense loop, d = 9 compiled in       {t['dense9'] * 1e6:8.3f} µs/sample")
     for label in ("batch_filter", "run()", "run(history=False)"):
-        print(f"{label:20s} / dense loop   {t[label] / t['dense']:8.2f}  (target <= 2)")
+        print(
+            f"{label:20s} / dense loop {t[label] / t['dense']:6.2f}, "
+            f"/ dense loop (d = 9) {t[label] / t['dense9']:6.2f}  (target <= 2)"
+        )
 
     section("(d) run(history=False) and batch_filter by order")
     for order in range(1, 7):
