@@ -9,6 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
+from _rounding import ULP, assert_within_rounding
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from statsmodels.robust.norms import HuberT, TukeyBiweight
@@ -70,20 +71,12 @@ def _pair(order, **kwargs):
 
 
 def _assert_matches_reference(got, make, zs, us):
-    """Kernel output within 1e-12 of the reference path (relative to the trajectory), or,
-    where the recursion itself amplifies rounding (slow poles, outliers, deterministic
-    PLID), within 10x of the reference's own sensitivity to one ulp in ``P0`` (a rounding
-    error at the start) or in ``R`` (a rounding error in every step, like the kernel's).
-
-    ``make(c_P0, c_R)`` builds the filter with ``P0`` and ``R`` scaled by the factors."""
-    ulp = 1.0 + 2**-52
-    expected, _ = _reference(make(1.0, 1.0), zs, us)
-    nudged = [_reference(make(*c), zs, us)[0] for c in ((ulp, 1.0), (1.0, ulp))]
-    for a, b, *c in zip(got, expected, *nudged, strict=True):
-        spread = max(np.abs(ci - b).max() for ci in c)
-        bound = max(1e-12 * max(1.0, np.abs(b).max()), 10 * spread)
-        assert np.abs(a - b).max() <= bound
-    return expected
+    """Kernel output within 1e-12 of the reference path, or within 10x of the reference's
+    own sensitivity to one ulp in ``P0`` (a rounding error at the start) or in ``R`` (a
+    rounding error in every step, like the kernel's); ``make(c_P0, c_R)`` builds the
+    filter with ``P0`` and ``R`` scaled by the factors."""
+    run = lambda c_P0, c_R: _reference(make(c_P0, c_R), zs, us)[0]  # noqa: E731
+    return assert_within_rounding(got, run, [(ULP, 1.0), (1.0, ULP)])
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -4,6 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
+from _rounding import ULP, assert_within_rounding
 from statsmodels.robust.norms import TukeyBiweight
 
 from robustid import RLS
@@ -20,28 +21,46 @@ def _python_loop(rls, zs, us):
         return OnlineIdentifier.batch_filter(rls, zs, us)
 
 
-@pytest.mark.parametrize(
-    "options",
-    [{}, {"psi": "huber"}, {"psi": "hampel", "scale": 0.3}, {"psi": "reject", "forgetting": 0.98}],
-)
-def test_compiled_batch_filter_equals_python_loop(options):
-    data = simulate(thesis_plant(), 600, epsilon=0.2, magnitude=1000.0, rng=3)
+def _started(options, c_P0=1.0):
+    """RLS(3) with a started regressor and a pending update."""
+    rls = RLS(3, P0=1e3 * c_P0, **options)
+    rls.update(0.3)
+    rls.predict(0.1)
+    rls.update(0.2)
+    return rls
+
+
+OPTIONS = [
+    {},
+    {"psi": "huber"},
+    {"psi": "hampel", "scale": 0.3},
+    {"psi": "reject", "forgetting": 0.98},
+]
+
+
+@pytest.mark.parametrize("gross", [False, True])
+@pytest.mark.parametrize("options", OPTIONS)
+def test_compiled_batch_filter_equals_python_loop_up_to_rounding(options, gross):
+    """The kernel (plain loops) and the Python path (BLAS) sum in different orders; least
+    squares from P0 = 1e3, and more so through 20 % outliers of 1000, amplifies that."""
+    eps = 0.2 if gross else 0.0
+    data = simulate(thesis_plant(), 600, epsilon=eps, magnitude=1000.0, rng=3)
     z = data.z.copy()
     z[::37] = np.nan  # missing samples
-    z[100], z[300] = np.inf, 1e300  # missing; an overflowing least-squares row (skipped)
-    fast, slow = RLS(3, **options), RLS(3, **options)
-    for rls in (fast, slow):  # a started regressor and a pending update
-        rls.update(0.3)
-        rls.predict(0.1)
-        rls.update(0.2)
-    got, want = fast.batch_filter(z, data.u), _python_loop(slow, z, data.u)
-    for g, w in zip(got, want, strict=True):
-        np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-12)
-    for name in STATE:
-        np.testing.assert_allclose(getattr(fast, name), getattr(slow, name), rtol=1e-12)
-    assert [getattr(fast, c) for c in COUNTS] == [getattr(slow, c) for c in COUNTS]
-    assert fast.n_missing >= 17  # the NaN and the inf
-    assert fast.n_skipped >= ("psi" not in options)  # least squares cannot bound 1e300
+    if gross:
+        z[100], z[300] = np.inf, 1e300  # missing; an overflowing least-squares row (skipped)
+    fast = _started(options)
+    got = fast.batch_filter(z, data.u)
+    slow = {}
+
+    def reference(c_P0, c_z):
+        slow[c_P0, c_z] = _started(options, c_P0)
+        return _python_loop(slow[c_P0, c_z], z * c_z, data.u)
+
+    assert_within_rounding(got, reference, [(ULP, 1.0), (1.0, ULP)])
+    assert [getattr(fast, c) for c in COUNTS] == [getattr(slow[1.0, 1.0], c) for c in COUNTS]
+    assert fast.n_missing >= 17 + gross  # the NaN (and the inf)
+    assert fast.n_skipped >= (gross and "psi" not in options)  # LS cannot bound 1e300
 
 
 def test_norm_without_kernel_uses_the_python_loop():

@@ -32,14 +32,6 @@ N_MISSING, N_ROWS, N_SKIPPED = 0, 1, 2
 
 
 @numba.njit(cache=True)
-def _bounded(a):
-    for v in a.ravel():
-        if not abs(v) < DIVERGED:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
 def rls_batch_kernel(
     zs, us, theta, P, K, y_past, u_past, scalars, counts, forgetting, robust, code, params, scale
 ):
@@ -86,43 +78,60 @@ def rls_batch_kernel(
     d_x = 2 * n
     means, means_p = np.zeros((N, d_x, 1)), np.zeros((N, d_x, 1))
     covs, covs_p = np.zeros((N, d_x, d_x)), np.zeros((N, d_x, d_x))
-    phi = np.empty(d_x)
+    phi, p_phi, x, P_new = np.empty(d_x), np.empty(d_x), np.empty(d_x), np.empty((d_x, d_x))
     for k in range(N):
         z = zs[k]
-        phi[:n], phi[n:] = y_past, u_past
+        complete = True
+        for i in range(n):
+            phi[i], phi[n + i] = y_past[i], u_past[i]
+            complete &= math.isfinite(y_past[i]) and math.isfinite(u_past[i])
         scalars[Z_NEXT] = z
         if not math.isfinite(z):
             scalars[Z_NEXT], scalars[WEIGHT] = math.nan, 0.0
             counts[N_MISSING] += 1
-        elif np.all(np.isfinite(phi)):
-            p_phi = P @ phi
-            d = forgetting + phi @ p_phi
-            e = z - phi @ theta
+        elif complete:
+            d, e = forgetting, z
+            for i in range(d_x):
+                v = 0.0
+                for j in range(d_x):
+                    v += P[i, j] * phi[j]
+                p_phi[i] = v
+                d += phi[i] * v
+                e -= phi[i] * theta[i]
             e_bounded, w = e, 1.0
             if robust and math.isfinite(d) and math.isfinite(e):
                 s = scale * math.sqrt(d)
                 psi_r, w = psi_weight_kernel(code, params, e / s)
                 e_bounded = s * psi_r
-            gain = p_phi / d
-            x = theta + gain * e_bounded
-            P_new = (P - w * np.outer(gain, p_phi)) / forgetting
-            if not (math.isfinite(d) and math.isfinite(e) and _bounded(x) and _bounded(P_new)):
+            sane = math.isfinite(d) and math.isfinite(e)
+            for i in range(d_x):
+                x[i] = theta[i] + (p_phi[i] / d) * e_bounded
+                sane &= abs(x[i]) < DIVERGED
+                for j in range(d_x):
+                    P_new[i, j] = (P[i, j] - w * ((p_phi[i] / d) * p_phi[j])) / forgetting
+                    sane &= abs(P_new[i, j]) < DIVERGED
+            if not sane:
                 scalars[Z_NEXT], scalars[WEIGHT] = math.nan, 0.0
                 counts[N_SKIPPED] += 1
             else:
                 if robust:
                     scalars[Z_NEXT] = z - e + e_bounded
                 scalars[RESIDUAL] = e
-                theta[:] = x
-                P[:] = 0.5 * (P_new + P_new.T)
+                for i in range(d_x):
+                    theta[i] = x[i]
+                    K[i] = p_phi[i] / d
+                    for j in range(d_x):
+                        P[i, j] = 0.5 * (P_new[i, j] + P_new[j, i])
                 psd_floor(P)
-                K[:] = gain
                 scalars[WEIGHT] = w
                 counts[N_ROWS] += 1
         else:
             scalars[WEIGHT] = 1.0
-        means[k, :, 0], covs[k] = theta, P
-        y_past[1:], u_past[1:] = y_past[:-1].copy(), u_past[:-1].copy()
+        for i in range(d_x):
+            means[k, i, 0] = means_p[k, i, 0] = theta[i]
+            for j in range(d_x):
+                covs[k, i, j] = covs_p[k, i, j] = P[i, j]
+        for i in range(n - 1, 0, -1):
+            y_past[i], u_past[i] = y_past[i - 1], u_past[i - 1]
         y_past[0], u_past[0] = scalars[Z_NEXT], us[k]
-        means_p[k, :, 0], covs_p[k] = theta, P
     return means, covs, means_p, covs_p
