@@ -6,7 +6,7 @@ plant, made robust with M-estimator influence functions ψ, with a filterpy-styl
 ``predict``/``update`` API and python-control ``TransferFunction`` results.
 """
 
-from . import esr, metrics, simulate
+from . import divergence, esr, metrics, simulate
 from .baselines import (
     RLS,
     KalmanParameterEstimator,
@@ -14,6 +14,7 @@ from .baselines import (
     compare,
     plot_comparison,
 )
+from .history import RunHistory
 from .identification import Identification, identify, identify_many
 from .offline import LMS, LTS, arx_regressors, initial_guess, screen_outliers
 from .online import OnlineIdentifier
@@ -40,10 +41,12 @@ __all__ = [
     "OnlineIdentifier",
     "PLID",
     "RobustPLID",
+    "RunHistory",
     "Huber",
     "HampelTanh",
     "HardRejection",
     "as_norm",
+    "divergence",
     "esr",
     "metrics",
     "simulate",

@@ -25,17 +25,16 @@ import numba
 import numpy as np
 
 from ._kernels import psd_floor, psi_weight_kernel
+from .online import DIVERGED
 
 __all__ = ["plid_filter_kernel"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
-_DIVERGED = 1e100  # |entries| beyond this are treated as divergence (as in robustid.plid)
 
 # indices into the ``last`` output of the kernel
 LAST_S, LAST_SCALE, LAST_NU, LAST_NU_CLEAN, LAST_W, LAST_Z_CLEAN, LAST_LOGLIK, LAST_MAHAL = range(8)
-# indices into its ``counts``; COUNT_REASON indexes DIVERGENCE_REASONS (0: none)
+# indices into its ``counts``; COUNT_REASON indexes robustid.divergence.REASONS (0: none)
 COUNT_MISSING, COUNT_RESETS, COUNT_SAMPLES, COUNT_REJECTED, COUNT_REASON = range(5)
-DIVERGENCE_REASONS = ("", "non-finite", "exploding", "rejecting")
 
 # The helpers below take the order ``n`` first and are inlined (numba IR) into the
 # per-order kernel, where ``n`` is a constant.
@@ -145,9 +144,9 @@ def _predict(n, u, x, P, PHt, last, Q, Q_theta, R, R_u, fading, stochastic, corr
         x[i] = v + x[i - 1] if i > 0 else v
     sane = True  # one comparison per entry: False for NaN, ±inf and |v| >= 1e100
     for i in range(d):
-        sane &= abs(x[i]) < _DIVERGED
+        sane &= abs(x[i]) < DIVERGED
         for j in range(d):
-            sane &= abs(P[i, j]) < _DIVERGED
+            sane &= abs(P[i, j]) < DIVERGED
     if sane:
         return 0
     for i in range(d):
@@ -169,7 +168,7 @@ def _reinitialise(n, x, P, x0, P0, level):
     d = 3 * n
     sane = True
     for i in range(n, d):
-        sane &= abs(x[i]) < _DIVERGED  # False for NaN
+        sane &= abs(x[i]) < DIVERGED  # False for NaN
     for i in range(d):
         if i < n or not sane:
             x[i] = x0[i]
@@ -245,7 +244,7 @@ def plid_filter_kernel(order: int):
             Output: last update's ``S, scale, ν, ν̃, w, z̃, log-likelihood, |ν|/scale``.
         counts : ndarray (5,) int64
             ``[n_missing, n_resets, n_samples, current run of rejections, reason]``,
-            updated in place; ``reason`` (index into :data:`DIVERGENCE_REASONS`) is set
+            updated in place; ``reason`` (index into :data:`robustid.divergence.REASONS`) is set
             on a re-initialisation and 0 otherwise.
         max_rejections : int
             Consecutive rejected (``w = 0``) non-missing samples that trigger a

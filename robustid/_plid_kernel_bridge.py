@@ -9,19 +9,17 @@ for every ``k``, ALGORITHMS.md §4) would leave.  Only built-in ψ functions hav
 
 from __future__ import annotations
 
-import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import esr
+from . import divergence, esr
 from ._plid_kernel import (
     COUNT_MISSING,
     COUNT_REASON,
     COUNT_REJECTED,
     COUNT_RESETS,
     COUNT_SAMPLES,
-    DIVERGENCE_REASONS,
     LAST_LOGLIK,
     LAST_MAHAL,
     LAST_NU,
@@ -123,7 +121,7 @@ def run_compiled(
     while start < N:  # the kernel stops after each re-initialisation
         start = kernel(*args, start)
         if counts[COUNT_REASON]:
-            reason = DIVERGENCE_REASONS[counts[COUNT_REASON]]
+            reason = divergence.REASONS[counts[COUNT_REASON]]
             events.append((int(counts[COUNT_SAMPLES]) - 1, reason))
     _sync(plid, x, P, x_post, P_post, PHt, last, float(us[-1]))
     plid.n_missing, plid.n_resets = int(counts[COUNT_MISSING]), int(counts[COUNT_RESETS])
@@ -131,14 +129,7 @@ def run_compiled(
     plid._z_last = float(zs[-1])
     plid.divergence_events.extend(events)
     if events:
-        where = ", ".join(f"{k} ({reason})" for k, reason in events[:5])
-        warnings.warn(
-            f"{type(plid).__name__} diverged {len(events)} time(s), at sample {where}"
-            f"{' …' if len(events) > 5 else ''}; re-initialised: P = P0, last sane "
-            "parameters kept",
-            RuntimeWarning,
-            stacklevel=3,
-        )
+        divergence.warn(type(plid).__name__, events, stacklevel=3)
 
 
 def _sync(plid, x, P, x_post, P_post, PHt, last, u_last: float) -> None:

@@ -30,27 +30,10 @@ collapses by 14 orders of magnitude) ``P`` is replaced by its projection onto th
 semi-definite cone (eigenvalues clipped at 0, :func:`robustid._kernels.psd_floor`). On
 ordinary data that branch is never taken, so results are unchanged.
 
-Divergence guard: after every predict the prior is checked; it is re-initialised when
-``ŝ`` or ``P`` is non-finite (``"non-finite"``) or has an entry >= 1e100
-(``"exploding"``), or when the last ``max_rejections`` non-missing samples were all
-rejected (``w = 0``, ``"rejecting"``: the filter may have lost the signal; this check
-is off by default, see below). Re-initialisation
-keeps the parameters ``θ̂`` when they are finite and below 1e100 (else takes those of
-``x0``), sets the plant state to that of ``x0`` and ``P`` to ``P0``, so that learning
-restarts from the last sane parameters; after persistent rejection the predicted output
-``x_n`` is also set to the last (rejected) measurement, so that a filter that lost track
-(a level shift, or wrong parameters) accepts the next samples again. The price: a burst
-of outliers longer than ``max_rejections`` looks the same, and after the reset the burst
-is learnt (on 3·10⁵ samples of ``benchmarks/soak.py``, bursts of 200-2000 samples, the
-share of time with parameter error below 10^-1 drops from 100 % without the guard to
-84 % with ``max_rejections=50``, after 141 resets). Bursts are an ordinary failure of the
-sensors this package is for, so the rejection check is off by default
-(``max_rejections=None``); switch it on where a lost track is likelier than a long burst
-(it rescued 2 of 6 seeds of the thesis' PLID from ``s(0) = 0`` at 10 % outliers).
-Keeping ``θ̂``'s covariance block instead protects against bursts but no longer
-rescues those filters.
-Each event is counted in ``n_resets``, recorded as ``(sample index, reason)`` in
-``divergence_events`` and warned about (RuntimeWarning).
+Divergence guard (:mod:`robustid.divergence`): after every predict the prior is checked
+and re-initialised (``P = P0``, the last sane ``θ̂`` kept) when it is non-finite or
+exploding, or optionally after ``max_rejections`` consecutive rejections; each event is
+counted in ``n_resets``, recorded in ``divergence_events`` and warned about.
 
 The methods below are the readable reference path of the recursion;
 :meth:`RobustPLID.batch_filter` and :meth:`RobustPLID.run` run the same recursion over
@@ -60,14 +43,11 @@ whole sequences, compiled (:mod:`robustid._plid_kernel`) for the built-in ψ fam
 from __future__ import annotations
 
 import math
-import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
-from . import esr
+from . import divergence, esr
 from ._kernels import psd_floor
-from ._plid_kernel import DIVERGENCE_REASONS
 from ._plid_kernel_bridge import run_compiled
 from ._validation import (
     MAX_ORDER,
@@ -79,58 +59,13 @@ from ._validation import (
     check_order,
     check_positive,
 )
-from .online import OnlineIdentifier, bounded, check_sequences
+from .history import RunHistory
+from .online import OnlineIdentifier, check_sequences
 from .psi import as_kernel_spec, as_norm, psi_weight
 
-__all__ = ["RobustPLID", "PLID", "RunHistory"]
+__all__ = ["RobustPLID", "PLID"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
-
-
-def _divergence(x: np.ndarray, P: np.ndarray) -> str | None:
-    """``"non-finite"``, ``"exploding"`` (an entry >= 1e100) or None for a sane prior."""
-    if not (np.isfinite(x).all() and np.isfinite(P).all()):
-        return DIVERGENCE_REASONS[1]
-    if not (bounded(x) and bounded(P)):
-        return DIVERGENCE_REASONS[2]
-    return None
-
-
-def _check_max_rejections(value) -> int | None:
-    """``max_rejections`` as an int >= 1, or None (the rejection guard is off)."""
-    return None if value is None else check_order(value, "max_rejections")
-
-
-@dataclass
-class RunHistory:
-    """Per-sample record of a :meth:`RobustPLID.run` (arrays of length ``N``).
-
-    Attributes
-    ----------
-    theta : ndarray (N, 2n)
-        Posterior parameters ``[a1 … an, b1 … bn]`` after ``update(zs[k])``.
-    weight, scale, innovation, z_clean : ndarray (N,)
-        ``w_k`` (0 for a missing sample), ``√S_k``, ``ν_k`` and the cleaned measurement.
-    """
-
-    theta: np.ndarray
-    weight: np.ndarray
-    scale: np.ndarray
-    innovation: np.ndarray
-    z_clean: np.ndarray
-
-    @classmethod
-    def empty(cls, n_samples: int, order: int) -> RunHistory:
-        """Zero-filled arrays for ``n_samples`` samples of an order-``order`` model."""
-        return cls(np.zeros((n_samples, 2 * order)), *np.zeros((4, n_samples)))
-
-    def record(self, k: int, plid: RobustPLID) -> None:
-        """Store the posterior of ``plid`` after its update of sample ``k``."""
-        self.theta[k] = plid.theta
-        self.weight[k] = plid.weight
-        self.scale[k] = plid.scale
-        self.innovation[k] = plid.y[0, 0]
-        self.z_clean[k] = plid.z_clean
 
 
 class RobustPLID(OnlineIdentifier):
@@ -277,7 +212,7 @@ class RobustPLID(OnlineIdentifier):
         self.stochastic = bool(stochastic)
         self.open_loop_correction = bool(open_loop_correction)
         self.fading = check_fraction(fading, "fading")
-        self.max_rejections = _check_max_rejections(max_rejections)
+        self.max_rejections = divergence.check_max_rejections(max_rejections)
 
         self.H = esr.measurement_matrix(n)
         self.F = np.eye(3 * n)
@@ -362,9 +297,9 @@ class RobustPLID(OnlineIdentifier):
         with np.errstate(all="ignore"):  # overflow is caught by the divergence guard
             F, x_next, P_next = self._time_update(u)
         psd_floor(P_next)
-        reason = _divergence(x_next, P_next)
+        reason = divergence.diagnose(x_next, P_next)
         if reason is None and self.max_rejections and self._n_rejected >= self.max_rejections:
-            reason = DIVERGENCE_REASONS[3]
+            reason = divergence.REJECTING
         if reason is not None:
             x_next, P_next = self._reset(reason, x_next)
         self.x = x_next.reshape(-1, 1)
@@ -402,23 +337,13 @@ class RobustPLID(OnlineIdentifier):
         return F, x_next, P_next
 
     def _reset(self, reason: str, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Divergence guard: the re-initialised prior ``(ŝ, P0)`` (module docstring)."""
-        n = self.order
-        s = self._x0[:, 0].copy()
-        theta = x[n:]
-        if np.isfinite(theta).all() and bounded(theta):
-            s[n:] = theta
-        if reason == DIVERGENCE_REASONS[3]:
-            s[n - 1] = self._z_last
+        """Divergence guard: the re-initialised prior ``(ŝ, P0)`` (:mod:`.divergence`)."""
+        level = self._z_last if reason == divergence.REJECTING else None
+        s = divergence.restart(self._x0[:, 0], x, self.order, level)
         self.n_resets += 1
         self._n_rejected = 0
         self.divergence_events.append((self.n_samples - 1, reason))
-        warnings.warn(
-            f"{type(self).__name__} diverged at sample {self.n_samples - 1} ({reason}); "
-            "re-initialised: P = P0, last sane parameters kept",
-            RuntimeWarning,
-            stacklevel=3,
-        )
+        divergence.warn(type(self).__name__, self.divergence_events[-1:], stacklevel=4)
         return s, self._P0.copy()
 
     def batch_filter(self, zs, us, saver=None):

@@ -15,8 +15,7 @@ from hypothesis import strategies as st
 from statsmodels.robust.norms import HuberT, TukeyBiweight
 
 import robustid.plid as plid_module
-from robustid import RobustPLID, esr
-from robustid.plid import RunHistory
+from robustid import RobustPLID, RunHistory, esr
 from robustid.simulate import simulate
 
 # stable plants of orders 1..4 (poles inside the unit circle)

@@ -1,0 +1,116 @@
+r"""The divergence guard of :class:`robustid.RobustPLID` (both the Python and compiled paths).
+
+After every predict the prior is checked; it is re-initialised when ``ŝ`` or ``P`` is
+non-finite (``"non-finite"``) or has an entry >= 1e100 (``"exploding"``), or when the
+last ``max_rejections`` non-missing samples were all rejected (``w = 0``,
+``"rejecting"``: the filter may have lost the signal; this check is off by default, see
+below). Re-initialisation keeps the parameters ``θ̂`` when they are finite and below
+1e100 (else takes those of ``x0``), sets the plant state to that of ``x0`` and ``P`` to
+``P0``, so that learning restarts from the last sane parameters; after persistent
+rejection the predicted output ``x_n`` is also set to the last (rejected) measurement, so
+that a filter that lost track (a level shift, or wrong parameters) accepts the next
+samples again.
+
+The price of the rejection check: a burst of outliers longer than ``max_rejections``
+looks the same, and after the reset the burst is learnt (on 3·10⁵ samples of
+``benchmarks/soak.py``, bursts of 200-2000 samples, the share of time with parameter
+error below 10^-1 drops from 100 % without the guard to 84 % with ``max_rejections=50``,
+after 141 resets). Bursts are an ordinary failure of the sensors this package is for, so
+the rejection check is off by default (``max_rejections=None``); switch it on where a
+lost track is likelier than a long burst (it rescued 2 of 6 seeds of the thesis' PLID from
+``s(0) = 0`` at 10 % outliers). Keeping ``θ̂``'s covariance block instead protects
+against bursts but no longer rescues those filters.
+
+Each event is counted in ``n_resets``, recorded as ``(sample index, reason)`` in
+``divergence_events`` and warned about (RuntimeWarning).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ._validation import check_order
+from .online import bounded
+
+__all__ = ["REASONS", "check_max_rejections", "diagnose", "restart", "warn"]
+
+# the reasons, indexed by the compiled kernel's reason codes (0: no divergence)
+REASONS = ("", "non-finite", "exploding", "rejecting")
+NON_FINITE, EXPLODING, REJECTING = REASONS[1:]
+
+
+def diagnose(x: np.ndarray, P: np.ndarray) -> str | None:
+    """``"non-finite"``, ``"exploding"`` (an entry >= 1e100) or None for a sane prior.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> diagnose(np.zeros(3), np.eye(3)), diagnose(np.full(3, 1e200), np.eye(3))
+    (None, 'exploding')
+    """
+    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+        return NON_FINITE
+    if not (bounded(x) and bounded(P)):
+        return EXPLODING
+    return None
+
+
+def check_max_rejections(value) -> int | None:
+    """``max_rejections`` as an int >= 1, or None (the rejection check is off).
+
+    Examples
+    --------
+    >>> check_max_rejections(50), check_max_rejections(None)
+    (50, None)
+    """
+    return None if value is None else check_order(value, "max_rejections")
+
+
+def restart(x0: np.ndarray, x: np.ndarray, order: int, level: float | None) -> np.ndarray:
+    """The re-initialised state: plant state of ``x0``, ``θ̂`` of ``x`` when sane.
+
+    Parameters
+    ----------
+    x0, x : ndarray (3n,)
+        Initial state and the diverged prior.
+    order : int
+        ``n``.
+    level : float or None
+        After persistent rejection, the last measurement: the new ``x_n``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> restart(np.zeros(3), np.array([5.0, -0.8, 0.6]), 1, None).tolist()
+    [0.0, -0.8, 0.6]
+    """
+    n = order
+    s = x0.copy()
+    if np.isfinite(x[n:]).all() and bounded(x[n:]):
+        s[n:] = x[n:]
+    if level is not None:
+        s[n - 1] = level
+    return s
+
+
+def warn(name: str, events: list[tuple[int, str]], stacklevel: int) -> None:
+    """One RuntimeWarning for the ``(sample, reason)`` events of one call.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warn("RobustPLID", [(7, "exploding")], 1)
+    >>> str(caught[0].message).split(";")[0]
+    'RobustPLID diverged 1 time(s), at sample 7 (exploding)'
+    """
+    where = ", ".join(f"{k} ({reason})" for k, reason in events[:5])
+    warnings.warn(
+        f"{name} diverged {len(events)} time(s), at sample {where}"
+        f"{' …' if len(events) > 5 else ''}; re-initialised: P = P0, last sane parameters kept",
+        RuntimeWarning,
+        stacklevel=stacklevel + 1,
+    )
