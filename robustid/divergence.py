@@ -12,14 +12,18 @@ that a filter that lost track (a level shift, or wrong parameters) accepts the n
 samples again.
 
 The price of the rejection check: a burst of outliers longer than ``max_rejections``
-looks the same, and after the reset the burst is learnt (on 3·10⁵ samples of
-``benchmarks/soak.py``, bursts of 200-2000 samples, the share of time with parameter
-error below 10^-1 drops from 100 % without the guard to 84 % with ``max_rejections=50``,
-after 141 resets). Bursts are an ordinary failure of the sensors this package is for, so
-the rejection check is off by default (``max_rejections=None``); switch it on where a
-lost track is likelier than a long burst (it rescued 2 of 6 seeds of the thesis' PLID from
-``s(0) = 0`` at 10 % outliers). Keeping ``θ̂``'s covariance block instead protects
-against bursts but no longer rescues those filters.
+looks the same, and after the reset the burst is learnt. On 3·10⁵ samples of
+``benchmarks/soak.py`` (bursts of 200-2000 samples) the share of time with parameter
+error below 10^-1 drops from 100 % without the check to 52 % with ``max_rejections=50``
+(178 resets); the cascade of resets inside a burst is chaotic (the compiled and the
+Python path agree on the first nine events and then drift apart by a sample; an earlier
+build of the kernel gave 84 % and 141 resets). Bursts are an ordinary failure of the
+sensors this package is for, so the rejection check is off by default
+(``max_rejections=None``); switch it on where a lost track is likelier than a long burst:
+on the thesis' study (``benchmarks/thesis_variants.py``, 50 seeds) it lifts the Hampel
+PLID at 10 % and 40 % symmetric outliers from medians of -0.79 and +1.05 to -1.48 and
++0.16. Keeping ``θ̂``'s covariance block instead protects against bursts but no longer
+rescues those filters.
 
 Each event is counted in ``n_resets``, recorded as ``(sample index, reason)`` in
 ``divergence_events`` and warned about (RuntimeWarning).
