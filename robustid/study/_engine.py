@@ -140,12 +140,8 @@ def _run_identify(estimator: Estimator, data, order: int) -> dict:
 
 
 def _run_rls(estimator: Estimator, data, order: int) -> dict:
-    f = RLS(order, **estimator.options)
-    theta = np.empty((data.z.size, 2 * order))
-    for k, (z, u) in enumerate(zip(data.z, data.u, strict=True)):
-        f.update(z)
-        theta[k] = f.theta
-        f.predict(u)
+    means = RLS(order, **estimator.options).batch_filter(data.z, data.u)[0][:, :, 0]
+    theta = np.concatenate([-means[:, :order], means[:, order:]], axis=1)  # θ_arx = [-a, b]
     return {"theta": theta, "resets": 0}
 
 
