@@ -18,8 +18,9 @@ import robustid.plid as plid_module
 from robustid import RobustPLID, RunHistory, esr
 from robustid.simulate import simulate
 
-# stable plants of orders 1..4 (poles inside the unit circle)
+# stable plants of orders 1..4 and 6 (poles inside the unit circle)
 POLES = {1: [0.7], 2: [0.8, -0.5], 3: [0.7, 0.5, -0.4], 4: [0.7, -0.6, 0.4, 0.3]}
+POLES[6] = [*POLES[4], -0.2, 0.5]
 STATE = ("x", "P", "F", "K", "y", "S", "x_prior", "P_prior", "x_post", "P_post", "_PHt")
 SCALARS = ("weight", "scale", "z_clean", "log_likelihood", "mahalanobis", "_nu_clean")
 COUNTS = ("n_missing", "n_resets", "_pending")
@@ -100,7 +101,7 @@ def test_kernel_reproduces_reference_path(order, psi, stochastic, correction, ex
     assert f.n_missing == 4
 
 
-@pytest.mark.parametrize("order", [1, 2, 3, 4])
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 6])  # one kernel per order
 def test_kernel_matches_reference_to_1e12_on_well_conditioned_records(order):
     f, g = _pair(order, psi="hampel", R_u=0.01, fading=0.999)
     zs, us = _data(order, 150, order)
