@@ -84,10 +84,12 @@ def _predict(n, u, x, P, PHt, last, Q, Q_theta, R, R_u, fading, stochastic, corr
     With ``F̃ = F(z̃, u) + corr [θa; 0; 0] H`` and ``T = (F̃ P)[:n]`` (``work[:n]``; row
     ``i`` is ``P[i-1] + z̃ P[n+i] + u P[2n+i] + corr θa_i P[n-1]``), the new prior is
     ``[T F̃ᵀ[:, :n], T[:, n:]; ·, P_θθ]`` plus ``Q_s`` and the terms of ``C`` (spec §4),
-    symmetrised pairwise; ``work[n]`` holds ``(F̃ P Hᵀ)[:n]`` and ``work[n + 1:2n + 1, :n]``
-    the block ``T F̃ᵀ[:, :n]``. ``x`` and ``P`` are advanced; the code is 0 when the new
-    prior is finite and bounded, else 1 (non-finite) or 2 (exploding), and the caller
-    re-initialises. The options enter as coefficients (``0`` switches a term off exactly).
+    symmetrised pairwise (as the reference symmetrises ``F̃ P F̃ᵀ``, so that a ``P`` set
+    by hand need not be symmetric); ``work[n]`` holds ``(F̃ P Hᵀ)[:n]`` and
+    ``work[n + 1:2n + 1]`` the blocks ``T F̃ᵀ[:, :n]`` and the symmetrised ``T[:, n:]``.
+    ``x`` and ``P`` are advanced; the code is 0 when the new prior is finite and bounded,
+    else 1 (non-finite) or 2 (exploding), and the caller re-initialises. The options
+    enter as coefficients (``0`` switches a term off exactly).
     """
     d = 3 * n
     S, w, z = last[LAST_S], last[LAST_W], last[LAST_Z_CLEAN]
@@ -121,11 +123,18 @@ def _predict(n, u, x, P, PHt, last, Q, Q_theta, R, R_u, fading, stochastic, corr
             v = 0.5 * ((B[i, j] + s_ij) + (B[j, i] + s_ji)) - c
             P[i, j] = v
             P[j, i] = v
-    # the plant–parameter blocks: T[:, n:] - (w/S) C (P Hᵀ)ᵀ
+    # the plant–parameter blocks: ½(T[:, n:] + ((P F̃ᵀ)[n:, :n])ᵀ) - (w/S) C (P Hᵀ)ᵀ; the
+    # average (which equals T[:, n:] for a symmetric P) is formed in B[:, n:] before any
+    # entry of P[n:, :n] is overwritten
+    for i in range(n):
+        c_i = corr * x[n + i]
+        for j in range(n, d):
+            v = z * P[j, n + i] + u * P[j, 2 * n + i] + c_i * P[j, n - 1]
+            B[i, j] = 0.5 * (T[i, j] + (v + P[j, i - 1] if i > 0 else v))
     for i in range(n):
         ca_i = w_S * (c_r * x[n + i])
         for j in range(n, d):
-            v = T[i, j] - PHt[j] * ca_i
+            v = B[i, j] - PHt[j] * ca_i
             P[i, j] = v
             P[j, i] = v
     # the parameter block: (P_θθ + Q_θ) / λ

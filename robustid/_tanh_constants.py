@@ -67,14 +67,14 @@ def _k_for_corner(p: float, r: float) -> float:
 def solve_tanh(r: float, k: float) -> tuple[float, float, float]:
     """``(A, B, p)`` of Hampel's tanh estimator for rejection point ``r`` and bound ``k``.
 
+    For fixed ``r`` the solutions form a one-parameter family indexed by the corner ``p``:
+    the rate follows from :func:`_rate_for_corner` and ``k(p) = 1 + c²/A`` increases from
+    ``k_min(r)`` (``p → 0``) to infinity (``p → r``), so ``k(p) = k`` is a bracketed root.
+
     Examples
     --------
     >>> [round(v, 6) for v in solve_tanh(4.0, 5.0)]
     [0.857044, 0.911135, 1.803134]
-
-    For fixed ``r`` the solutions form a one-parameter family indexed by the corner ``p``:
-    the rate follows from :func:`_rate_for_corner` and ``k(p) = 1 + c²/A`` increases from
-    ``k_min(r)`` (``p → 0``) to infinity (``p → r``), so ``k(p) = k`` is a bracketed root.
     """
     p_lo, p_hi = 1e-3 * r, (1.0 - 1e-4) * r
     k_lo, k_hi = _k_for_corner(p_lo, r), _k_for_corner(p_hi, r)

@@ -31,6 +31,7 @@ Each event is counted in ``n_resets``, recorded as ``(sample index, reason)`` in
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -62,14 +63,15 @@ def diagnose(x: np.ndarray, P: np.ndarray) -> str | None:
 
 
 def check_max_rejections(value) -> int | None:
-    """``max_rejections`` as an int >= 1, or None (the rejection check is off).
+    """``max_rejections`` as an int in ``[1, 2**63 - 1]`` (the compiled path's int64), or
+    None (the rejection check is off).
 
     Examples
     --------
     >>> check_max_rejections(50), check_max_rejections(None)
     (50, None)
     """
-    return None if value is None else check_order(value, "max_rejections")
+    return None if value is None else check_order(value, "max_rejections", maximum=2**63 - 1)
 
 
 def restart(x0: np.ndarray, x: np.ndarray, order: int, level: float | None) -> np.ndarray:
@@ -82,7 +84,8 @@ def restart(x0: np.ndarray, x: np.ndarray, order: int, level: float | None) -> n
     order : int
         ``n``.
     level : float or None
-        After persistent rejection, the last measurement: the new ``x_n``.
+        After persistent rejection, the last measurement: the new ``x_n`` (None or NaN:
+        keep that of ``x0``, as the compiled path does).
 
     Examples
     --------
@@ -94,7 +97,7 @@ def restart(x0: np.ndarray, x: np.ndarray, order: int, level: float | None) -> n
     s = x0.copy()
     if np.isfinite(x[n:]).all() and bounded(x[n:]):
         s[n:] = x[n:]
-    if level is not None:
+    if level is not None and not math.isnan(level):
         s[n - 1] = level
     return s
 

@@ -13,12 +13,14 @@ def assert_within_rounding(got, reference, nudges, tol=1e-12, factor=10.0):
 
     ``reference(*c)`` returns the reference's arrays for inputs scaled by the factors
     ``c``; ``reference(1, …, 1)`` is the comparison, each tuple of ``nudges`` one nudged
-    run. Returns the reference's arrays.
+    run. NaN entries (e.g. a missing last sample) must be NaN in both.
     """
     expected = reference(*(1.0,) * len(nudges[0]))
     nudged = [reference(*c) for c in nudges]
     for a, b, *c in zip(got, expected, *nudged, strict=True):
-        spread = max(np.abs(ci - b).max() for ci in c)
-        bound = max(tol * max(1.0, np.abs(b).max()), factor * spread)
-        assert np.abs(np.asarray(a) - b).max() <= bound
-    return expected
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        assert a.shape == b.shape and np.array_equal(np.isnan(a), np.isnan(b))
+        a, b, c = np.nan_to_num(a), np.nan_to_num(b), [np.nan_to_num(ci) for ci in c]
+        spread = max(np.abs(ci - b).max(initial=0.0) for ci in c)
+        bound = max(tol * max(1.0, np.abs(b).max(initial=0.0)), factor * spread)
+        assert np.abs(a - b).max(initial=0.0) <= bound

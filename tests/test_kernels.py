@@ -22,8 +22,8 @@ from robustid.simulate import simulate
 POLES = {1: [0.7], 2: [0.8, -0.5], 3: [0.7, 0.5, -0.4], 4: [0.7, -0.6, 0.4, 0.3]}
 POLES[6] = [*POLES[4], -0.2, 0.5]
 STATE = ("x", "P", "F", "K", "y", "S", "x_prior", "P_prior", "x_post", "P_post", "_PHt")
-SCALARS = ("weight", "scale", "z_clean", "log_likelihood", "mahalanobis", "_nu_clean")
-COUNTS = ("n_missing", "n_resets", "_pending")
+SCALARS = ("weight", "scale", "z_clean", "log_likelihood", "mahalanobis", "_nu_clean", "_z_last")
+COUNTS = ("n_missing", "n_resets", "n_samples", "_n_rejected", "divergence_events", "_pending")
 
 
 def _data(order, n_samples, seed, outliers=True):
@@ -66,6 +66,11 @@ def _same_state(f, g):
     assert np.shape(f.x) == np.shape(g.x) and np.shape(f.K) == np.shape(g.K)
 
 
+def _correlated(m):
+    """A symmetric positive definite (m, m) matrix with correlations 0.3."""
+    return 0.7 * np.eye(m) + 0.3 * np.ones((m, m))
+
+
 def _pair(order, **kwargs):
     return tuple(RobustPLID(order, R=0.05, Q=0.02, P0=10.0, **kwargs) for _ in range(2))
 
@@ -76,7 +81,7 @@ def _assert_matches_reference(got, make, zs, us):
     rounding error in every step, like the kernel's); ``make(c_P0, c_R)`` builds the
     filter with ``P0`` and ``R`` scaled by the factors."""
     run = lambda c_P0, c_R: _reference(make(c_P0, c_R), zs, us)[0]  # noqa: E731
-    return assert_within_rounding(got, run, [(ULP, 1.0), (1.0, ULP)])
+    assert_within_rounding(got, run, [(ULP, 1.0), (1.0, ULP)])
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -90,13 +95,15 @@ def _assert_matches_reference(got, make, zs, us):
 )
 def test_kernel_reproduces_reference_path(order, psi, stochastic, correction, extras, seed):
     opts = {"psi": psi, "stochastic": stochastic, "open_loop_correction": correction}
-    if extras:
-        opts.update(fading=0.995, R_u=0.01, Q_theta=1e-5 * np.eye(2 * order))
+    opts["Q"] = 0.02
+    if extras:  # and non-diagonal noise covariances
+        opts.update(fading=0.995, R_u=0.01, Q=0.02 * _correlated(order))
+        opts["Q_theta"] = 1e-5 * _correlated(2 * order)
     zs, us = _data(order, 120, seed, outliers=psi is not None)
-    f = RobustPLID(order, R=0.05, Q=0.02, P0=10.0, **opts)
+    f = RobustPLID(order, R=0.05, P0=10.0, **opts)
     got = f.batch_filter(zs, us)
     _assert_matches_reference(
-        got, lambda c, r: RobustPLID(order, R=0.05 * r, Q=0.02, P0=10.0 * c, **opts), zs, us
+        got, lambda c, r: RobustPLID(order, R=0.05 * r, P0=10.0 * c, **opts), zs, us
     )
     assert f.n_missing == 4
 
@@ -141,6 +148,33 @@ def test_state_after_kernel_continues_like_the_python_loop(order):
     g.update(zs[0])
     f.run(zs[:20], us[:20], history=False)
     _reference(g, zs[:20], us[:20])
+    _same_state(f, g)
+
+
+def test_a_non_symmetric_P_set_by_hand_is_symmetrised_as_in_the_reference():
+    f, g = _pair(3, psi="huber")
+    P = f.P.copy()
+    P[0, 5] += 1.0  # e.g. a P set by hand, or edited in a checkpoint
+    P[7, 2] -= 0.5
+    f.P, g.P = P.copy(), P.copy()
+    zs, us = _data(3, 100, 2)
+    got = f.batch_filter(zs, us)
+    expected, _ = _reference(g, zs, us)
+    for a, b in zip(got, expected, strict=True):
+        _close(a, b)
+    _same_state(f, g)
+
+
+def test_chunks_continue_a_rejection_run_and_the_guard_like_the_python_loop():
+    zs, us = _data(2, 300, 7)
+    zs[100:160] = 1000.0 * np.random.default_rng(7).standard_normal(60)  # a burst
+    f, g = _pair(2, psi="reject", max_rejections=5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for k in range(0, 300, 37):  # chunks that split rejection runs and resets
+            f.run(zs[k : k + 37], us[k : k + 37], history=False)
+        _reference(g, zs, us)
+    assert f.n_resets >= 2 and any(r == "rejecting" for _, r in f.divergence_events)
     _same_state(f, g)
 
 

@@ -97,6 +97,11 @@ def test_deterministic_plid_with_tiny_R_keeps_P_psd_on_noise_free_data():
     for h in (f, g):
         assert h.n_resets == 0 and _psd(h.P, 1e-12)
         np.testing.assert_allclose(h.theta, d.theta, atol=1e-10)
+    with warnings.catch_warnings():  # the compiled path floors posterior and prior alike
+        warnings.simplefilter("error", RuntimeWarning)
+        _, covs, _, covs_p = RobustPLID(3, R=1e-12, stochastic=False).batch_filter(d.z, d.u)
+    assert np.diagonal(covs, axis1=1, axis2=2).min() >= 0.0
+    assert np.diagonal(covs_p, axis1=1, axis2=2).min() >= 0.0
 
 
 @FAST

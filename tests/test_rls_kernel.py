@@ -50,12 +50,13 @@ def test_compiled_batch_filter_equals_python_loop_up_to_rounding(options, gross)
     if gross:
         z[100], z[300] = np.inf, 1e300  # missing; an overflowing least-squares row (skipped)
     fast = _started(options)
-    got = fast.batch_filter(z, data.u)
+    got = [*fast.batch_filter(z, data.u), *(getattr(fast, name) for name in STATE)]
     slow = {}
 
-    def reference(c_P0, c_z):
+    def reference(c_P0, c_z):  # the records, then the state left on the estimator
         slow[c_P0, c_z] = _started(options, c_P0)
-        return _python_loop(slow[c_P0, c_z], z * c_z, data.u)
+        out = _python_loop(slow[c_P0, c_z], z * c_z, data.u)
+        return [*out, *(getattr(slow[c_P0, c_z], name) for name in STATE)]
 
     assert_within_rounding(got, reference, [(ULP, 1.0), (1.0, ULP)])
     assert [getattr(fast, c) for c in COUNTS] == [getattr(slow[1.0, 1.0], c) for c in COUNTS]
@@ -68,3 +69,13 @@ def test_norm_without_kernel_uses_the_python_loop():
     fast, slow = RLS(3, psi=TukeyBiweight()), RLS(3, psi=TukeyBiweight())
     got, want = fast.batch_filter(data.z, data.u), _python_loop(slow, data.z, data.u)
     np.testing.assert_array_equal(got[0], want[0])
+
+
+def test_incomplete_regressor_is_a_full_weight_non_step_in_both_paths():
+    fast, slow = RLS(3, psi="hampel"), RLS(3, psi="hampel")
+    z, u = np.array([1.0, 2.0]), np.array([0.5, -0.5])
+    fast.batch_filter(z, u)
+    _python_loop(slow, z, u)
+    assert fast.weight == slow.weight == 1.0
+    assert fast.n_rows == slow.n_rows == 0
+    np.testing.assert_array_equal(fast.x, slow.x)
