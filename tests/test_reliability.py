@@ -97,8 +97,14 @@ def test_deterministic_plid_with_tiny_R_keeps_P_psd_on_noise_free_data():
     for h in (f, g):
         assert h.n_resets == 0 and _psd(h.P, 1e-12)
         np.testing.assert_allclose(h.theta, d.theta, atol=1e-10)
-    with warnings.catch_warnings():  # the compiled path floors posterior and prior alike
-        warnings.simplefilter("error", RuntimeWarning)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_compiled_path_floors_the_posterior_and_the_prior(seed):
+    """Records whose posterior (seeds 0, 1) or prior (seed 3) needs the PSD floor."""
+    d = simulate(thesis_plant(), 600, state_noise=0.0, noise_variance=0.0, rng=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no re-initialisation at all
         _, covs, _, covs_p = RobustPLID(3, R=1e-12, stochastic=False).batch_filter(d.z, d.u)
     assert np.diagonal(covs, axis1=1, axis2=2).min() >= 0.0
     assert np.diagonal(covs_p, axis1=1, axis2=2).min() >= 0.0
