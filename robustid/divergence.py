@@ -14,16 +14,16 @@ samples again.
 The price of the rejection check: a burst of outliers longer than ``max_rejections``
 looks the same, and after the reset the burst is learnt. On 3·10⁵ samples of
 ``benchmarks/soak.py`` (bursts of 200-2000 samples) the share of time with parameter
-error below 10^-1 drops from 100 % without the check to 52 % with ``max_rejections=50``
-(178 resets); the cascade of resets inside a burst is chaotic (the compiled and the
-Python path agree on the first nine events and then drift apart by a sample; an earlier
-build of the kernel gave 84 % and 141 resets). Bursts are an ordinary failure of the
-sensors this package is for, so the rejection check is off by default
-(``max_rejections=None``); switch it on where a lost track is likelier than a long burst:
-on the thesis' study (``benchmarks/thesis_variants.py``, 50 seeds) it lifts the Hampel
+error below 10^-1 drops from 100 % without the check to 85 % with ``max_rejections=50``
+(239 resets). That figure is chaotic: three builds of the compiled kernel that differ
+only in the order of their sums gave 84 %, 52 % and 85 % (141, 178 and 239 resets), and
+the compiled and the Python path agree on the first nine events, then drift apart by a
+sample inside a burst. Bursts are an ordinary failure of the sensors this package is
+for, so the rejection check is off by default (``max_rejections=None``); switch it on
+where a lost track is likelier than a long burst: on the thesis' study (``benchmarks/thesis_variants.py``, 50 seeds) it lifts the Hampel
 PLID at 10 % and 40 % symmetric outliers from medians of -0.79 and +1.05 to -1.48 and
-+0.16. Keeping ``θ̂``'s covariance block instead protects against bursts but no longer
-rescues those filters.
++0.15. (Keeping ``θ̂``'s covariance block at a reset, instead of ``P0``, protects
+against bursts, but then the reset no longer helps a filter that has lost track.)
 
 Each event is counted in ``n_resets``, recorded as ``(sample index, reason)`` in
 ``divergence_events`` and warned about (RuntimeWarning).
