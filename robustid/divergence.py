@@ -20,10 +20,11 @@ only in the order of their sums gave 84 %, 52 % and 85 % (141, 178 and 239 reset
 the compiled and the Python path agree on the first nine events, then drift apart by a
 sample inside a burst. Bursts are an ordinary failure of the sensors this package is
 for, so the rejection check is off by default (``max_rejections=None``); switch it on
-where a lost track is likelier than a long burst: on the thesis' study (``benchmarks/thesis_variants.py``, 50 seeds) it lifts the Hampel
-PLID at 10 % and 40 % symmetric outliers from medians of -0.79 and +1.05 to -1.48 and
-+0.15. (Keeping ``θ̂``'s covariance block at a reset, instead of ``P0``, protects
-against bursts, but then the reset no longer helps a filter that has lost track.)
+where a lost track is likelier than a long burst: on the thesis' study
+(``benchmarks/thesis_variants.py``, 50 seeds) it lifts the Hampel PLID at 10 % and 40 %
+symmetric outliers from medians of -0.79 and +1.05 to -1.48 and +0.15. (Keeping ``θ̂``'s
+covariance block at a reset, instead of ``P0``, protects against bursts, but then the
+reset no longer helps a filter that has lost track.)
 
 Each event is counted in ``n_resets``, recorded as ``(sample index, reason)`` in
 ``divergence_events`` and warned about (RuntimeWarning).
