@@ -21,6 +21,8 @@ EXHAUSTIVE_LIMIT = 10_000
 #: Nested-subsample parameters of FAST-LTS (robustbase: nmini = 300, kmini = 5).
 _N_MINI, _K_MINI = 300, 5
 _N_BEST = 10
+#: Elemental starts drawn at a time when the search stops adaptively (``confidence``).
+START_BATCH = 25
 #: Subsets whose Gram matrix has a condition number below ``1 / GRAM_RCOND`` are solved
 #: directly; worse ones by SVD.
 GRAM_RCOND = 1e-8
@@ -305,6 +307,61 @@ def independent_fits(x, y, n_starts: int, rng: np.random.Generator):
     return beta[full]
 
 
+def _stepped_starts(x, y, h: int, n_starts: int, rng, exhaustive: bool, confidence):
+    """Elemental starts after two C-steps, ``(beta, objective)``: ``n_starts`` of them
+    (or every subset), or, with ``confidence``, batches of ``START_BATCH`` until
+    :func:`required_starts` of the best fit so far are drawn (at most ``n_starts``)."""
+    if confidence is None or exhaustive:
+        starts = elemental_fits(x, y, n_starts, rng, exhaustive)
+        if not starts.size:
+            return starts, np.empty(0)
+        return c_steps(x, y, h, starts)[:2]
+    betas, objs, drawn = [], [], 0
+    while drawn < n_starts:
+        size = min(START_BATCH, n_starts - drawn)
+        drawn += size
+        starts = elemental_fits(x, y, size, rng, False)
+        if starts.size:
+            beta, obj, _ = c_steps(x, y, h, starts)
+            betas.append(beta)
+            objs.append(obj)
+            best = min(range(len(objs)), key=lambda i: objs[i].min())
+            b = betas[best][np.argmin(objs[best])]
+            if drawn >= required_starts(x, y, h, b, confidence):
+                break
+    if not betas:
+        return np.empty((0, x.shape[1])), np.empty(0)
+    return np.concatenate(betas), np.concatenate(objs)
+
+
+def required_starts(x, y, h: int, beta, confidence: float) -> float:
+    """RANSAC's number of random elemental subsets that holds, with probability
+    ``confidence``, one free of outliers: ``log(1 − confidence) / log(1 − wᵖ)``, ``w`` the
+    share of rows within ``OUTLIER_CUTOFF`` scales of the fit ``beta`` (scale: the
+    consistency-corrected root mean of its ``h`` smallest squared residuals).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.column_stack([np.ones(100), np.arange(100.0)])
+    >>> y = 1.0 + 2.0 * x[:, 1] + np.where(np.arange(100) < 20, 50.0, 0.0)
+    >>> y[20:] += np.random.default_rng(0).normal(size=80)
+    >>> n = required_starts(x, y, 51, np.array([1.0, 2.0]), 0.999)   # w = 0.8, p = 2
+    >>> bool(np.isclose(n, np.log(0.001) / np.log(1 - 0.8**2)))
+    True
+    """
+    n, p = x.shape
+    r2 = (y - x @ beta) ** 2
+    scale2 = np.partition(r2, h - 1)[:h].mean() * _consistency(h, n) ** 2
+    w = float(np.mean(r2 <= OUTLIER_CUTOFF**2 * scale2))
+    clean = w**p
+    if clean >= 1.0:
+        return 1.0
+    if clean <= 0.0:
+        return math.inf
+    return math.log1p(-confidence) / math.log1p(-clean)
+
+
 def best_distinct(beta, obj, k: int = _N_BEST):
     """The ``k`` fits with the smallest objective, duplicates removed."""
     order = np.argsort(obj, kind="stable")
@@ -367,14 +424,14 @@ class LTS:
             self.h = int(h)
             self.alpha = (self.h - 2 * low + n) / (2.0 * (n - low))
 
-    def _search(self, n_starts: int, rng: np.random.Generator, exhaustive: bool):
+    def _search(self, n_starts: int, rng: np.random.Generator, exhaustive: bool,
+                confidence: float | None):
         x, y, h = self.data.exog, self.data.endog, self.h
         n, p = x.shape
         if n < 2 * _N_MINI:
-            starts = elemental_fits(x, y, n_starts, rng, exhaustive)
-            if not starts.size:
+            beta, obj = _stepped_starts(x, y, h, n_starts, rng, exhaustive, confidence)
+            if not beta.size:
                 raise SubsetError(_NO_SUBSET.format(n=n, p=p))
-            beta, obj, _ = c_steps(x, y, h, starts)
             return best_distinct(beta, obj)
         # nested subsamples: k groups of a merged subsample of at most 1500 rows
         k = min(_K_MINI, n // _N_MINI)
@@ -382,9 +439,10 @@ class LTS:
         kept = []
         for group in np.array_split(merged, k):
             hg = math.ceil(group.size * h / n)
-            starts = elemental_fits(x[group], y[group], max(n_starts // k, 1), rng, False)
-            if starts.size:
-                beta, obj, _ = c_steps(x[group], y[group], hg, starts)
+            beta, obj = _stepped_starts(
+                x[group], y[group], hg, max(n_starts // k, 1), rng, False, confidence
+            )
+            if beta.size:
                 kept.append(best_distinct(beta, obj))
         if not kept:  # every subsample singular: elemental starts on all rows
             starts = independent_fits(x, y, n_starts, rng)
@@ -401,6 +459,7 @@ class LTS:
         random_state=None,
         exhaustive: bool | None = None,
         max_iter: int = 500,
+        confidence: float | None = None,
     ) -> RobustRegressionResults:
         """Run FAST-LTS and the reweighting step.
 
@@ -415,6 +474,12 @@ class LTS:
             Use every elemental subset; default when there are at most 10 000 of them.
         max_iter : int
             Cap on the C-steps of the final iterations.
+        confidence : float in (0, 1), optional
+            Stop drawing starts (at most ``n_starts``, in batches of ``START_BATCH``)
+            once, with this probability, one of them was an elemental subset free of
+            outliers: RANSAC's adaptive bound ``N >= log(1 − confidence) / log(1 − wᵖ)``
+            with ``w`` the inlier share of the best fit so far (Hartley & Zisserman
+            2004, § 4.7.1). None (default): all ``n_starts``, as robustbase.
 
         Returns
         -------
@@ -429,6 +494,8 @@ class LTS:
             raise TypeError(f"n_starts must be a positive integer, got {n_starts!r}")
         if n_starts < 1:
             raise ValueError(f"n_starts must be >= 1, got {n_starts}")
+        if confidence is not None and not 0.0 < confidence < 1.0:
+            raise ValueError(f"confidence must be None or in (0, 1), got {confidence!r}")
         rng = np.random.default_rng(random_state)
         d, h = self.data, self.h
         n, p = d.nobs, d.k_exog
@@ -438,7 +505,7 @@ class LTS:
             d.exog,
             d.endog,
             h,
-            self._search(n_starts, rng, exhaustive),
+            self._search(n_starts, rng, exhaustive, confidence),
             n_steps=None,
             max_iter=max_iter,
         )

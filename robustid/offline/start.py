@@ -79,6 +79,9 @@ GRAM_RCOND = 1e-8
 GROSS_THRESHOLDS = (4.0, 8.0)
 #: Order in which the regressions are tried after the requested one fails.
 FALLBACKS = ("lts", "mm", "huber")
+#: ``confidence`` of the LTS search (:meth:`robustid.offline.LTS.fit`): its elemental
+#: starts stop, at most 500, once one of them is free of outliers with this probability.
+START_CONFIDENCE = 0.999
 
 
 class InitialGuess:
@@ -315,6 +318,8 @@ def _regression(target, phi, method, random_state, fit_options):
         try:
             with np.errstate(all="ignore"):
                 opts = fit_options if m == method else {}
+                if m == "lts":
+                    opts = {"confidence": START_CONFIDENCE, **opts}
                 res = fit_robust(target, phi, m, random_state=random_state, **opts)
         except (ValueError, np.linalg.LinAlgError) as err:
             why.append(_reason(m, err))
