@@ -376,3 +376,21 @@ def test_unstable_start_keeps_theta0_with_a_warning():
         fit = refine(u, y, st, start, K0=[5.0, -5.0])  # A − K C unstable
     assert not fit.converged and np.all(np.isfinite(fit.params))
     np.testing.assert_array_equal(fit.params, start)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_wild_start_with_flagged_samples_keeps_theta0(seed):
+    """A wildly unstable start (a diverged candidate of a structure search) overflowed the
+    predictor's variance: lstsq's "SVD did not converge" or scipy's "Residuals are not
+    finite" escaped refine. It must keep theta0 with a ConvergenceWarning instead."""
+    st = Structure(4, 1, [5], True)
+    start = np.array([223.6, -142.1, -215.5, 171.9, -390.9, -143.2, -111.4, -8.5, 194.3])
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=1000)
+    y = 5.0 + np.convolve(u, [0.0, 1.0, 0.5])[:1000] + 0.1 * rng.normal(size=1000)
+    bad = rng.random(1000) < 0.1
+    y[bad] += 1000.0
+    with pytest.warns(ConvergenceWarning, match="theta0 is kept"), np.errstate(all="ignore"):
+        fit = refine(u, y, st, start, outliers=bad)
+    assert not fit.converged
+    np.testing.assert_array_equal(fit.params, start)

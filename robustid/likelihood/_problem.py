@@ -207,12 +207,14 @@ class _Problem:
         if hit is not None and (hit[2] is not None or not jac or not hit[0]):
             return hit[:3]
         ok, nu, s, dnu, ds = self.run(phi, jac)
-        ok = ok and bool(np.all(np.isfinite(nu)))
+        # a wild trial point can overflow the predictor or its variance
+        ok = ok and bool(np.all(np.isfinite(nu)) and np.all(s > 0.0) and np.all(np.isfinite(s)))
         out = (False, None, None, None, None)
         if ok:
             sq = np.sqrt(s)
             rg = math.sqrt(math.exp(float(np.mean(np.log(s)))))
             e = nu / sq * rg
+            ok = bool(np.all(np.isfinite(e)))
         if ok and not jac:
             out = (True, e, None, nu, s)
         elif ok:
@@ -259,11 +261,14 @@ def _fit_x0(problem: _Problem, phi: np.ndarray) -> np.ndarray:
     """The initial state by least squares (the residuals are affine in ``x̂[0]``)."""
     nx = problem.nt + problem.nk
     ok, nu, s, dnu, _ = problem.run(phi, True, x0_only=True)
-    if not ok:
+    if not ok or not np.all(s > 0.0):
         return phi
     w = 1.0 / np.sqrt(s)
     Z = dnu[:, nx:] * w[:, None]
-    step, *_ = np.linalg.lstsq(Z, -nu * w, rcond=None)
+    rhs = -nu * w
+    if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(rhs))):
+        return phi  # a predictor that blows up: no least-squares initial state
+    step, *_ = np.linalg.lstsq(Z, rhs, rcond=None)
     out = phi.copy()
     out[nx:] += step
     return out
