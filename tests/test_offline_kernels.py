@@ -54,3 +54,52 @@ def test_subset_normal_fits_reject_rank_deficient_subsets():
     x = np.column_stack([np.ones(10), np.ones(10), np.arange(10.0)])
     beta, good = subset_normal_fits(x, np.arange(10.0), np.array([[0, 1, 2, 3]]), 1e-8)
     assert not good.any()
+
+
+def _lts_problem(seed: int, ties: bool):
+    rng = np.random.default_rng(seed)
+    x = np.column_stack([np.ones(400), rng.normal(size=(400, 3))])
+    y = x @ [1.0, 2.0, -1.0, 0.5] + rng.normal(size=400)
+    y[rng.random(400) < 0.3] += 20.0
+    if ties:  # many equal squared residuals: the tie rule of the selection
+        x, y = np.round(x), np.round(y)
+    starts = np.linalg.lstsq(x[:40], y[:40], rcond=None)[0] + rng.normal(size=(60, 4))
+    return x, y, starts
+
+
+def _reference_c_steps(x, y, h, starts, n_steps):
+    """The C-steps written plainly: the h smallest squared residuals (ties: the first
+    rows), least squares by the normal equations, each start on its own."""
+    out = []
+    for b in starts:
+        subset = np.sort(np.argsort((y - x @ b) ** 2, kind="stable")[:h])
+        for _ in range(500 if n_steps is None else n_steps):
+            xs = x[subset]
+            b = np.linalg.solve(xs.T @ xs, xs.T @ y[subset])
+            new = np.sort(np.argsort((y - x @ b) ** 2, kind="stable")[:h])
+            done = np.array_equal(new, subset)
+            subset = new
+            if n_steps is None and done:
+                break
+        out.append((b, subset))
+    return np.array([b for b, _ in out]), np.array([s for _, s in out])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("ties", [False, True])
+@pytest.mark.parametrize("n_steps", [2, None])
+def test_compiled_c_steps_equal_a_plain_loop(seed, ties, n_steps):
+    """The compiled C-steps (a pivot guessed from the previous step, candidates that meet
+    an earlier candidate's subset finishing on its path) equal the plain loop."""
+    from robustid.offline.lts import c_steps
+
+    x, y, starts = _lts_problem(seed, ties)
+    h = 203
+    beta, obj, subset = c_steps(x, y, h, starts, n_steps=n_steps)
+    ref_beta, ref_subset = _reference_c_steps(x, y, h, starts, n_steps)
+    np.testing.assert_array_equal(subset, ref_subset)
+    np.testing.assert_allclose(beta, ref_beta, rtol=1e-9, atol=1e-9)
+    r2 = (y[None, :] - beta @ x.T) ** 2
+    np.testing.assert_allclose(obj, np.take_along_axis(r2, subset, axis=1).sum(axis=1))
+    if n_steps is None:  # the 60 starts end on few distinct subsets: paths were shared
+        assert len({tuple(s) for s in subset}) < len(starts) / 2

@@ -230,14 +230,27 @@ def subset_normal_fits(x, y, idx, rcond):
 
 
 @numba.njit(cache=True)
-def _select(a, n, k):
+def _select(a, n, k, guess):
     """The ``k``-th smallest of ``a[:n]`` (0-based; ``a`` reordered; no NaN).
 
     Quickselect with a median-of-three pivot and a branch-free Lomuto partition (the
     comparisons of residuals are unpredictable, a branch per element costs more than
-    the work); ``np.partition`` after too many rounds (many equal values).
+    the work); ``np.partition`` after too many rounds (many equal values). A ``guess``
+    >= 0 of the value (the previous C-step's) is the first pivot: one pass then leaves
+    only the few values between it and the answer to select from.
     """
     lo, hi = 0, n - 1
+    if guess >= 0.0:
+        store = 0
+        for i in range(n):
+            v = a[i]
+            a[i] = a[store]
+            a[store] = v
+            store += 1 if v < guess else 0
+        if store > k:
+            hi = store - 1
+        else:
+            lo = store
     rounds = 0
     while lo < hi:
         rounds += 1
@@ -269,10 +282,11 @@ def _select(a, n, k):
 
 
 @numba.njit(cache=True)
-def _trim(x, y, b, h, r2, buf, sel):
+def _trim(x, y, b, h, r2, buf, sel, guess):
     """Squared residuals of ``b`` into ``r2``; ``sel`` the rows of the ``h`` smallest in
     increasing order (ties at the ``h``-th value: the first rows); returns their sum in
-    row order. Branch-free loops (the comparisons are unpredictable)."""
+    row order and the ``h``-th smallest (``guess``: of :func:`_select`). Branch-free loops
+    (the comparisons are unpredictable)."""
     n, p = x.shape
     for i in range(n):
         acc = y[i]
@@ -280,16 +294,16 @@ def _trim(x, y, b, h, r2, buf, sel):
             acc -= x[i, j] * b[j]
         r2[i] = acc * acc
         buf[i] = r2[i]
-    t = _select(buf, n, h - 1)
+    t = _select(buf, n, h - 1, guess)
     c = 0
     obj = 0.0
     for i in range(n):
         v = r2[i]
-        take = v < t
+        take = v <= t
         sel[c] = i
         c += 1 if take else 0
         obj += v if take else 0.0
-    if c < h:  # the h-th value (and maybe others) equal to t: the first of them
+    if c != h:  # values equal to the h-th one beyond it: the first rows of them
         c = 0
         obj = 0.0
         ties = h
@@ -304,7 +318,21 @@ def _trim(x, y, b, h, r2, buf, sel):
                 sel[c] = i
                 c += 1
                 obj += v
-    return obj
+    return obj, t
+
+
+@numba.njit(cache=True)
+def _subset_hashes(sel, h):
+    """Two polynomial hashes (mod 2⁶⁴) of the sorted subset ``sel[:h]``."""
+    h1 = np.uint64(1469598103934665603)
+    h2 = np.uint64(7)
+    m1 = np.uint64(1099511628211)
+    m2 = np.uint64(6364136223846793005)
+    for t in range(h):
+        v = np.uint64(sel[t] + 1)
+        h1 = h1 * m1 + v
+        h2 = (h2 ^ v) * m2
+    return h1, h2
 
 
 @numba.njit(cache=True)
@@ -344,11 +372,39 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
     li = np.zeros((p, p))
     inv = np.empty((p, p))
     rhs = np.empty(p)
+    guess = -1.0  # the h-th smallest squared residual of the last step (none yet)
+    # to convergence: the subsets met by earlier candidates (two 64-bit hashes, the
+    # candidate, the step); a candidate that meets one follows that candidate's path
+    size = n_sub * (steps + 1) if n_steps < 0 else 1
+    seen1 = np.empty(size, np.uint64)
+    seen2 = np.empty(size, np.uint64)
+    seen_k = np.empty(size, np.int64)
+    seen_t = np.empty(size, np.int64)
+    n_seen = 0
+    n_steps_done = np.zeros(n_sub, np.int64)
+    converged = np.zeros(n_sub, np.bool_)
     for k in range(n_sub):
         for j in range(p):
             b[j] = beta0[k, j]
-        obj = _trim(x, y, b, h, r2, buf, sel)
-        for _ in range(steps):
+        obj, guess = _trim(x, y, b, h, r2, buf, sel, guess)
+        first_seen = n_seen
+        follow, rest = -1, 0
+        for step in range(steps + 1):
+            if n_steps < 0:
+                h1, h2 = _subset_hashes(sel, h)
+                for e in range(first_seen):  # earlier candidates' subsets
+                    j = seen_k[e]
+                    if (seen1[e] == h1 and seen2[e] == h2 and converged[j]
+                            and step + n_steps_done[j] - seen_t[e] <= steps):
+                        follow, rest = j, n_steps_done[j] - seen_t[e]
+                        break
+                if follow >= 0:
+                    break
+                seen1[n_seen], seen2[n_seen] = h1, h2
+                seen_k[n_seen], seen_t[n_seen] = k, step
+                n_seen += 1
+            if step == steps:
+                break
             gram[:] = 0.0
             rhs[:] = 0.0
             for t in range(h):
@@ -371,14 +427,25 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
                 for j in range(p):
                     acc += inv[i, j] * rhs[j]
                 b[i] = acc
-            obj = _trim(x, y, b, h, r2, buf, new)
+            obj, guess = _trim(x, y, b, h, r2, buf, new, guess)
             same = True
             for t in range(h):
                 if new[t] != sel[t]:
                     same = False
                 sel[t] = new[t]
+            n_steps_done[k] = step + 1
             if n_steps < 0 and same:
+                converged[k] = True
                 break
+        if follow >= 0:  # the rest of the path is candidate follow's
+            for j in range(p):
+                beta[k, j] = beta[follow, j]
+            objective[k] = objective[follow]
+            for t in range(h):
+                subset[k, t] = subset[follow, t]
+            converged[k] = True
+            n_steps_done[k] = step + rest
+            continue
         for j in range(p):
             beta[k, j] = b[j]
         objective[k] = obj
