@@ -37,6 +37,7 @@ from concurrent.futures import Executor
 import numpy as np
 
 from . import esr
+from ._blas import one_blas_thread
 from ._data import as_record, hold_inputs
 from ._parallel import map_ordered
 from ._scale import mad_scale
@@ -280,6 +281,7 @@ def _check_options(init, psi, refine, dt, R, Q):
     return init
 
 
+@one_blas_thread
 def identify(
     data=None,
     y=None,

@@ -74,6 +74,7 @@ import warnings
 
 import numpy as np
 
+from .._blas import one_blas_thread
 from ._problem import (
     _best_gain,
     _data,
@@ -113,6 +114,7 @@ class ConvergenceWarning(UserWarning):
 # the public function
 
 
+@one_blas_thread
 def refine(
     u,
     y,
