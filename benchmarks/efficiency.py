@@ -7,13 +7,17 @@ For every record it computes
   treated as missing and the true noise (``noise="state", R=0.02, Q=0.02``), started
   from the truth (``--start truth``) or from least-squares ARX on the clean rows
   (``--start ls``) — what no estimator that has to find the outliers itself can beat;
+* the **reference with the noise unknown**: the same, but the noise estimated as
+  identify does without ``R``/``Q`` (``noise="auto"``: BIC between a free innovations
+  gain and state noise ``Q ∝ R``, ``R`` estimated) — the limit of any estimator that
+  is not told the noise level (the ``gap, R unknown`` column);
 * :func:`robustid.identify` with the noise known (``R = Q = 0.02``: its refinement fits
   the Kalman filter of that noise), with the noise unknown (the refinement chooses the
   noise model by BIC), both on the deviation-form data (``offset=False``), and with every
   default (an offset estimated too: its ``a, b`` are scored);
 
 and prints the median log10 parameter error (:func:`robustid.metrics.parameter_error`
-over ``a, b``), the share of seeds <= -1.3 and the gap to the reference. Then the speed of
+over ``a, b``), the share of seeds <= -1.3 and the gaps to the two references. Then the speed of
 ``refine`` on 2000 samples (order 3, SISO, from identify's estimate and flags; compile time
 excluded) against one filterpy ``KalmanFilter`` predict/update pass with ``dim_x = 9``, as
 medians of interleaved repeats (wall and process-CPU time: the CPU time is the robust
@@ -37,7 +41,7 @@ import warnings
 import numpy as np
 from _timing import describe_setup, filterpy_pass
 
-from robustid import ConvergenceWarning, identify, metrics, refine
+from robustid import ConvergenceWarning, OutlierWarning, identify, metrics, refine
 from robustid.esr import Structure
 from robustid.simulation import simulate, thesis_plant
 
@@ -45,6 +49,7 @@ EPSILONS = (0.0, 0.15, 0.40)
 GOAL = -1.3
 NAMES = (
     "efficiency reference",
+    "reference, noise unknown",
     "identify, known noise",
     "identify, unknown noise",
     "identify, defaults",
@@ -73,11 +78,14 @@ def errors(eps: float, seed: int, samples: int, start: str) -> tuple[dict, int]:
             data.u, data.z, 3, theta_ref0, outliers=data.outliers, noise="state",
             R=0.02, Q=0.02, huber=None,
         )
+        ref_unknown = refine(
+            data.u, data.z, 3, theta_ref0, outliers=data.outliers, noise="auto", huber=None
+        )
         known = identify(data.u, data.z, 3, offset=False, R=0.02, Q=0.02, random_state=seed)
         unknown = identify(data.u, data.z, 3, offset=False, random_state=seed)
         default = identify(data.u, data.z, 3, random_state=seed)
         failures = sum(issubclass(w.category, ConvergenceWarning) for w in caught)
-    fits = (ref.params, known.theta, unknown.theta, default.theta[:6])
+    fits = (ref.params, ref_unknown.params, known.theta, unknown.theta, default.theta[:6])
     est = dict(zip(NAMES, fits, strict=True))
     return {k: metrics.parameter_error(v, truth) for k, v in est.items()}, failures
 
@@ -99,6 +107,8 @@ def _candidates(data, ident, theta0) -> dict:
 def timing(samples: int, repeats: int) -> None:
     print(f"\nSpeed: refine on {samples} samples, order 3, SISO, from identify's estimate and")
     print("flags (compile time excluded); medians of interleaved repeats, ms (wall / CPU)")
+    # at 40 % of outliers 40 % are flagged, rightly: the warning is not news here
+    warnings.simplefilter("ignore", OutlierWarning)
     for eps in (0.0, 0.15, 0.40):
         data = simulate(thesis_plant(), samples, epsilon=eps, magnitude=1000.0, rng=1)
         ident = identify(data.u, data.z, 3, offset=False, random_state=0)
@@ -202,14 +212,18 @@ def main() -> None:
             for k, v in err.items():
                 rows[k].append(v)
         ref_median = float(np.median(rows[NAMES[0]]))
+        ref_unknown = float(np.median(rows[NAMES[1]]))
         print(f"\nε = {eps:.0%}" + (f"  ({warned} ConvergenceWarnings)" if warned else ""))
-        print(f"  {'estimator':<24}{'median log10 err':>18}{'share <= -1.3':>15}{'gap':>8}")
+        print(
+            f"  {'estimator':<26}{'median log10 err':>17}{'share <= -1.3':>15}{'gap':>8}"
+            f"{'gap, R unknown':>16}"
+        )
         for k in NAMES:
             e = np.asarray(rows[k])
             med = float(np.median(e))
             print(
-                f"  {k:<24}{med:>18.3f}{np.mean(e <= GOAL):>15.0%}"
-                f"{med - ref_median:>8.3f}"
+                f"  {k:<26}{med:>17.3f}{np.mean(e <= GOAL):>15.0%}"
+                f"{med - ref_median:>8.3f}{med - ref_unknown:>16.3f}"
             )
     print(f"\n({time.perf_counter() - t0:.1f} s)")
     daisy()
