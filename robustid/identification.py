@@ -67,6 +67,8 @@ CLOSE_P0 = 10.0
 #: More flagged samples than this share triggers an :class:`OutlierWarning`.
 FLAGGED_WARNING = 0.2
 REFINE = ("ml", None)
+#: Longest delay tried by ``delay="auto"`` (one input).
+AUTO_MAX_DELAY = 10
 FOCUS = ("auto", "prediction", "simulation")
 
 
@@ -322,8 +324,10 @@ def identify(
         Input column(s) with a DataFrame, or the input itself (``identify(u=…, y=…)``).
     delay : int, sequence of int or "auto"
         Input delay ``nk >= 1`` per input (MATLAB's ``nk``; 1: the input acts after one
-        sample); ``"auto"`` estimates it first with :func:`~robustid.estimate_delay`
-        (MATLAB's ``delayest``: robust ARX fits of order 2, or ``order``, per delay).
+        sample); ``"auto"`` chooses it first: with one input the delay 1–10 that
+        :func:`~robustid.select_structure` ranks best (``criterion``) for ``order`` (for
+        order 2 when the order is chosen too, then the order for that delay), with several
+        inputs :func:`~robustid.estimate_delay` (robust ARX fits, input by input).
     offset : bool
         Estimate the operating point (``A(q) y = Σ B_j(q) u_j + c``); False for data
         already in deviation form.
@@ -412,15 +416,8 @@ def identify(
     else:
         rec = as_record(None, data if u is None else u, y)
     dt = dt if dt is not None else (rec.dt if rec.dt is not None else 1.0)
-    if delay == "auto":  # MATLAB's delayest, then the order for that delay
-        from .validation import estimate_delay
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # fallbacks of the trial fits
-            delay = estimate_delay(
-                rec.u, rec.y, order=2 if order in ("auto", None) else order, offset=offset,
-                random_state=0 if random_state is None else random_state,
-            )
+    if isinstance(delay, str) and delay == "auto":
+        delay = _auto_delay(rec, order, offset, criterion, random_state)
     if order == "auto":
         from .selection import select_structure
 
@@ -532,6 +529,27 @@ def identify(
     )
 
 
+def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
+    """``delay="auto"``: one input — the delay ``1 … AUTO_MAX_DELAY`` that
+    :func:`~robustid.select_structure` ranks best for ``order`` (2 when the order is
+    chosen too: the delay first, then the order for it); several inputs —
+    :func:`~robustid.estimate_delay`, input by input."""
+    n = 2 if order in ("auto", None) else order
+    seed = 0 if random_state is None else random_state
+    if rec.u.ndim == 1 or rec.u.shape[1] == 1:
+        from .selection import select_structure
+
+        return select_structure(
+            rec.u, rec.y, orders=[n], delays=range(1, AUTO_MAX_DELAY + 1),
+            criterion=criterion, offset=offset, random_state=seed,
+        ).delay
+    from .validation import estimate_delay
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # fallbacks of the trial fits
+        return estimate_delay(rec.u, rec.y, order=n, offset=offset, random_state=seed)
+
+
 def _warn_flagged(flagged, missing, offset: bool) -> None:
     present = int(np.sum(~missing))
     share = flagged.sum() / max(present, 1)
@@ -543,7 +561,7 @@ def _warn_flagged(flagged, missing, offset: bool) -> None:
             f"{100 * share:.0f} % of the samples were flagged as outliers; a model should "
             f"need far fewer. Likely causes: {causes}.",
             OutlierWarning,
-            stacklevel=3,
+            stacklevel=4,  # _warn_flagged, identify, its BLAS-thread wrapper: the caller
         )
 
 

@@ -121,8 +121,9 @@ def test_garbage_in_shows_as_a_low_fit_and_many_flags_warn():
         assert result.compare(uu[1000:], yy[1000:]).fit < 50.0
     z = y.copy()
     z[np.random.default_rng(1).random(1500) < 0.3] += 1e3
-    with pytest.warns(OutlierWarning, match="flagged"):
+    with pytest.warns(OutlierWarning, match="flagged") as caught:
         identify(u, z, 2, random_state=0)
+    assert caught[0].filename == __file__  # the warning points at the caller's line
 
 
 def test_statistics_cover_the_truth_and_summary_reads():

@@ -362,8 +362,9 @@ def test_bad_input_names_the_argument():
 def test_non_convergence_keeps_theta0_with_a_warning():
     st, u, y = _record(8, N=400, kind="oe")
     start = np.concatenate([A2, B2]) + 0.1
-    with pytest.warns(ConvergenceWarning, match="theta0 is kept"):
+    with pytest.warns(ConvergenceWarning, match="theta0 is kept") as caught:
         fit = refine(u, y, st, start, maxiter=1)
+    assert caught[0].filename == __file__  # the warning points at the caller's line
     assert not fit.converged
     np.testing.assert_array_equal(fit.params, start)
     assert np.all(np.isfinite(fit.params))

@@ -292,7 +292,7 @@ def refine(
     if not converged:
         warnings.warn(
             f"refine did not converge ({message}); theta0 is kept", ConvergenceWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
     result.update(
         structure=st, names=st.names(), noise=noise, huber=huber, converged=bool(converged),
@@ -323,7 +323,7 @@ def _auto(u, y, st, theta0, *, outliers, Q, R, K0, **options) -> MLResult:
     best = min(usable.values(), key=lambda f: f.bic)
     for form, w in caught_all:
         if fits[form] is best or not best.converged:
-            warnings.warn(str(w.message), w.category, stacklevel=3)
+            warnings.warn(str(w.message), w.category, stacklevel=4)
     best.candidates = {k: f.bic for k, f in fits.items()}
     return best
 

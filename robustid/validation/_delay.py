@@ -94,6 +94,12 @@ def estimate_delay(
     -------
     int, or tuple of m ints with several inputs (and the loss with ``return_loss``)
 
+    See Also
+    --------
+    robustid.select_structure : The likelihood-based choice of order and delay, slower
+        but sharper where ARX fits are blunt (a staircase input, output-error noise);
+        ``identify(delay="auto")`` uses it for one input.
+
     Examples
     --------
     >>> import numpy as np
