@@ -9,7 +9,7 @@ import math
 from itertools import combinations
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from ._kernels import concentrate, independent_subsets, subset_normal_fits
 from ._results import OUTLIER_CUTOFF, RegressionData, RobustRegressionResults, reweighted_fit
@@ -166,8 +166,9 @@ def ltscnp2_rew(p: int, intercept: bool, n: int, alpha: float) -> float:
 
 def _consistency(h: int | float, n: int) -> float:
     """``1 / sqrt(1 - 2n / (h / q) phi(q))``, ``q = qnorm((h + n) / 2n)`` (= sqrt(.MCDcons))."""
-    q = stats.norm.ppf((h + n) / (2.0 * n))
-    return 1.0 / math.sqrt(1.0 - 2.0 * n / (h / q) * stats.norm.pdf(q))
+    q = float(special.ndtri((h + n) / (2.0 * n)))  # the normal quantile, as stats.norm.ppf
+    pdf = math.exp(-0.5 * q * q) / math.sqrt(2.0 * math.pi)
+    return 1.0 / math.sqrt(1.0 - 2.0 * n / (h / q) * pdf)
 
 
 def _subset_fits(x: np.ndarray, y: np.ndarray, idx: np.ndarray):
