@@ -25,6 +25,7 @@ import warnings
 import numpy as np
 
 from . import esr
+from ._blas import one_blas_thread
 from ._data import hold_inputs
 
 __all__ = ["StructureSelection", "select_structure"]
@@ -96,23 +97,68 @@ def _candidates(values, name: str) -> list[int]:
     return out
 
 
-def _ls_start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
-    """Least-squares ARX parameters (public order) on the rows of unflagged samples."""
+#: Instrumental-variable iterations of a candidate's start (:func:`_start`).
+IV_STEPS = 2
+
+
+def _start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
+    """Start of a candidate's refinement (public order): least-squares ARX on the rows of
+    unflagged samples, then ``IV_STEPS`` instrumental-variable steps whose instruments are
+    the regressors with the output replaced by the previous model's free-run simulation
+    (the auxiliary-model IV, Ljung 1999 § 15.3). Least squares is biased when the noise
+    is not white equation error, and a refinement started there may end in a local
+    optimum; the IV estimate is consistent for any noise uncorrelated with the input.
+    An IV step whose simulation diverges or whose system is singular is not taken."""
     from .offline import arx_regressors
+    from .validation import simulate
 
     n = structure.order
-    phi, target, _ = arx_regressors(
+    y = np.where(flags, np.nan, y)
+    phi, target, rows = arx_regressors(
         u, y, n, delay=structure.delay, intercept=structure.offset, mask=flags
     )
     if phi.shape[0] <= phi.shape[1]:
         return None
     params = np.linalg.lstsq(phi, target, rcond=None)[0]
+    theta = _public(structure, params)
+    bound = 1e3 * (np.nanmax(np.abs(y)) + 1.0)
+    u_held = hold_inputs(u.reshape(u.shape[0], -1))
+
+    def simulation(theta):
+        with np.errstate(all="ignore"):
+            x = simulate(structure, theta, u_held)
+        return x if np.all(np.abs(x) < bound) else None
+
+    x_sim = simulation(theta)
+    for _ in range(IV_STEPS):
+        if x_sim is None:
+            break
+        Z, _, z_rows = arx_regressors(
+            u, np.where(flags, np.nan, x_sim), n, delay=structure.delay,
+            intercept=structure.offset, mask=flags,
+        )
+        if not np.array_equal(rows, z_rows):
+            break
+        try:
+            step = _public(structure, np.linalg.solve(Z.T @ phi, Z.T @ target))
+        except np.linalg.LinAlgError:
+            break
+        x_sim = simulation(step)
+        if x_sim is not None:
+            theta = step
+    return theta
+
+
+def _public(structure: esr.Structure, params: np.ndarray) -> np.ndarray:
+    """ARX coefficients ``[-a, b_1, …, b_m, (c)]`` in the public order."""
+    n = structure.order
     a = -params[:n]
     b = params[n : n * (1 + structure.dim_u)].reshape(structure.dim_u, n)
     c = params[-1] if structure.offset else 0.0
     return structure.public(structure.theta_esr(a, b, c))
 
 
+@one_blas_thread
 def select_structure(
     u,
     y,
@@ -216,22 +262,12 @@ def select_structure(
         if criterion == "validation":
             row["fit"] = _holdout_fit(structure, u, y, flags, fit_size, refine)
         else:
-            start = _ls_start(structure, u, np.where(flags, np.nan, y), flags)
-            if start is None:
+            start = _start(structure, u, y, flags)
+            fit = None if start is None else _criteria(structure, u, y, start, flags, common,
+                                                       refine)
+            if fit is None:
                 continue
-            with _quiet():
-                ml = refine(u, y, structure, start, outliers=flags)
-            nu = np.asarray(ml.innovations)[common]
-            nu = nu[np.isfinite(nu)]
-            var = float(np.mean(nu**2))
-            loglike = -0.5 * nu.size * (math.log(2.0 * math.pi * var) + 1.0)
-            p = int(ml.n_params)
-            row.update(
-                n_params=p,
-                loglike=loglike,
-                aic=-2.0 * loglike + 2.0 * p,
-                bic=-2.0 * loglike + p * math.log(nu.size),
-            )
+            row.update(fit)
         rows.append(row)
     if not rows:
         raise ValueError("no candidate structure could be fitted to these data")
@@ -249,6 +285,26 @@ def select_structure(
     delay = int(best["delay"]) if m == 1 else tuple(int(d) for d in best["delay"])
     return StructureSelection(table, int(best["order"]), delay, criterion, flags,
                               int(common.sum()))
+
+
+def _criteria(structure, u, y, start, flags, common, refine) -> dict | None:
+    """The candidate's ``n_params``, ``loglike``, ``aic`` and ``bic``: of its
+    maximum-likelihood fit (innovations form), the likelihood on the common samples only
+    (None if no common sample has a finite innovation)."""
+    with _quiet():
+        ml = refine(u, y, structure, start, outliers=flags)
+    nu = np.asarray(ml.innovations)[common]
+    nu = nu[np.isfinite(nu)]
+    if not nu.size:
+        return None
+    loglike = -0.5 * nu.size * (math.log(2.0 * math.pi * float(np.mean(nu**2))) + 1.0)
+    p = int(ml.n_params)
+    return dict(
+        n_params=p,
+        loglike=loglike,
+        aic=-2.0 * loglike + 2.0 * p,
+        bic=-2.0 * loglike + p * math.log(nu.size),
+    )
 
 
 @contextlib.contextmanager
@@ -286,7 +342,7 @@ def _holdout_fit(structure, u, y, flags, fit_size, refine) -> float:
     from . import validation
 
     y_est = np.where(flags, np.nan, y)
-    start = _ls_start(structure, u[:fit_size], y_est[:fit_size], flags[:fit_size])
+    start = _start(structure, u[:fit_size], y[:fit_size], flags[:fit_size])
     if start is None:
         return -math.inf
     with _quiet():

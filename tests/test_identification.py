@@ -340,6 +340,29 @@ def test_select_structure_ignores_outliers():
     assert picks == [(2, 2), (2, 2)]
 
 
+def test_candidate_start_is_consistent_on_output_error_data():
+    """select_structure starts each candidate from an instrumental-variable ARX fit: on
+    output-error data (white noise added to the output) least squares is biased, the IV
+    estimate is not, so the refinement does not start far from the optimum."""
+    from robustid.offline import arx_regressors
+    from robustid.selection import _start
+    from robustid.validation import simulate
+
+    rng = np.random.default_rng(4)
+    st = esr.Structure(2, delay=1, offset=True)
+    theta = np.array([-1.5, 0.7, 1.0, 0.5, 0.2])
+    u = rng.normal(size=3000)
+    x = simulate(st, theta, u)
+    y = x + 0.5 * x.std() * rng.normal(size=u.size)  # 6 dB: LS-ARX badly biased
+    flags = np.zeros(u.size, bool)
+    iv = _start(st, u, y, flags)
+    phi, target, _ = arx_regressors(u, y, 2, delay=1, intercept=True)
+    ls = np.linalg.lstsq(phi, target, rcond=None)[0]
+    ls_a = -ls[:2]
+    assert np.abs(iv[:2] - theta[:2]).max() < 0.05
+    assert np.abs(ls_a - theta[:2]).max() > 0.2
+
+
 def test_structure_auto_and_its_errors():
     u, y = _general_plant(600, 33, [-0.6], [1.0], 3, c=1.0)
     result = identify(u, y, "auto", delay="auto", random_state=0)
