@@ -244,3 +244,42 @@ def test_identity_psi_equals_the_non_robust_filter_for_miso_delays_and_offset(ol
             _quiet(filt.predict, u[k])
     np.testing.assert_array_equal(g.x, h.x)
     np.testing.assert_array_equal(g.P, h.P)
+
+
+def test_blas_thread_limit_is_restored_and_never_leaks():
+    """identify / refine / select_structure run with one BLAS thread (robustid._blas):
+    nested calls keep it until the outermost returns, calls from other threads leave
+    the setting alone, and afterwards the caller's setting is back."""
+    import threading
+    import time
+
+    from threadpoolctl import threadpool_info
+
+    from robustid._blas import one_blas_thread
+
+    def threads():
+        return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+    before = threads()
+    seen = {}
+
+    @one_blas_thread
+    def inner():
+        seen["inner"] = threads()
+
+    @one_blas_thread
+    def outer(pause=0.0):
+        inner()
+        time.sleep(pause)
+        seen.setdefault("outer", threads())
+
+    outer()
+    assert set(seen["inner"]) == {1} and set(seen["outer"]) == {1}
+    assert threads() == before
+    workers = [threading.Thread(target=outer, args=(p,)) for p in (0.1, 0.3)]
+    for w in workers:
+        w.start()
+        time.sleep(0.02)
+    for w in workers:
+        w.join()
+    assert threads() == before
