@@ -395,3 +395,19 @@ def test_wild_start_with_flagged_samples_keeps_theta0(seed):
         fit = refine(u, y, st, start, outliers=bad)
     assert not fit.converged
     np.testing.assert_array_equal(fit.params, start)
+
+
+def test_random_wild_starts_never_escape_refine():
+    """Fuzz: starts of 10⁴ times a random vector (their predictor variances can cancel to
+    0 exactly) end in a fit or in the ConvergenceWarning, never in an exception."""
+    st = Structure(4, 1, [5], True)
+    rng = np.random.default_rng(59)
+    u = rng.normal(size=600)
+    y = 5.0 + np.convolve(u, [0.0, 1.0, 0.5])[:600] + 0.1 * rng.normal(size=600)
+    bad = rng.random(600) < 0.1
+    y[bad] += 1000.0
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        for _ in range(60):
+            fit = refine(u, y, st, 1e4 * rng.normal(size=st.n_theta), outliers=bad)
+            assert np.all(np.isfinite(fit.params))

@@ -85,7 +85,8 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
     Returns
     -------
     int
-        0 ok, 1 the predictor diverged (non-finite or ``|x̂| > 1e150``).
+        0 ok, 1 the predictor diverged (non-finite or ``|x̂| > 1e150``, or a variance
+        ``s_k <= 0``).
     """
     N = y.shape[0]
     nt = theta.shape[0]
@@ -128,6 +129,8 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
         if ok:
             v = y[k] - x[n - 1]
             sk = p[n - 1, n - 1] + R
+            if not sk > 0.0:  # a wild θ can cancel the variance: a diverged predictor
+                return 1
             nu[c] = v
             s[c] = sk
             if jac:

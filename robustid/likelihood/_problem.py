@@ -223,7 +223,8 @@ class _Problem:
             J = dnu * (rg / sq)[:, None]
             J -= ds * (0.5 * e * inv_s)[:, None]
             J += (0.5 * e)[:, None] * dlog[None, :]
-            out = (True, e, J, nu, s)
+            if np.all(np.isfinite(J)):
+                out = (True, e, J, nu, s)
         if len(cache) >= 2:
             cache.pop(next(iter(cache)))
         cache[key] = out
