@@ -108,6 +108,10 @@ def test_large_n_nested_search_and_refine():
     refined = res.refine()
     assert refined.method == "lts+M"
     assert np.max(np.abs(refined.params - beta)) < 0.03
+    # the adaptive search (the start's) needs far fewer starts at 40 % outliers here, and
+    # finds the same fit: with w = 0.6, p = 4, 0.999 needs N = 50 per subsample
+    fast = LTS(y, x).fit(n_starts=500, random_state=0, confidence=0.999)
+    np.testing.assert_allclose(fast.params, res.params, atol=1e-8)
 
 
 def test_lms_objective_and_scale_definitions(stack):
@@ -155,6 +159,13 @@ def test_regression_validation(stack):
         LTS(y, np.column_stack([x, x[:, 1]]))
     with pytest.raises(ValueError, match="n_starts"):
         LTS(y, x).fit(n_starts=0)
+    for bad in ("0.9", True, 1.0, np.nan):
+        with pytest.raises(ValueError, match="confidence must be None or a number"):
+            LTS(y, x).fit(confidence=bad)
+    with pytest.raises(ValueError, match="max_iter must be an integer >= 0"):
+        LTS(y, x).fit(max_iter=-1)
+    full = LTS(y, x, h=y.size).fit(random_state=0, max_iter=10**11)  # nothing trimmed
+    np.testing.assert_allclose(full.raw_params, np.linalg.lstsq(x, y, rcond=None)[0])
     with pytest.raises(ValueError, match="method must be one of"):
         fit_robust(y, x, "ols")
 

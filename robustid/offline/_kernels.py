@@ -236,8 +236,9 @@ def _select(a, n, k, guess):
     Quickselect with a median-of-three pivot and a branch-free Lomuto partition (the
     comparisons of residuals are unpredictable, a branch per element costs more than
     the work); ``np.partition`` after too many rounds (many equal values). A ``guess``
-    >= 0 of the value (the previous C-step's) is the first pivot: one pass then leaves
-    only the few values between it and the answer to select from.
+    >= 0 of the value (the previous C-step's) is the first pivot: one pass splits the
+    values at it, and the search goes on in the side that holds the answer (small when
+    the guess is just above the answer, as it is late in the C-steps).
     """
     lo, hi = 0, n - 1
     if guess >= 0.0:
@@ -321,6 +322,10 @@ def _trim(x, y, b, h, r2, buf, sel, guess):
     return obj, t
 
 
+#: Subsets :func:`concentrate` remembers when iterating to convergence.
+SEEN_CAP = 100_000
+
+
 @numba.njit(cache=True)
 def _subset_hashes(sel, h):
     """Two polynomial hashes (mod 2⁶⁴) of the sorted subset ``sel[:h]``."""
@@ -344,6 +349,10 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
     summed in row order; ``n_steps >= 0`` steps, or (``n_steps < 0``) until the subset
     repeats, at most ``max_iter`` steps. A candidate stops where the subset repeats: its
     later steps would refit the same rows, so the result equals iterating all together.
+    To convergence, a candidate whose subset is one an earlier candidate met on its way
+    to convergence (within the step budget) finishes on that candidate's path: it
+    would repeat its steps (the subsets are compared by two 64-bit hashes; the first
+    ``SEEN_CAP`` subsets met are remembered).
 
     Returns
     -------
@@ -375,7 +384,7 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
     guess = -1.0  # the h-th smallest squared residual of the last step (none yet)
     # to convergence: the subsets met by earlier candidates (two 64-bit hashes, the
     # candidate, the step); a candidate that meets one follows that candidate's path
-    size = n_sub * (steps + 1) if n_steps < 0 else 1
+    size = min(n_sub * (steps + 1), SEEN_CAP) if n_steps < 0 else 1
     seen1 = np.empty(size, np.uint64)
     seen2 = np.empty(size, np.uint64)
     seen_k = np.empty(size, np.int64)
@@ -400,9 +409,10 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
                         break
                 if follow >= 0:
                     break
-                seen1[n_seen], seen2[n_seen] = h1, h2
-                seen_k[n_seen], seen_t[n_seen] = k, step
-                n_seen += 1
+                if n_seen < size:  # beyond the cap: not recorded, only less shared
+                    seen1[n_seen], seen2[n_seen] = h1, h2
+                    seen_k[n_seen], seen_t[n_seen] = k, step
+                    n_seen += 1
             if step == steps:
                 break
             gram[:] = 0.0

@@ -165,7 +165,10 @@ def ltscnp2_rew(p: int, intercept: bool, n: int, alpha: float) -> float:
 
 
 def _consistency(h: int | float, n: int) -> float:
-    """``1 / sqrt(1 - 2n / (h / q) phi(q))``, ``q = qnorm((h + n) / 2n)`` (= sqrt(.MCDcons))."""
+    """``1 / sqrt(1 - 2n / (h / q) phi(q))``, ``q = qnorm((h + n) / 2n)`` (= sqrt(.MCDcons));
+    1 for ``h >= n`` (nothing trimmed)."""
+    if h >= n:
+        return 1.0
     q = float(special.ndtri((h + n) / (2.0 * n)))  # the normal quantile, as stats.norm.ppf
     pdf = math.exp(-0.5 * q * q) / math.sqrt(2.0 * math.pi)
     return 1.0 / math.sqrt(1.0 - 2.0 * n / (h / q) * pdf)
@@ -480,7 +483,8 @@ class LTS:
             once, with this probability, one of them was an elemental subset free of
             outliers: RANSAC's adaptive bound ``N >= log(1 − confidence) / log(1 − wᵖ)``
             with ``w`` the inlier share of the best fit so far (Hartley & Zisserman
-            2004, § 4.7.1). None (default): all ``n_starts``, as robustbase.
+            2004, § 4.7.1). None (default): all ``n_starts``, as robustbase. An
+            exhaustive search uses every subset regardless.
 
         Returns
         -------
@@ -495,8 +499,14 @@ class LTS:
             raise TypeError(f"n_starts must be a positive integer, got {n_starts!r}")
         if n_starts < 1:
             raise ValueError(f"n_starts must be >= 1, got {n_starts}")
-        if confidence is not None and not 0.0 < confidence < 1.0:
-            raise ValueError(f"confidence must be None or in (0, 1), got {confidence!r}")
+        if confidence is not None and (
+            isinstance(confidence, bool)
+            or not isinstance(confidence, int | float | np.integer | np.floating)
+            or not 0.0 < confidence < 1.0
+        ):
+            raise ValueError(f"confidence must be None or a number in (0, 1), got {confidence!r}")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 0:
+            raise ValueError(f"max_iter must be an integer >= 0, got {max_iter!r}")
         rng = np.random.default_rng(random_state)
         d, h = self.data, self.h
         n, p = d.nobs, d.k_exog
