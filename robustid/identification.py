@@ -416,6 +416,10 @@ def identify(
     else:
         rec = as_record(None, data if u is None else u, y)
     dt = dt if dt is not None else (rec.dt if rec.dt is not None else 1.0)
+    if order is None:
+        raise TypeError("identify() needs the model order (an int or 'auto')")
+    if order != "auto":
+        order = check_order(order)
     if isinstance(delay, str) and delay == "auto":
         delay = _auto_delay(rec, order, offset, criterion, random_state)
     if order == "auto":
@@ -425,9 +429,7 @@ def identify(
             rec.u, rec.y, orders=range(1, 9), delays=[delay], criterion=criterion,
             offset=offset, random_state=random_state,
         ).order
-    if order is None:
-        raise TypeError("identify() needs the model order (an int or 'auto')")
-    n = check_order(order)
+    n = order
     structure = esr.Structure(n, 1 if rec.u.ndim == 1 else rec.u.shape[1], delay, offset)
     uu = structure.inputs(rec.u)
     yy = rec.y
@@ -534,7 +536,7 @@ def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
     :func:`~robustid.select_structure` ranks best for ``order`` (2 when the order is
     chosen too: the delay first, then the order for it); several inputs —
     :func:`~robustid.estimate_delay`, input by input."""
-    n = 2 if order in ("auto", None) else order
+    n = 2 if order == "auto" else order
     seed = 0 if random_state is None else random_state
     if rec.u.ndim == 1 or rec.u.shape[1] == 1:
         from .selection import select_structure

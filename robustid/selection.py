@@ -133,8 +133,8 @@ def _start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
     for _ in range(IV_STEPS):
         if x_sim is None:
             break
-        Z, _, z_rows = arx_regressors(
-            u, np.where(flags, np.nan, x_sim), n, delay=structure.delay,
+        Z, _, z_rows = arx_regressors(  # the rows of phi: missing where y is
+            u, np.where(np.isnan(y), np.nan, x_sim), n, delay=structure.delay,
             intercept=structure.offset, mask=flags,
         )
         if not np.array_equal(rows, z_rows):

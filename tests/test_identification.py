@@ -361,6 +361,8 @@ def test_candidate_start_is_consistent_on_output_error_data():
     ls_a = -ls[:2]
     assert np.abs(iv[:2] - theta[:2]).max() < 0.05
     assert np.abs(ls_a - theta[:2]).max() > 0.2
+    y[[100, 2000]] = np.nan  # missing outputs (not flagged) keep the IV steps
+    assert np.abs(_start(st, u, y, flags)[:2] - theta[:2]).max() < 0.05
 
 
 def test_structure_auto_and_its_errors():
