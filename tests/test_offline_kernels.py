@@ -103,3 +103,21 @@ def test_compiled_c_steps_equal_a_plain_loop(seed, ties, n_steps):
     np.testing.assert_allclose(obj, np.take_along_axis(r2, subset, axis=1).sum(axis=1))
     if n_steps is None:  # the 60 starts end on few distinct subsets: paths were shared
         assert len({tuple(s) for s in subset}) < len(starts) / 2
+
+
+def test_selection_equals_numpy_partition_with_guesses_and_many_ties():
+    """The C-steps' selection (a guessed first pivot; the three-way fallback once many
+    equal values stall the Lomuto partition) returns numpy's k-th smallest value."""
+    from robustid.offline._kernels import _select
+
+    rng = np.random.default_rng(0)
+    for trial in range(600):
+        n = int(rng.integers(1, 400))
+        a = rng.normal(size=n)
+        if trial % 3 == 1:
+            a = np.round(a * 2.0)  # a few distinct values
+        if trial % 3 == 2:
+            a[:] = 3.0  # all equal: the fallback
+        k = int(rng.integers(0, n))
+        guess = float(rng.choice([-1.0, 0.0, abs(rng.normal()), 3.0, np.inf]))
+        assert _select(a.copy(), n, k, guess) == np.partition(a, k)[k]

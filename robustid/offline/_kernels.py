@@ -235,7 +235,7 @@ def _select(a, n, k, guess):
 
     Quickselect with a median-of-three pivot and a branch-free Lomuto partition (the
     comparisons of residuals are unpredictable, a branch per element costs more than
-    the work); ``np.partition`` after too many rounds (many equal values). A ``guess``
+    the work); :func:`_select_three_way` after too many rounds (many equal values). A ``guess``
     >= 0 of the value (the previous C-step's) is the first pivot: one pass splits the
     values at it, and the search goes on in the side that holds the answer (small when
     the guess is just above the answer, as it is late in the C-steps).
@@ -255,8 +255,8 @@ def _select(a, n, k, guess):
     rounds = 0
     while lo < hi:
         rounds += 1
-        if rounds > 64:
-            return np.partition(a[lo : hi + 1], k - lo)[k - lo]
+        if rounds > 64:  # many equal values: Lomuto peels them off one by one
+            return _select_three_way(a, lo, hi, k)
         mid = (lo + hi) // 2
         if a[mid] < a[lo]:
             a[mid], a[lo] = a[lo], a[mid]
@@ -279,6 +279,35 @@ def _select(a, n, k, guess):
             hi = store - 1
         else:
             lo = store + 1
+    return a[k]
+
+
+@numba.njit(cache=True)
+def _select_three_way(a, lo, hi, k):
+    """The ``k``-th smallest of ``a[lo:hi + 1]``: quickselect with a three-way partition
+    (``<``, ``==``, ``>`` the pivot), linear however many values are equal."""
+    while lo < hi:
+        pivot = a[(lo + hi) // 2]
+        lt, i, gt = lo, lo, hi
+        while i <= gt:
+            v = a[i]
+            if v < pivot:
+                a[i] = a[lt]
+                a[lt] = v
+                lt += 1
+                i += 1
+            elif v > pivot:
+                a[i] = a[gt]
+                a[gt] = v
+                gt -= 1
+            else:
+                i += 1
+        if k < lt:
+            hi = lt - 1
+        elif k > gt:
+            lo = gt + 1
+        else:
+            return pivot
     return a[k]
 
 
