@@ -4,9 +4,9 @@ Run ``python benchmarks/bench_identify.py [--repeats 15] [--seeds 1000]``.  Ever
 is measured in this run:
 
 (a) ``identify(u, z, 3)`` on 2000 samples of the thesis plant (15 % one-sided outliers of
-    1000, robust start included) against one filterpy ``KalmanFilter`` pass over the same
-    2000 samples (``dim_x = 9``, ``dim_z = 1``, predict + update), CPU-time and wall-time
-    medians of interleaved rounds and their ratios (target < 1);
+    1000, then clean; robust start included) against one filterpy ``KalmanFilter`` pass
+    over the same 2000 samples (``dim_x = 9``, ``dim_z = 1``, predict + update),
+    CPU-time and wall-time medians of interleaved rounds and their ratios (target < 1);
 (b) ``identify_many`` over S seeds × 2000 samples with the default executor (a process
     pool over all cores, start-up included) and serially (target: S = 1000 in <= 20 s on
     2 cores);
@@ -55,26 +55,28 @@ EPSILON, MAGNITUDE = 0.15, 1000.0
 
 
 def single(repeats: int) -> None:
-    """(a) identify() against a filterpy pass over the same samples."""
-    data = simulate(thesis_plant(), N, epsilon=EPSILON, magnitude=MAGNITUDE, rng=1)
-    identify(data.u, data.z, 3, random_state=0)  # compile / load the kernels
-    cpu, wall = median_cpu_wall(
-        {
-            "identify": lambda: identify(data.u, data.z, 3, random_state=0),
-            "filterpy": lambda: filterpy_pass(data.z),
-        },
-        repeats,
-    )
-    print(f"{'':42s} {'CPU':>8s} {'wall':>8s}")
-    for label, key in (
-        ("identify(u, z, 3), robust start included", "identify"),
-        ("filterpy KalmanFilter pass (dim_x = 9)", "filterpy"),
-    ):
-        print(f"{label:42s} {1e3 * cpu[key]:5.1f} ms {1e3 * wall[key]:5.1f} ms")
-    print(
-        f"{'ratio identify / filterpy pass':42s} {cpu['identify'] / cpu['filterpy']:8.2f} "
-        f"{wall['identify'] / wall['filterpy']:8.2f}"
-    )
+    """(a) identify() against a filterpy pass over the same samples, at 15 % one-sided
+    outliers (the headline) and on clean data."""
+    for eps in (EPSILON, 0.0):
+        data = simulate(thesis_plant(), N, epsilon=eps, magnitude=MAGNITUDE, rng=1)
+        identify(data.u, data.z, 3, random_state=0)  # compile / load the kernels
+        cpu, wall = median_cpu_wall(
+            {
+                "identify": lambda data=data: identify(data.u, data.z, 3, random_state=0),
+                "filterpy": lambda data=data: filterpy_pass(data.z),
+            },
+            repeats,
+        )
+        print(f"{f'{eps:.0%} outliers':42s} {'CPU':>8s} {'wall':>8s}")
+        for label, key in (
+            ("identify(u, z, 3), robust start included", "identify"),
+            ("filterpy KalmanFilter pass (dim_x = 9)", "filterpy"),
+        ):
+            print(f"{label:42s} {1e3 * cpu[key]:5.1f} ms {1e3 * wall[key]:5.1f} ms")
+        print(
+            f"{'ratio identify / filterpy pass':42s} {cpu['identify'] / cpu['filterpy']:8.2f} "
+            f"{wall['identify'] / wall['filterpy']:8.2f}"
+        )
 
 
 def many(seeds: int) -> None:
