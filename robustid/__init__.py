@@ -25,7 +25,7 @@ _LAZY = {
     "screen_outliers": "offline",
     "initial_guess": "offline",
     "identify": "identification",
-    "identify_many": "identification",
+    "identify_many": "streams",
     "Identification": "identification",
     "OutlierWarning": "identification",
     "Model": "results",
