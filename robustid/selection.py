@@ -333,7 +333,12 @@ def _common_flags(u, y, order, delay, offset, random_state, refine, initial_gues
         flags = guess.outliers & ~missing
         held = hold_inputs(u2)
         ml = refine(u, y, structure, guess.theta, outliers=flags, noise="innovations")
-        flags = screen(structure, ml.params, held, y, prior=flags) & ~missing
+        # a sample that the gross pre-screen and the start's cleaner both call an outlier
+        # stays flagged: the moderate model may be mis-structured for the record (its
+        # delay is the shortest candidate), and its one-step predictions can then let an
+        # absurd value through, which would dominate every candidate's likelihood
+        kept = guess.gross_outliers & guess.outliers
+        flags = (screen(structure, ml.params, held, y, prior=flags) | kept) & ~missing
     return flags, missing
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import robustid
 from robustid import (
     Identification,
     OutlierWarning,
@@ -363,6 +364,39 @@ def test_candidate_start_is_consistent_on_output_error_data():
     assert np.abs(ls_a - theta[:2]).max() > 0.2
     y[[100, 2000]] = np.nan  # missing outputs (not flagged) keep the IV steps
     assert np.abs(_start(st, u, y, flags)[:2] - theta[:2]).max() < 0.05
+
+
+def _structure_benchmark():
+    """benchmarks/structure.py as a module (its random plants and records)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "structure.py"
+    spec = importlib.util.spec_from_file_location("structure_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize(("order", "delay", "seed"), [(4, 4, 11), (4, 3, 13)])
+def test_common_flags_keep_the_absurd_values_the_start_flagged(order, delay, seed):
+    """The flags shared by all candidates come from a moderate model with the shortest
+    delay; on these records of the structure benchmark its one-step predictions let two
+    or three outliers of 1000 through (they then ruled every candidate's likelihood: the
+    chosen structures were (2, 5) and (4, 5)). Samples that the gross pre-screen and the
+    start both flag stay flagged."""
+    from robustid.offline.screen import model_screen
+    from robustid.offline.start import initial_guess
+    from robustid.selection import _common_flags
+
+    bench = _structure_benchmark()
+    u, z = bench.record(order, delay, seed, 1000, 0.1)
+    _, clean = bench.record(order, delay, seed, 1000, 0.0)
+    outliers = np.abs(z - clean) > 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        flags, _ = _common_flags(u, z, 4, 1, True, seed, robustid.refine, initial_guess,
+                                 model_screen)
+    assert not np.any(outliers & ~flags)
 
 
 def test_structure_auto_and_its_errors():
