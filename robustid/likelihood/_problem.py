@@ -207,8 +207,9 @@ class _Problem:
         if hit is not None and (hit[2] is not None or not jac or not hit[0]):
             return hit[:3]
         ok, nu, s, dnu, ds = self.run(phi, jac)
-        # a wild trial point can overflow the predictor or its variance
-        ok = ok and bool(np.all(np.isfinite(nu)) and np.all(s > 0.0) and np.all(np.isfinite(s)))
+        # a wild trial point can overflow the predictor or its variance (the kernel stops
+        # at s_k <= 0)
+        ok = ok and bool(np.all(np.isfinite(nu)) and np.all(np.isfinite(s)))
         out = (False, None, None, None, None)
         if ok:
             sq = np.sqrt(s)
@@ -262,7 +263,7 @@ def _fit_x0(problem: _Problem, phi: np.ndarray) -> np.ndarray:
     """The initial state by least squares (the residuals are affine in ``x̂[0]``)."""
     nx = problem.nt + problem.nk
     ok, nu, s, dnu, _ = problem.run(phi, True, x0_only=True)
-    if not ok or not np.all(s > 0.0):
+    if not ok:
         return phi
     w = 1.0 / np.sqrt(s)
     Z = dnu[:, nx:] * w[:, None]

@@ -321,6 +321,7 @@ def _stepped_starts(x, y, h: int, n_starts: int, rng, exhaustive: bool, confiden
             return starts, np.empty(0)
         return c_steps(x, y, h, starts)[:2]
     betas, objs, drawn = [], [], 0
+    best, best_obj = None, math.inf
     while drawn < n_starts:
         size = min(START_BATCH, n_starts - drawn)
         drawn += size
@@ -329,9 +330,9 @@ def _stepped_starts(x, y, h: int, n_starts: int, rng, exhaustive: bool, confiden
             beta, obj, _ = c_steps(x, y, h, starts)
             betas.append(beta)
             objs.append(obj)
-            best = min(range(len(objs)), key=lambda i: objs[i].min())
-            b = betas[best][np.argmin(objs[best])]
-            if drawn >= required_starts(x, y, h, b, confidence):
+            if obj.min() < best_obj:
+                best, best_obj = beta[np.argmin(obj)], obj.min()
+            if best is not None and drawn >= required_starts(x, y, h, best, confidence):
                 break
     if not betas:
         return np.empty((0, x.shape[1])), np.empty(0)
