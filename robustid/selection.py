@@ -36,6 +36,10 @@ CRITERIA = ("bic", "aic", "validation")
 IC_TIE = 2.0
 #: Order of the robust identification that flags the outliers shared by all candidates.
 FLAG_ORDER = 4
+#: Innovations smaller than this share of the output's spread are rounding error, not
+#: information: the criterion floors the innovation variance at ``(RESOLUTION sd(y))²``,
+#: so that on noise-free data every order that fits exactly ties and the smallest wins.
+RESOLUTION = 1e-8
 
 
 class StructureSelection:
@@ -149,6 +153,16 @@ def _start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
     return theta
 
 
+def _excites(u, order: int, offset: bool) -> bool:
+    from .offline.arx import check_excitation
+
+    try:
+        check_excitation(u, order, offset=offset)
+    except ValueError:
+        return False
+    return True
+
+
 def _public(structure: esr.Structure, params: np.ndarray) -> np.ndarray:
     """ARX coefficients ``[-a, b_1, …, b_m, (c)]`` in the public order."""
     n = structure.order
@@ -223,6 +237,7 @@ def select_structure(
     import pandas as pd
 
     from .likelihood import refine
+    from .offline.arx import check_excitation
     from .offline.screen import model_screen
     from .offline.start import initial_guess, minimum_samples
 
@@ -247,7 +262,10 @@ def select_structure(
             + (" in the estimation part" if criterion == "validation" else "")
             + f", got {fit_size}"
         )
-    orders = feasible
+    # the orders the input can identify (a sum of s sines excites orders n <= s only)
+    orders = [n for n in feasible if _excites(u, n, offset)]
+    if not orders:
+        check_excitation(u, feasible[0], offset=offset)  # raises, naming the input
     # one robust fit of a moderate model flags the outliers for all candidates
     flags, missing = _common_flags(u, y, min(max(orders), FLAG_ORDER), min(delays), offset,
                                    random_state, refine, initial_guess, model_screen)
@@ -297,7 +315,8 @@ def _criteria(structure, u, y, start, flags, common, refine) -> dict | None:
     nu = nu[np.isfinite(nu)]
     if not nu.size:
         return None
-    loglike = -0.5 * nu.size * (math.log(2.0 * math.pi * float(np.mean(nu**2))) + 1.0)
+    variance = max(float(np.mean(nu**2)), (RESOLUTION * float(np.std(y[common]))) ** 2)
+    loglike = -0.5 * nu.size * (math.log(2.0 * math.pi * variance) + 1.0)
     p = int(ml.n_params)
     return dict(
         n_params=p,

@@ -9,6 +9,7 @@ import control
 import numpy as np
 import pandas as pd
 import pytest
+from scipy.signal import lfilter
 
 import robustid
 from robustid import (
@@ -405,6 +406,34 @@ def test_structure_auto_and_its_errors():
     assert (result.order, result.delay) == (1, (3,))
     with pytest.raises(ValueError, match="too few samples for order selection"):
         identify(u[:8], y[:8], "auto", delay=1)
+
+
+def test_auto_structure_on_noise_free_data_is_the_smallest_exact_order():
+    """Noise-free records: the refinement's Huber scale (the MAD of innovations that are
+    mostly exactly 0) raised ZeroDivisionError, and every order >= 2 fits to rounding
+    error, which ranked order 6 first; the criterion's variance floor makes them tie."""
+    u = np.repeat(np.random.default_rng(5).choice([-1.0, 1.0], 60), 5)
+    y = 5.0 + lfilter([0.0, 0.1, 0.08], [1.0, -1.6, 0.8], u)
+    result = identify(u, y, "auto", delay="auto", random_state=0)
+    assert (result.order, result.delay) == (2, (1,))
+    np.testing.assert_allclose(result.a, [-1.6, 0.8], atol=1e-6)
+
+
+def test_auto_order_keeps_to_the_orders_the_input_excites():
+    """A sum of two sines is persistently exciting of order 4: order="auto" chooses among
+    orders 1 and 2 (it failed on the order-4 flagging model); a given order 3 is an
+    error that says so."""
+    rng = np.random.default_rng(6)
+    t = np.arange(600)
+    u = np.sin(0.05 * t) + 0.5 * np.sin(0.31 * t)
+    y = lfilter([0.0, 0.1, 0.08], [1.0, -1.6, 0.8], u) + 0.01 * rng.normal(size=t.size)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # the start's 2SLS step is skipped
+        result = identify(u, y, "auto", delay=1, random_state=0)
+    assert result.order <= 2
+    assert result.compare(u, y).fit > 90.0
+    with pytest.raises(ValueError, match="not persistently exciting of order 6"):
+        identify(u, y, 3, random_state=0)
 
 
 def test_auto_structure_on_the_dryer_record():

@@ -101,6 +101,28 @@ def test_binary_input_orders_1_to_10_give_symmetric_P0():
         assert np.all(np.linalg.eigvalsh(g.P0) > 0)
 
 
+def test_rank_deficient_reweighting_warns_in_robustids_words():
+    """A reweighted fit on collinear rows warns as the estimator (not statsmodels'
+    SingularMatrixWarning from inside robustid), and initial_guess, whose 2SLS step
+    handles such rows, stays silent on a staircase record."""
+    from statsmodels.tools.sm_exceptions import SingularMatrixWarning
+
+    from robustid.offline._results import RegressionData, reweighted_fit
+
+    x = np.r_[np.zeros(5), np.ones(5)]
+    data = RegressionData(x + np.arange(10.0), np.column_stack([np.ones(10), x, np.arange(10.0)]))
+    inliers = np.arange(10) < 5  # x is 0 on these rows: collinear with nothing left
+    with pytest.warns(UserWarning, match="LTS: the reweighted fit's rows are rank deficient"):
+        res = reweighted_fit(data, inliers, "LTS")
+    assert np.all(np.isfinite(res.params))
+    u = np.repeat([1.0, -0.5, 0.8, -1.0, 0.2, 0.6], 67)[:400]
+    y = 3.0 + lfilter([0.0, -0.3, 0.5], [1.0, -1.2, 0.36], u)
+    y += 0.002 * np.random.default_rng(1).normal(size=400)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SingularMatrixWarning)
+        initial_guess(u, y, 2, offset=True, random_state=0)
+
+
 def test_lts_on_a_staircase_design_finds_nonsingular_subsets():
     u, y = _staircase()
     phi, target, _ = arx_regressors(u, y, 3, delay=2, intercept=True)

@@ -300,6 +300,13 @@ def _mad(x: np.ndarray) -> float:
     return float(_MAD * np.median(np.abs(x))) if x.size else math.nan
 
 
+def _robust_scale(e: np.ndarray) -> float:
+    """The MAD scale of ``e``, or its RMS where more than half of ``e`` is exactly 0 (a
+    noise-free record); 0 only for a perfect fit, where a Huber bound means nothing."""
+    sigma = _mad(e)
+    return sigma if not sigma == 0.0 else float(np.sqrt(np.mean(e * e)))
+
+
 def _huber_factor(r: np.ndarray, c) -> float:
     """``mean ψ² / (mean ψ')²`` of Huber's ψ at ``r`` (1 for least squares and ``r²`` = 1)."""
     if c is None:
@@ -366,7 +373,10 @@ def _optimise_innovations(problem, phi0, huber, maxiter):
     if huber is None:
         res = optimize.least_squares(fun, phi0, **options)
         return res, res.message, res.nfev
-    sigma = _mad(e0)
+    sigma = _robust_scale(e0)
+    if not sigma > 0.0:  # a perfect fit: nothing to bound
+        res = optimize.least_squares(fun, phi0, **options)
+        return res, res.message, res.nfev
     res, nfev, x = None, 0, phi0
     for _ in range(3):  # σ re-estimated from the fit's innovations
         tau = huber * sigma
@@ -374,8 +384,8 @@ def _optimise_innovations(problem, phi0, huber, maxiter):
         nfev += res.nfev
         x = res.x
         ok, e, _ = problem.residuals(x)
-        sigma_new = _mad(e) if ok else sigma
-        if res.status <= 0 or abs(sigma_new / sigma - 1.0) < 0.1:
+        sigma_new = _robust_scale(e) if ok else sigma
+        if res.status <= 0 or not sigma_new > 0.0 or abs(sigma_new / sigma - 1.0) < 0.1:
             break
         sigma = sigma_new
     res.sigma = sigma

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy import stats
 
-from ._problem import _huber_factor, _mad, _Problem, _safe_inv
+from ._problem import _huber_factor, _mad, _Problem, _robust_scale, _safe_inv
 
 
 class MLResult:
@@ -215,11 +215,11 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
             np.sum(np.log(s))
         )
         gbar = math.exp(float(np.mean(np.log(s))))
-        if huber is None:
-            sigma_e, factor = math.sqrt(float(np.mean(e * e))), 1.0
-        else:
-            sigma_e = getattr(res, "sigma", None) or _mad(e)
+        sigma_e = None if huber is None else getattr(res, "sigma", None) or _robust_scale(e)
+        if sigma_e:
             factor = _huber_factor(e / sigma_e, huber)
+        else:  # least squares, or a perfect fit (nothing for a Huber bound to do)
+            sigma_e, factor = math.sqrt(float(np.mean(e * e))), 1.0
         R_out = R_ml if huber is None else sigma_e**2 / gbar
         cov = sigma_e**2 * factor * _safe_inv(J.T @ J)
         S = R_out * s

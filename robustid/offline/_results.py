@@ -8,11 +8,17 @@ methods (:ref:`theory-start`).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy import stats
 from statsmodels.regression.linear_model import OLS
 from statsmodels.robust import norms
 from statsmodels.robust.robust_linear_model import RLM
+from statsmodels.tools.sm_exceptions import SingularMatrixWarning
+
+#: Start of the warning of a reweighting on rank-deficient rows (callers may filter it).
+RANK_DEFICIENT = "the reweighted fit's rows are rank deficient"
 
 __all__ = ["RobustRegressionResults", "RegressionData", "OUTLIER_CUTOFF"]
 
@@ -199,6 +205,24 @@ def from_rlm(data: RegressionData, res, method: str, **raw) -> RobustRegressionR
     )
 
 
-def reweighted_fit(data: RegressionData, inliers: np.ndarray):
-    """OLS on the rows with ``inliers`` True (the 0/1-weighted least squares of ltsReg)."""
-    return OLS(data.endog[inliers], data.exog[inliers]).fit()
+def reweighted_fit(data: RegressionData, inliers: np.ndarray, method: str):
+    """OLS on the rows with ``inliers`` True (the 0/1-weighted least squares of ltsReg).
+
+    On rank-deficient rows the minimum-norm solution, with a ``UserWarning`` in the
+    estimator's words (``method``) pointing at the caller of its ``fit``, instead of
+    statsmodels' ``SingularMatrixWarning`` from inside robustid.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SingularMatrixWarning)
+        res = OLS(data.endog[inliers], data.exog[inliers]).fit()
+    for w in caught:
+        if issubclass(w.category, SingularMatrixWarning):
+            warnings.warn(
+                f"{method}: {RANK_DEFICIENT} (collinear regressors, e.g. a piecewise "
+                "constant input); the parameters are not unique (minimum-norm solution)",
+                UserWarning,
+                stacklevel=3,  # reweighted_fit, the estimator's fit: its caller
+            )
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return res

@@ -153,7 +153,7 @@ class LMS:
                 d, "lms", raw_params, 0.0, inl, ~inl, np.zeros((p, p)), **extra
             )
         inl = np.abs(r_raw) <= LMS_CUTOFF * s0
-        rew = reweighted_fit(d, inl)
+        rew = reweighted_fit(d, inl, "LMS")
         r = y - x @ rew.params
         scale = math.sqrt(np.sum(r[inl] ** 2) / (inl.sum() - p))
         extra["inlier_scale"] = math.sqrt(rew.scale)

@@ -522,7 +522,7 @@ class LTS:
             max_iter=max_iter,
         )
         best = int(np.argmin(obj))
-        raw = reweighted_fit(d, np.isin(np.arange(n), subset[best]))
+        raw = reweighted_fit(d, np.isin(np.arange(n), subset[best]), "LTS")
         r_raw = d.endog - d.exog @ raw.params
         objective = float(np.sort(r_raw**2)[:h].sum())
         intercept = d.k_constant > 0
@@ -541,7 +541,7 @@ class LTS:
             cov = np.zeros((p, p))
             return RobustRegressionResults(d, "lts", raw.params, 0.0, inl, ~inl, cov, **extra)
         inl = np.abs(r_raw / raw_scale) <= OUTLIER_CUTOFF
-        rew = reweighted_fit(d, inl)
+        rew = reweighted_fit(d, inl, "LTS")
         r = d.endog - d.exog @ rew.params
         m = int(inl.sum())
         scale = math.sqrt(np.sum(r[inl] ** 2) / (m - 1))

@@ -55,9 +55,11 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 
 from .. import esr
 from .._validation import as_signal, check_nonnegative, check_order
+from ._results import RANK_DEFICIENT
 from .arx import arx_regressors, as_inputs, check_excitation, gross_screen
 from .lts import SubsetError
 from .mm import METHODS, fit_robust
@@ -316,7 +318,10 @@ def _regression(target, phi, method, random_state, fit_options):
     why: list[str] = []
     for m in (method, *(f for f in FALLBACKS if f != method)):
         try:
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                # collinear rows kept (a staircase input) are the 2SLS step's concern
+                warnings.filterwarnings("ignore", message=f".*{RANK_DEFICIENT}")
+                warnings.simplefilter("ignore", SingularMatrixWarning)  # statsmodels' RLM
                 opts = fit_options if m == method else {}
                 if m == "lts":
                     opts = {"confidence": START_CONFIDENCE, **opts}
