@@ -172,6 +172,36 @@ def test_dynamics_are_not_outliers_on_clean_simulated_plants(seed):
     assert initial_guess(d.u, d.z, 3, random_state=0).outliers.mean() <= 0.01  # 0.05/0/0.15 %
 
 
+def _held_binary(seed: int, size: int = 400):
+    """Order-2 plant around 5 driven by a binary input held 1–15 samples, output noise."""
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.choice([-1.0, 1.0], size), rng.integers(1, 16, size))[:size]
+    y = 5.0 + lfilter([0.0, 0.1, 0.08], [1.0, -1.6, 0.8], u)
+    return u, y + 0.01 * rng.normal(size=size)
+
+
+def test_a_sensor_dropout_is_flagged_not_withdrawn_as_a_transient():
+    """A data link that reads 0 for 30 samples (about 5 output sd below the operating
+    point, too long for the gross screen's window): the model cannot follow it even from
+    the measured past, so the run stays flagged (it was withdrawn as an unmodelled
+    transient and ruined the fit); a model that misfits everywhere still re-anchors."""
+    from robustid import esr, identify
+    from robustid.offline import model_screen
+
+    u, y = _held_binary(3)
+    z = y.copy()
+    z[100:130] = 0.0
+    st = esr.Structure(2, offset=True)
+    flags = model_screen(st, [-1.6, 0.8, 0.1, 0.08, 1.0], u, z)
+    assert flags[100:130].all() and flags.sum() <= 32
+    result = identify(u, z, 2, random_state=0)
+    assert result.outliers[100:130].all() and result.outliers.sum() <= 32
+    np.testing.assert_allclose(result.a, [-1.6, 0.8], atol=0.02)
+    # no offset on data around 5: every one-step error is off by about the same bias
+    misfit = model_screen(esr.Structure(2), [-1.5, 0.6, 0.1, 0.08], u, y)
+    assert misfit.mean() < 0.05
+
+
 @pytest.mark.parametrize(("name", "order", "delay"), [("dryer", 2, 3), ("heating_system", 3, 2)])
 def test_daisy_records_clean_and_with_spikes(name, order, delay):
     u, y = _daisy(name)

@@ -31,6 +31,7 @@ __all__ = [
     "subset_normal_fits",
     "concentrate",
     "independent_subsets",
+    "raw_errors",
     "sequential_clean",
 ]
 
@@ -614,7 +615,66 @@ def independent_subsets(x, order, tol):
 
 
 @numba.njit(cache=True)
-def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_run):
+def raw_errors(y, ut, gross, alpha, beta, c0, lo, hi):
+    """One-step ARX errors of ``y[lo..hi]`` predicted from the measured (not the cleaned)
+    past; NaN where ``y`` or a lag is missing or a lag is ``gross``."""
+    n = alpha.size
+    m = ut.shape[1]
+    out = np.full(max(hi + 1 - lo, 0), np.nan)
+    for s in range(max(lo, n), hi + 1):
+        if not math.isfinite(y[s]):
+            continue
+        pred = c0
+        usable = True
+        for i in range(n):
+            v = y[s - 1 - i]
+            if gross[s - 1 - i] or not math.isfinite(v):
+                usable = False
+                break
+            pred += alpha[i] * v
+            for j in range(m):
+                pred += beta[j, i] * ut[s - 1 - i, j]
+        if usable:
+            out[s - lo] = y[s] - pred
+    return out
+
+
+@numba.njit(cache=True)
+def _follows_model(y, ut, gross, alpha, beta, c0, lo, hi, center, bound):
+    """Whether at least half of the testable ``y[lo..hi]`` have a one-step error from the
+    measured past (:func:`raw_errors`) within ``bound`` of ``center`` (True if none is)."""
+    e = raw_errors(y, ut, gross, alpha, beta, c0, lo, hi)
+    tested = 0
+    near = 0
+    for v in e:
+        if math.isfinite(v):
+            tested += 1
+            if abs(v - center) <= bound:
+                near += 1
+    return tested == 0 or 2 * near >= tested
+
+
+@numba.njit(cache=True)
+def _frozen_off_model(y, ut, gross, alpha, beta, c0, lo, hi, follow, cutoff):
+    """Whether ``y[lo..hi]`` is a frozen reading (a sensor dropout to a constant, a stuck
+    value): its finite values are all equal, and the model does not follow it from the
+    measured past (:func:`_follows_model` with the centre and ``cutoff`` times the scale
+    of ``follow``)."""
+    lowest = math.inf
+    highest = -math.inf
+    for s in range(lo, hi + 1):
+        if math.isfinite(y[s]):
+            lowest = min(lowest, y[s])
+            highest = max(highest, y[s])
+    if highest != lowest:
+        return False
+    return not _follows_model(y, ut, gross, alpha, beta, c0, lo, hi, follow[0],
+                              cutoff * follow[1])
+
+
+@numba.njit(cache=True)
+def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_run,
+                     follow):
     """Forward one-step-prediction cleaner of the ARX model (:eq:`model-screen`).
 
     For ``t = first + 1, …, N - 1`` predict from the cleaned past
@@ -628,9 +688,15 @@ def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_ru
     carries the prediction-error variance ``1 + αᵀ C α`` and the covariance ``C α``
     with the older lags, an accepted one none; so after ``j`` replacements in a row the
     threshold has grown like the ``j``-step prediction error. When ``max_run`` samples
-    that are not ``gross`` are flagged in a row, the model has lost track (an unmodelled
-    transient, not outliers): the pass rewinds to the start of the run and accepts the
-    samples that are not ``gross`` up to ``n`` past its end (re-anchoring on the data).
+    that are not ``gross`` are flagged in a row, the model has lost track of the state
+    (an unmodelled transient, not outliers): the pass rewinds to the start of the run and
+    accepts the samples that are not ``gross`` up to ``n`` past its end (re-anchoring on
+    the data) — unless the run is a frozen reading (:func:`_frozen_off_model`: a
+    sensor dropout to a constant or a stuck value; all its values are equal and fewer
+    than half of its one-step errors from the *measured* past (:func:`raw_errors`) lie
+    within ``cutoff`` scales of the typical one, ``follow`` being their median and scale
+    on the whole record, so that a model that misfits everywhere still re-anchors). A
+    frozen run stays flagged, however long.
     Samples up to ``first`` (no prediction yet) and samples without a prediction (a
     missing regressor) keep their ``gross`` flag.
 
@@ -653,6 +719,9 @@ def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_ru
         Scale of the one-step errors.
     cutoff : float
     max_run : int
+    follow : tuple of 2 floats
+        Centre and scale of the one-step errors from the measured past (the scale at
+        least ``sigma``).
 
     Returns
     -------
@@ -669,7 +738,7 @@ def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_ru
     >>> y = np.array([0.0, 1.0, 1.5, 9.0, 1.9, 1.95])  # y[t] = 0.5 y[t-1] + u[t-1]
     >>> u = np.ones((6, 1))
     >>> f, yc, e = sequential_clean(y, u, np.zeros(6, np.bool_), np.array([0.5]),
-    ...                             np.ones((1, 1)), 0.0, 0, 0.01, 3.5, 10)
+    ...                             np.ones((1, 1)), 0.0, 0, 0.01, 3.5, 10, (0.0, 0.01))
     >>> f.tolist(), float(yc[3])
     ([False, False, False, True, False, False], 1.75)
     """
@@ -730,13 +799,17 @@ def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_ru
                 y_clean[t] = y[t]
                 run = 0
         if run >= max_run:
-            # the model has lost track (an unmodelled transient, not outliers): withdraw
-            # the run's flags and accept the samples that are not gross until n past it
-            accept_until = t + n
-            t = run_start
-            run = 0
-            C[:, :] = 0.0
-            continue
+            if _frozen_off_model(y, ut, gross, alpha, beta, c0, run_start, t, follow, cutoff):
+                run = 0  # a frozen reading: its flags stay, the next run is judged afresh
+            else:
+                # the model has lost track (an unmodelled transient, not outliers):
+                # withdraw the run's flags and accept the samples that are not gross
+                # until n past it
+                accept_until = t + n
+                t = run_start
+                run = 0
+                C[:, :] = 0.0
+                continue
         # shift the lag-error covariance: the new lag 0 is this sample
         for i in range(n - 1, 0, -1):
             for q in range(n - 1, 0, -1):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._scale import mad_scale
-from ._kernels import sequential_clean
+from ._kernels import raw_errors, sequential_clean
 from .arx import arx_regressors, gross_screen
 
 __all__ = ["model_screen"]
@@ -38,17 +38,15 @@ def _clean(structure, params, y, ut, gross, first, sigma):
     beta = np.ascontiguousarray(params[n : n * (1 + m)].reshape(m, n))
     c0 = float(params[-1]) if structure.offset else 0.0
     max_run = 2 * n + 3
+    y, ut, gross = (np.ascontiguousarray(v) for v in (y, ut, gross))
+    # how the measured past typically misses: a run of flags that the model follows like
+    # this (an unmodelled transient) is withdrawn, one it misses by far is not
+    raw = raw_errors(y, ut, gross, alpha, beta, c0, first + 1, y.size - 1)
+    raw = raw[np.isfinite(raw)]
+    follow = (float(np.median(raw)) if raw.size else 0.0,
+              max(float(sigma), _robust_scale(raw)))
     return sequential_clean(
-        np.ascontiguousarray(y),
-        np.ascontiguousarray(ut),
-        np.ascontiguousarray(gross),
-        alpha,
-        beta,
-        c0,
-        first,
-        float(sigma),
-        CLEAN_CUTOFF,
-        max_run,
+        y, ut, gross, alpha, beta, c0, first, float(sigma), CLEAN_CUTOFF, max_run, follow
     )
 
 
