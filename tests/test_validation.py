@@ -87,14 +87,20 @@ def _control_fit(G, u, y):
     return 100 * (1 - np.linalg.norm(y - y_hat) / np.linalg.norm(y - y.mean()))
 
 
-@pytest.mark.parametrize("delay", [1, 3])
-def test_compare_fit_equals_control_forced_response(delay):
+@pytest.mark.parametrize(("delay", "at_rest"), [(1, True), (3, True), (3, False), (8, False)])
+def test_compare_fit_equals_control_forced_response(delay, at_rest):
+    """Also when the record starts in motion: the inputs from before it that the first
+    outputs still feel through the delay are fitted with the initial state, as the
+    delay states of control's (and MATLAB's) realisation are."""
     rng = np.random.default_rng(delay)
     s = esr.Structure(2, delay=delay)
     N = 300
-    u = np.r_[np.zeros(10), np.sign(rng.normal(size=N - 10))]  # starts at rest
-    y_init = np.r_[3.0, 2.0, np.zeros(N - 2)]  # a non-zero initial condition
-    y = difference_equation(A2, B2, 0.0, s.delay, u, y_init=y_init) + 0.3 * rng.normal(size=N)
+    u = np.sign(rng.normal(size=N + 20))
+    if at_rest:
+        u[:30] = 0.0
+    y_init = np.r_[3.0, 2.0, np.zeros(N + 18)]  # a non-zero initial condition
+    y = difference_equation(A2, B2, 0.0, s.delay, u, y_init=y_init) + 0.3 * rng.normal(size=N + 20)
+    u, y = u[20:], y[20:]  # the record starts 20 samples into the experiment
     theta = np.r_[-1.45, 0.68, 1.05, 0.45]  # a slightly wrong model
     res = compare(s, theta, u, y)
     ref = _control_fit(s.tf(theta[:2], theta[2:]), u, y)

@@ -148,10 +148,16 @@ def predict(structure, theta, u, y, *, horizon=1, K=None, x0=None) -> np.ndarray
     y = _check_y(y, model.N)
     h = _check_horizon(horizon)
     K = _check_K(K, model.n)
+    x0, drive = _initial(model, y, K, h, x0)
+    return model.outputs(y, K, x0, h, drive)[:, 0].copy()
+
+
+def _initial(model, y, K, h, x0):
+    """``(x0, drive)``: the given initial state and the model's drive, or both fitted."""
     x0 = _check_x0(x0, model.n)
     if isinstance(x0, str):
-        x0 = _fit_x0(model, y, K, h)
-    return model.outputs(y, K, x0, h)[:, 0].copy()
+        return _fit_x0(model, y, K, h)
+    return x0, model.drive
 
 
 def estimate_initial_state(structure, theta, u, y, *, K=None, horizon=None) -> np.ndarray:
@@ -160,7 +166,10 @@ def estimate_initial_state(structure, theta, u, y, *, K=None, horizon=None) -> n
     The model output is affine in ``x0``: ``ŷ(x0) = ŷ(0) + Φ x0`` with ``Φ``'s columns
     the responses to the ``n`` unit initial states. ``x0`` minimises ``‖y − ŷ(x0)‖``
     over the samples where ``y`` is present (the minimum-norm solution when ``Φ`` is
-    rank deficient).
+    rank deficient). With an input delay ``nk > 1`` the ``nk − 1`` inputs from before
+    the record that the first outputs still feel are fitted with it (as MATLAB fits the
+    delay states of its realisation); :func:`compare` and :func:`predict` use both,
+    :func:`simulate` with a given ``x0`` takes them equal to the first input.
 
     Parameters
     ----------
@@ -189,7 +198,7 @@ def estimate_initial_state(structure, theta, u, y, *, K=None, horizon=None) -> n
     """
     model = _Model(structure, theta, u)
     y = _check_y(y, model.N)
-    return _fit_x0(model, y, _check_K(K, model.n), _check_horizon(horizon))
+    return _fit_x0(model, y, _check_K(K, model.n), _check_horizon(horizon))[0]
 
 
 # --------------------------------------------------------------------------------------
@@ -277,7 +286,9 @@ def compare(
 
     The fit (:func:`fit_percent`) is computed on the given data as they are (no mean
     removal), by default for the free-run simulation with the initial state fitted by
-    least squares (MATLAB's ``compare(..., 'InitialCondition', 'e')``).
+    least squares (MATLAB's ``compare(..., 'InitialCondition', 'e')``; with an input
+    delay, the inputs from before the record are fitted with it, see
+    :func:`estimate_initial_state`).
 
     Parameters
     ----------
@@ -321,10 +332,8 @@ def compare(
     y = _check_y(y, model.N)
     h = _check_horizon(horizon)
     K = _check_K(K, model.n)
-    x0 = _check_x0(x0, model.n)
-    if isinstance(x0, str):
-        x0 = _fit_x0(model, y, K, h)
-    y_hat = model.outputs(y, K, x0, h)[:, 0].copy()
+    x0, drive = _initial(model, y, K, h, x0)
+    y_hat = model.outputs(y, K, x0, h, drive)[:, 0].copy()
     res = CompareResult(
         fit_percent(y, y_hat), y_hat, y, x0, h, model.structure, model.theta, float(dt)
     )

@@ -48,9 +48,15 @@ def _check_theta(structure: esr.Structure, theta) -> np.ndarray:
 
 
 class _Model:
-    """The canonical realisation ``A``, the drive ``d[k] = Σ θb_j ũ_j[k] + c e_1``."""
+    """The canonical realisation ``A``, the drive ``d[k] = Σ θb_j ũ_j[k] + c e_1``.
 
-    __slots__ = ("structure", "theta", "A", "theta_a", "drive", "n", "N", "u")
+    With an input delay ``nk_j > 1`` the first ``nk_j − 1`` delayed inputs ``ũ_j[k]``
+    come from before the record; the drive takes them equal to ``u_j[0]`` (rest), and
+    :func:`_fit_x0` estimates them with the initial state (``drive=`` of
+    :meth:`outputs`).
+    """
+
+    __slots__ = ("structure", "theta", "A", "theta_a", "theta_b", "drive", "n", "N", "u")
 
     def __init__(self, structure, theta, u):
         s = _check_structure(structure)
@@ -69,18 +75,25 @@ class _Model:
         A = esr.shift_matrix(n)
         A[:, n - 1] += self.theta_a
         self.A = A
-        drive = s.regressors(v) @ t[n : n * (1 + m)].reshape(m, n)
+        self.theta_b = t[n : n * (1 + m)].reshape(m, n)
+        drive = s.regressors(v) @ self.theta_b
         if s.offset:
             drive[:, 0] += t[-1]
         self.drive = drive
 
-    def outputs(self, y, K, X0, horizon) -> np.ndarray:
+    def past_inputs(self) -> list[tuple[int, int]]:
+        """``(k, j)`` of the delayed inputs ``ũ_j[k]`` from before the record."""
+        lags = [nk - 1 for nk in self.structure.delay]
+        return [(k, j) for j, lag in enumerate(lags) for k in range(min(lag, self.N))]
+
+    def outputs(self, y, K, X0, horizon, drive=None) -> np.ndarray:
         """Predicted outputs ``(N, p)`` for the ``p`` initial states in the columns of X0.
 
         ``horizon`` None: free run; else ``ŷ[k | k − horizon]`` of the predictor with
-        gain ``K`` (None: the ARX predictor).
+        gain ``K`` (None: the ARX predictor). ``drive``: in place of :attr:`drive`.
         """
-        n, N, A, d = self.n, self.N, self.A, self.drive
+        n, N, A = self.n, self.N, self.A
+        d = self.drive if drive is None else drive
         X0 = np.asarray(X0, dtype=float).reshape(n, -1)
         if horizon is None or horizon >= N:
             gain = None
@@ -170,16 +183,29 @@ def _check_x0(x0, n: int):
     return as_vector(x0, n, "x0")
 
 
-def _fit_x0(model: _Model, y: np.ndarray, K, horizon) -> np.ndarray:
+def _fit_x0(model: _Model, y: np.ndarray, K, horizon) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares initial state ``x0`` and the drive with the delayed inputs from
+    before the record fitted with it (:meth:`_Model.past_inputs`; MATLAB's ``'e'``
+    estimates the delay states of its realisation too)."""
     n = model.n
     Y = model.outputs(y, K, np.hstack([np.zeros((n, 1)), np.eye(n)]), horizon)
     base = Y[:, 0]
+    past = model.past_inputs()
+    columns = [Y[:, 1:] - base[:, None]]
+    for k, j in past:  # the response to a unit change of ũ_j[k]
+        drive = model.drive.copy()
+        drive[k] += model.theta_b[j]
+        columns.append(model.outputs(y, K, np.zeros((n, 1)), horizon, drive) - base[:, None])
     with np.errstate(over="ignore", invalid="ignore"):
-        Phi = Y[:, 1:] - base[:, None]
+        Phi = np.hstack(columns)
         target = y - base
     rows = np.isfinite(target) & np.all(np.isfinite(Phi), axis=1)
     if not np.any(rows):
-        return np.zeros(n)
-    x0 = np.linalg.lstsq(Phi[rows], target[rows], rcond=None)[0]
-    return np.where(np.isfinite(x0), x0, 0.0)
+        return np.zeros(n), model.drive
+    sol = np.linalg.lstsq(Phi[rows], target[rows], rcond=None)[0]
+    sol = np.where(np.isfinite(sol), sol, 0.0)
+    drive = model.drive.copy()
+    for (k, j), delta in zip(past, sol[n:], strict=True):
+        drive[k] += delta * model.theta_b[j]
+    return sol[:n], drive
 

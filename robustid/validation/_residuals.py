@@ -250,9 +250,10 @@ def residuals(
             raise ValueError(f"outliers must have shape ({model.N},), got {flags.shape}")
         y = np.where(flags, np.nan, y)
     x0 = _check_x0(x0, model.n)
+    drive = model.drive
     if isinstance(x0, str):
-        x0 = _fit_x0(model, y, K, 1)
-    e = y - model.outputs(y, K, x0, 1)[:, 0]
+        x0, drive = _fit_x0(model, y, K, 1)
+    e = y - model.outputs(y, K, x0, 1, drive)[:, 0]
     e = np.where(np.isfinite(e), e, np.nan)
     N = int(np.isfinite(e).sum())
     if N <= M + 1:
