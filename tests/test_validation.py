@@ -142,6 +142,22 @@ def test_compare_with_offset_and_two_inputs_equals_control():
     assert y_sim[-1] == pytest.approx(s.dc_offset(A2, c), rel=1e-6)
 
 
+@pytest.mark.parametrize("scale", [1e-30, 1e30])
+@pytest.mark.parametrize("horizon", [None, 1, 3])
+def test_compare_is_scale_equivariant(scale, horizon):
+    """The fit of ``scale · y`` by the model with ``scale · b`` and ``scale · c`` is the
+    same: the least-squares initial condition mixes initial states and past inputs (other
+    units), and its columns are responses, not differences from a large base output."""
+    rng = np.random.default_rng(11)
+    s = esr.Structure(2, delay=3, offset=True)
+    theta = np.r_[-1.45, 0.68, 1.05, 0.45, 2.0]
+    u = rng.normal(size=200)
+    y = simulate(s, np.r_[A2, B2, 2.0], u, x0=[1.0, 30.0]) + 0.2 * rng.normal(size=200)
+    ref = compare(s, theta, u, y, horizon=horizon).fit
+    scaled = np.r_[theta[:2], scale * theta[2:]]
+    assert compare(s, scaled, u, scale * y, horizon=horizon).fit == pytest.approx(ref, abs=1e-6)
+
+
 def test_estimate_initial_state_recovers_x0_exactly():
     rng = np.random.default_rng(3)
     s = esr.Structure(3, dim_u=2, delay=[1, 3], offset=True)

@@ -188,21 +188,29 @@ def _fit_x0(model: _Model, y: np.ndarray, K, horizon) -> tuple[np.ndarray, np.nd
     before the record fitted with it (:meth:`_Model.past_inputs`; MATLAB's ``'e'``
     estimates the delay states of its realisation too)."""
     n = model.n
-    Y = model.outputs(y, K, np.hstack([np.zeros((n, 1)), np.eye(n)]), horizon)
-    base = Y[:, 0]
+    base = model.outputs(y, K, np.zeros((n, 1)), horizon)[:, 0]
+    # the output is affine in (x0, past inputs): its linear part is the response with no
+    # drive and a zero output (the same samples missing), not a difference from ``base``,
+    # which would cancel digits when the operating point is large
+    y0 = y * 0.0
+    still = np.zeros_like(model.drive)
     past = model.past_inputs()
-    columns = [Y[:, 1:] - base[:, None]]
+    columns = [model.outputs(y0, K, np.eye(n), horizon, still)]
     for k, j in past:  # the response to a unit change of ũ_j[k]
-        drive = model.drive.copy()
-        drive[k] += model.theta_b[j]
-        columns.append(model.outputs(y, K, np.zeros((n, 1)), horizon, drive) - base[:, None])
+        impulse = still.copy()
+        impulse[k] = model.theta_b[j]
+        columns.append(model.outputs(y0, K, np.zeros((n, 1)), horizon, impulse))
     with np.errstate(over="ignore", invalid="ignore"):
         Phi = np.hstack(columns)
         target = y - base
     rows = np.isfinite(target) & np.all(np.isfinite(Phi), axis=1)
     if not np.any(rows):
         return np.zeros(n), model.drive
-    sol = np.linalg.lstsq(Phi[rows], target[rows], rcond=None)[0]
+    # columns scaled to unit norm: the initial states and the past inputs act in other
+    # units, and lstsq's rank cut-off must not drop one kind for the other's size
+    norms = np.linalg.norm(Phi[rows], axis=0)
+    norms = np.where((norms > 0) & np.isfinite(norms), norms, 1.0)
+    sol = np.linalg.lstsq(Phi[rows] / norms, target[rows], rcond=None)[0] / norms
     sol = np.where(np.isfinite(sol), sol, 0.0)
     drive = model.drive.copy()
     for (k, j), delta in zip(past, sol[n:], strict=True):
