@@ -149,17 +149,19 @@ def as_record(data=None, u=None, y=None, dt: float | None = None) -> Record:
         if u is None or y is None:
             raise TypeError("give u and y (arrays or Series), or data with column names")
         u_names = _names(u, "u")
-        y_name = getattr(y, "name", None) or "y"
+        y_name = getattr(y, "name", None) or _names(y, "y")[0]
         for obj in (u, y):
             if _is_pandas(obj) and index is None:
                 index = obj.index
         u_arr, y_arr = _numeric(u, "u"), _numeric(y, "y")
     if u_arr.ndim == 2 and u_arr.shape[1] == 1:
         u_arr = u_arr[:, 0]
+    if y_arr.ndim == 2 and y_arr.shape[1] == 1:  # a column vector, df[["y"]]
+        y_arr = y_arr[:, 0]
     if u_arr.ndim not in (1, 2) or y_arr.ndim != 1:
         raise ValueError(
-            f"u must have shape (N,) or (N, m) and y shape (N,), got {u_arr.shape} and "
-            f"{y_arr.shape}"
+            f"u must have shape (N,) or (N, m) and y shape (N,) or (N, 1) (one output), "
+            f"got {u_arr.shape} and {y_arr.shape}"
         )
     if u_arr.shape[0] != y_arr.shape[0]:
         raise ValueError(

@@ -310,9 +310,10 @@ def identify(
     Parameters
     ----------
     data : array_like (N,) / (N, m), or pandas.DataFrame
-        The input ``u`` (then ``y`` is the output), or a DataFrame whose columns ``u``
-        (a name or a list of names) and ``y`` (a name) are used.
-    y : array_like (N,) or str
+        The input ``u`` (then ``y`` is the output; a DataFrame of input columns too), or a
+        DataFrame whose columns ``u`` (a name or a list of names) and ``y`` (a name) are
+        used.
+    y : array_like (N,) or (N, 1), or str
         The measured output (NaN marks a missing sample), or its column name.
     order : int or "auto"
         Model order ``n >= 1``; ``"auto"`` chooses it (orders 1–8) with
@@ -409,9 +410,9 @@ def identify(
     init = _check_options(init, psi, refine, dt, R, Q)
     if focus not in FOCUS:
         raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
-    if data is not None and hasattr(data, "columns"):
+    if data is not None and hasattr(data, "columns") and (u is not None or isinstance(y, str)):
         rec = as_record(data, u, y)
-    else:
+    else:  # arrays, Series, or the inputs as a DataFrame: identify(df[["u1", "u2"]], df.y)
         rec = as_record(None, data if u is None else u, y)
     dt = dt if dt is not None else (rec.dt if rec.dt is not None else 1.0)
     if order is None:
@@ -461,7 +462,11 @@ def identify(
     z1 = np.where(screened, np.nan, z)
     first = int(np.flatnonzero(np.isfinite(z1))[0]) if np.isfinite(z1).any() else 0
     x_state = _rest_state(structure, theta0, u_held[first], z1[first] if first < z.size else 0.0)
-    scale_y = mad_scale(np.diff(z1)) ** 2 + R
+    # the plant states' prior spread: of the sample-to-sample change, or (no two
+    # consecutive samples present) of the output itself
+    spread = mad_scale(np.diff(z1))
+    spread = spread if math.isfinite(spread) else mad_scale(z1, empty=0.0)
+    scale_y = spread**2 + R
     options = dict(dim_u=structure.dim_u, delay=structure.delay, offset=offset, dt=dt)
 
     def start(theta, Pt):
@@ -539,10 +544,18 @@ def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
     if rec.u.ndim == 1 or rec.u.shape[1] == 1:
         from .selection import select_structure
 
-        return select_structure(
+        delay = select_structure(
             rec.u, rec.y, orders=[n], delays=range(1, AUTO_MAX_DELAY + 1),
             criterion=criterion, offset=offset, random_state=seed,
         ).delay
+        if delay == AUTO_MAX_DELAY:
+            warnings.warn(
+                f"delay='auto' chose {delay}, the longest delay it tries: the dead time "
+                "may be longer; give delay= or rank longer delays with select_structure",
+                UserWarning,
+                stacklevel=4,  # _auto_delay, identify, its BLAS-thread wrapper: the caller
+            )
+        return delay
     from .validation import estimate_delay
 
     with warnings.catch_warnings():

@@ -226,6 +226,21 @@ def test_pandas_workflow_with_time_index_two_inputs_and_a_gap():
         identify(bad, u=["u1", "u2"], y="y", order=2)
 
 
+def test_pandas_inputs_frame_and_column_vector_output():
+    """identify(df[["u1", "u2"]], df["y"]) and df[["y"]] or a (N, 1) array as the output,
+    as a statsmodels user writes them: the same model as the column-name form."""
+    u, y = _general_plant(800, 22, [-1.2, 0.5], [[1.0, 0.4], [0.5, -0.3]], [1, 2], c=3.0)
+    df = pd.DataFrame({"u1": u[:, 0], "u2": u[:, 1], "temp": y})
+    ref = identify(df, u=["u1", "u2"], y="temp", order=2, delay=[1, 2], random_state=0)
+    for yy in (df["temp"], df[["temp"]], y[:, None]):
+        res = identify(df[["u1", "u2"]], yy, 2, delay=[1, 2], random_state=0)
+        np.testing.assert_array_equal(res.theta, ref.theta)
+        assert res.u_names == ("u1", "u2")
+    assert identify(df[["u1", "u2"]], df[["temp"]], 2, delay=[1, 2]).y_name == "temp"
+    with pytest.raises(ValueError, match=r"y shape \(N,\) or \(N, 1\) \(one output\)"):
+        identify(u, np.c_[y, y], 2)
+
+
 def test_identify_many_dicts_and_process_pool():
     runs = {f"s{s}": _data(600, epsilon=0.1, seed=s) for s in range(3)}
     us = {k: r.u for k, r in runs.items()}
@@ -434,6 +449,28 @@ def test_auto_order_keeps_to_the_orders_the_input_excites():
     assert result.compare(u, y).fit > 90.0
     with pytest.raises(ValueError, match="not persistently exciting of order 6"):
         identify(u, y, 3, random_state=0)
+
+
+def test_every_other_sample_missing_runs_without_the_offline_start():
+    """Half-rate data (every other output missing): no complete ARX row, so the offline
+    start says what to do instead; init=None then runs (the model screen, which has no
+    scale either, keeps the gross flags: it raised, and P0 was NaN)."""
+    u, y = _general_plant(600, 35, [-0.5], [1.0, 0.5], 1, noise=0.01)
+    y[::2] = np.nan
+    y[[101, 301]] = [50.0, -50.0]
+    with pytest.raises(ValueError, match=r"init=None, R=\.\.\.\) runs the online filter"):
+        identify(u, y, 2, random_state=0)
+    result = identify(u, y, 2, init=None, R=1e-4, random_state=0)
+    np.testing.assert_array_equal(np.flatnonzero(result.outliers), [101, 301])
+    assert np.all(np.isfinite(result.theta))
+
+
+def test_auto_delay_at_the_longest_delay_tried_warns():
+    u, y = _general_plant(600, 34, [-0.6], [1.0], 12)
+    with pytest.warns(UserWarning, match="chose 10, the longest delay it tries") as caught:
+        result = identify(u, y, 1, delay="auto", random_state=0)
+    assert result.delay == (10,)
+    assert caught[0].filename == __file__
 
 
 def test_auto_structure_on_the_dryer_record():

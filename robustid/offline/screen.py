@@ -61,7 +61,8 @@ def model_screen(
     (grown like the multi-step error inside a run of flags), and withdraw a long run of
     flags that are not gross (:func:`~robustid.offline.arx.gross_screen`) as an unmodelled
     transient. The scale is the robust scale of the one-step errors of the rows free of
-    ``prior`` flags, re-taken once from the cleaner's accepted errors.
+    ``prior`` flags, re-taken once from the cleaner's accepted errors. Without a single
+    complete ARX row (too many missing samples) only the gross flags are returned.
 
     Parameters
     ----------
@@ -107,7 +108,10 @@ def model_screen(
     if gross is None:
         gross = gross_screen(y, min(screen_window, max(3, y.size // 5)))
     gross = np.asarray(gross, dtype=bool)
-    phi, target, rows = arx_regressors(u, y, n, delay=nk, intercept=structure.offset)
+    try:
+        phi, target, rows = arx_regressors(u, y, n, delay=nk, intercept=structure.offset)
+    except ValueError:  # no complete row (e.g. every other sample missing): no scale
+        return gross & np.isfinite(y)
     suspect = gross if prior is None else (gross | np.asarray(prior, dtype=bool))
     lags = rows[:, None] - np.arange(n)
     clean_rows = ~suspect[rows + 1] & ~np.any(suspect[lags], axis=1)

@@ -396,7 +396,10 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
     try:
         phi, target, rows = arx_regressors(u, y, n, delay=nk, intercept=offset)
     except ValueError as err:
-        raise ValueError(f"no usable ARX rows: {err}") from None
+        raise ValueError(
+            f"no usable ARX rows: {err} (the offline start needs runs of n + 1 present "
+            "samples; identify(..., init=None, R=...) runs the online filter without it)"
+        ) from None
     if rows.size <= p:
         raise ValueError(f"no usable ARX rows: {last}")
     return phi, target, rows, flags, None, "strict"
