@@ -180,6 +180,26 @@ def _held_binary(seed: int, size: int = 400):
     return u, y + 0.01 * rng.normal(size=size)
 
 
+def test_quantised_output_steps_are_not_outliers():
+    """An A/D converter with a step of 0.1 output sd on a slow plant driven by a
+    staircase: most one-step errors are exactly 0, their MAD scale was 0, and every change
+    by one step was flagged (14-22 % of the samples); the scale is now floored at half the
+    record's resolution."""
+    from robustid import identify
+    from robustid.offline.screen import resolution
+
+    rng = np.random.default_rng(0)
+    u = np.repeat(rng.uniform(-1, 1, size=6), 150)
+    x = lfilter([0.0, 0.0, 0.03], [1.0, -0.97], u)
+    step = 0.1 * x.std()
+    y = np.round((20.0 + x + 0.01 * x.std() * rng.normal(size=u.size)) / step) * step
+    assert resolution(y) == pytest.approx(step)
+    for order in (1, 2):
+        result = identify(u[:600], y[:600], order, delay=2, random_state=0)
+        assert result.outliers.mean() <= 0.005
+        assert result.compare(u[600:], y[600:]).fit > 90.0
+
+
 def test_a_sensor_dropout_is_flagged_not_withdrawn_as_a_transient():
     """A data link that reads 0 for 30 samples (about 5 output sd below the operating
     point, too long for the gross screen's window): the model cannot follow it even from

@@ -26,9 +26,37 @@ def _robust_scale(resid: np.ndarray) -> float:
 
 
 def _scale_floor(y: np.ndarray) -> float:
-    """Smallest residual scale: rounding of ``y`` (a noise-free record fits exactly)."""
+    """Smallest residual scale: rounding of ``y`` (a noise-free record fits exactly), and
+    half the step of a quantised record (:func:`resolution`): where most one-step errors
+    are exactly 0 their MAD is 0, and every change by one step would be an outlier."""
     finite = np.abs(y[np.isfinite(y)])
-    return 1e-9 * max(float(finite.max()) if finite.size else 1.0, 1e-300)
+    rounding = 1e-9 * max(float(finite.max()) if finite.size else 1.0, 1e-300)
+    return max(rounding, 0.5 * resolution(y))
+
+
+def resolution(y) -> float:
+    """The quantisation step of ``y``: the smallest gap between its distinct values when
+    at least 90 % of the gaps are whole multiples of it (an A/D converter's step), else 0.
+
+    Examples
+    --------
+    >>> resolution(0.25 * np.array([3, 4, 4, 7, 2, 3]) + 100.0)
+    0.25
+    >>> resolution(np.random.default_rng(0).normal(size=50))
+    0.0
+    """
+    v = np.unique(np.asarray(y, dtype=float))
+    v = v[np.isfinite(v)]
+    if v.size < 3:
+        return 0.0
+    gaps = np.diff(v)
+    q = float(gaps.min())
+    if not q > 0.0:
+        return 0.0
+    multiple = gaps / q
+    tol = 1e-6 + 1e-9 * float(np.max(np.abs(v))) / q  # the values' own rounding
+    whole = np.abs(multiple - np.round(multiple)) <= tol * np.maximum(multiple, 1.0)
+    return q if np.mean(whole) >= 0.9 else 0.0
 
 
 def _clean(structure, params, y, ut, gross, first, sigma):
