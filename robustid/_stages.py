@@ -41,11 +41,15 @@ def _rest_state(structure: esr.Structure, theta_esr, u0, y0) -> np.ndarray:
     return x
 
 
-def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=None):
+def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=None,
+            alternative=None):
     """The maximum-likelihood stage: known noise, or the noise model chosen by BIC (state
     noise ``Q ∝ R`` or a free innovations gain), checked against the output-error model for
     the simulation ``focus`` (module docstring). Returns the result and the refine options
-    it used (``form``: repeat those instead of choosing again)."""
+    it used (``form``: repeat those instead of choosing again). A given noise model is
+    fitted from ``theta0`` and from ``alternative`` (the offline start), the higher
+    likelihood kept: its local optimiser can stay where a start biased by a wrong ``Q``
+    left it."""
     from .likelihood import refine as ml_refine
 
     def fit(start, options):
@@ -56,7 +60,8 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     if form is None and focus == "simulation":
         form = OUTPUT_ERROR
     if form is not None:
-        return fit(theta0, form), form
+        fits = [fit(start, form) for start in (theta0, alternative) if start is not None]
+        return max(fits, key=lambda f: (f.converged, f.loglike)), form
     ml = fit(theta0, {"noise": "auto"})
     # the form chosen, to repeat: the state-noise candidate of "auto" has Q = R (relative)
     chosen = {"noise": "state", "Q": 1.0} if ml.noise == "state" else {"noise": ml.noise}

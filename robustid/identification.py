@@ -435,6 +435,9 @@ def identify(
     missing = ~(np.isfinite(yy) & np.all(np.isfinite(uu), axis=1))
     if missing.all():
         raise ValueError("every sample is missing (NaN in y or in an input)")
+    if np.ptp(yy[~missing]) == 0.0:
+        raise ValueError("y is constant (a dead sensor, or the wrong column?): it carries "
+                         "nothing to identify")
     z = np.where(missing, np.nan, yy)
     u_held = hold_inputs(uu)
     u_arg = u_held[:, 0] if structure.dim_u == 1 else u_held
@@ -497,7 +500,8 @@ def identify(
     history = h1
     if refine == "ml":
         noise = (R, Q) if known_noise else None
-        ml, form = _refine(structure, uu, u_held, z, robust.theta, flagged, noise, focus)
+        ml, form = _refine(structure, uu, u_held, z, robust.theta, flagged, noise, focus,
+                           alternative=None if guess is None else guess.theta)
         # the flags re-judged against the refined model, and the refinement repeated once
         new = screen(ml.params, flagged)
         if not np.array_equal(new, flagged):

@@ -128,6 +128,38 @@ def test_garbage_in_shows_as_a_low_fit_and_many_flags_warn():
     assert caught[0].filename == __file__  # the warning points at the caller's line
 
 
+def _held_binary_plant(n_samples, seed, noise=0.05):
+    """An output-error plant around 20 driven by a binary input held 5 samples, delay 2."""
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.choice([4.0, 6.0], n_samples // 5 + 1), 5)[:n_samples]
+    x = np.zeros(n_samples)
+    for k in range(3, n_samples):
+        x[k] = 1.5 * x[k - 1] - 0.7 * x[k - 2] + (u[k - 2] - 5) + 0.5 * (u[k - 3] - 5)
+    return u, 20 + x + noise * rng.standard_normal(n_samples)
+
+
+def test_known_noise_refines_from_the_better_start():
+    """Low-noise output-error data, R and Q given: the robust pass ends far from the
+    offline start (a1 -1.31 on seed 0), and the known-noise refinement, a local optimiser,
+    stayed there (validation fit 16 %); it is now also run from the offline start."""
+    u_val, y_val = _held_binary_plant(600, 1)
+    for seed in (0, 2):
+        u, y = _held_binary_plant(600, seed)
+        result = identify(u, y, 2, delay=2, R=0.0025, Q=1e-3, random_state=0)
+        np.testing.assert_allclose(result.a, [-1.5, 0.7], atol=0.01)
+        assert result.compare(u_val, y_val).fit > 98.0
+
+
+def test_constant_or_garbage_output_is_an_error_or_a_warning_not_a_crash():
+    u, y = _held_binary_plant(600, 0)
+    with pytest.raises(ValueError, match="y is constant"):
+        identify(u, np.full(600, 20.0), 2, delay=2)
+    # u and y swapped: a two-level "output" whose plateaus the model predicts exactly
+    # (every innovation 0 once the steps are flagged: log(0) raised "math domain error")
+    with pytest.warns(OutlierWarning, match="u and y swapped"):
+        identify(y, u, 2, delay=2, random_state=0)
+
+
 def test_statistics_cover_the_truth_and_summary_reads():
     d = _data(2000, seed=11)
     result = identify(d.u, d.z, 3, offset=False, R=0.02, Q=0.02, random_state=0)

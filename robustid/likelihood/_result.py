@@ -211,6 +211,8 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
         nu, s = problem.innovations(phi)
         nobs = nu.size
         R_ml = float(np.mean(nu * nu / s))
+        if not R_ml > 0.0:  # every innovation exactly 0 (a constant or garbage record)
+            return None
         loglike = -0.5 * nobs * (math.log(2.0 * math.pi * R_ml) + 1.0) - 0.5 * float(
             np.sum(np.log(s))
         )
