@@ -46,28 +46,33 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     """The maximum-likelihood stage: known noise, or the noise model chosen by BIC (state
     noise ``Q ∝ R`` or a free innovations gain), checked against the output-error model for
     the simulation ``focus`` (module docstring). Returns the result and the refine options
-    it used (``form``: repeat those instead of choosing again). A given noise model is
-    fitted from ``theta0`` and from ``alternative`` (the offline start), the higher
-    likelihood kept: its local optimiser can stay where a start biased by a wrong ``Q``
-    left it."""
+    it used (``form``: repeat those instead of choosing again). A given noise model and
+    the output-error check are also fitted from ``alternative`` (the offline start), the
+    higher likelihood kept: their local optimisers can stay where a start biased by a
+    wrong ``Q`` left them, and the output-error likelihood has local optima."""
     from .likelihood import refine as ml_refine
 
     def fit(start, options):
         return ml_refine(u, z, structure, start, outliers=flagged, **options)
+
+    def best(starts, options):
+        fits = [fit(start, options) for start in starts if start is not None]
+        return max(fits, key=lambda f: (f.converged, f.loglike))
 
     if form is None and noise is not None:
         form = {"noise": "state", "R": noise[0], "Q": noise[1]}
     if form is None and focus == "simulation":
         form = OUTPUT_ERROR
     if form is not None:
-        fits = [fit(start, form) for start in (theta0, alternative) if start is not None]
-        return max(fits, key=lambda f: (f.converged, f.loglike)), form
+        return best((theta0, alternative), form), form
     ml = fit(theta0, {"noise": "auto"})
     # the form chosen, to repeat: the state-noise candidate of "auto" has Q = R (relative)
     chosen = {"noise": "state", "Q": 1.0} if ml.noise == "state" else {"noise": ml.noise}
     if focus == "prediction":
         return ml, chosen
-    oe = fit(ml.params, OUTPUT_ERROR)
+    from .selection import _start  # the instrumental-variable fit: consistent for OE data
+
+    oe = best((ml.params, alternative, _start(structure, u, z, flagged)), OUTPUT_ERROR)
     if not oe.converged:
         return ml, chosen
     z_used = np.where(flagged, np.nan, z)

@@ -112,15 +112,19 @@ def _start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
     (the auxiliary-model IV, Ljung 1999 § 15.3). Least squares is biased when the noise
     is not white equation error, and a refinement started there may end in a local
     optimum; the IV estimate is consistent for any noise uncorrelated with the input.
-    An IV step whose simulation diverges or whose system is singular is not taken."""
+    An IV step whose simulation diverges or whose system is singular is not taken; None
+    without enough complete rows."""
     from .offline import arx_regressors
     from .validation import simulate
 
     n = structure.order
     y = np.where(flags, np.nan, y)
-    phi, target, rows = arx_regressors(
-        u, y, n, delay=structure.delay, intercept=structure.offset, mask=flags
-    )
+    try:
+        phi, target, rows = arx_regressors(
+            u, y, n, delay=structure.delay, intercept=structure.offset, mask=flags
+        )
+    except ValueError:  # no complete row (e.g. every other sample missing)
+        return None
     if phi.shape[0] <= phi.shape[1]:
         return None
     params = np.linalg.lstsq(phi, target, rcond=None)[0]

@@ -141,6 +141,7 @@ def test_loglike_with_gaps_equals_plain_kalman_filter(noise):
     flags = np.zeros(N, dtype=bool)
     flags[[100, 101, 150, 250, 251, 252]] = True
     obs = np.isfinite(y) & ~flags
+    obs[:2] = False  # max(nk) - 1 outputs: the delay states are free with x̂[0]
     x0 = np.array([0.2, -0.1, y[0]])
     if noise == "innovations":
         K, R, Q = np.array([0.1, -0.3, 0.6]), 0.03, None

@@ -47,7 +47,9 @@ What is exact
   ``∂x̂/∂φ`` and ``∂P/∂φ`` in the same pass (no finite differences).
 * The initial state ``x̂[0]`` is a free parameter with ``P[0] = 0`` (the "estimate"
   initial state of MATLAB's ``pem``), equivalent to concentrating it out by least squares;
-  it is not counted in ``n_params``.
+  it is not counted in ``n_params``. With input delays the first ``max(nk) − 1`` outputs
+  are left out of ``ℓ``: the inputs from before the record still reach the state through
+  the delay, and a free ``x̂[0]`` then frees the delay states too (MATLAB estimates them).
 * A missing *output* is exact (the update is skipped). A missing *input* is not modelled:
   it is held at its previous value and the ``n`` outputs it reaches through the
   one-step predictor are treated as missing too (exact for the ARX predictor, whose

@@ -109,6 +109,9 @@ def _samples(st, uu, yy, flagged):
         reached[lag:] |= reg_nan[:-lag]
     missing = y_missing | u_missing | reg_nan | reached
     obs = ~missing & ~flagged
+    # the inputs from before the record reach the state through the delay: with x̂[0]
+    # free, leaving out the outputs before they have all entered frees the delay states
+    obs[: max(st.delay) - 1] = False
     ur = np.ascontiguousarray(st.regressors(_held(uu)))
     y_used = np.ascontiguousarray(np.where(obs, yy, 0.0))
     return ur, y_used, obs, missing
