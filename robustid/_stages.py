@@ -5,6 +5,8 @@ its choice of noise model and focus, and the steady-state predictor gain.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from . import esr
@@ -56,8 +58,17 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
         return ml_refine(u, z, structure, start, outliers=flagged, **options)
 
     def best(starts, options):
-        fits = [fit(start, options) for start in starts if start is not None]
-        return max(fits, key=lambda f: (f.converged, f.loglike))
+        """The fit of the highest likelihood; only its own warnings are shown."""
+        fits = []
+        for start in starts:
+            if start is not None:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    fits.append((fit(start, options), caught))
+        kept, caught = max(fits, key=lambda fc: (fc[0].converged, fc[0].loglike))
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return kept
 
     if form is None and noise is not None:
         form = {"noise": "state", "R": noise[0], "Q": noise[1]}

@@ -173,7 +173,7 @@ def _identify(args: argparse.Namespace) -> int:
               f"{np.round(result.u0, 6).tolist()})")
     if args.validate:
         vt = _read_table(args.validate, [*ucols, args.y], args.time_column)
-        fit = result.compare(vt[ucols].to_numpy(float), vt[args.y].to_numpy(float)).fit
+        fit = result.compare(vt[ucols], vt[args.y]).fit  # the time index: gaps missing
         print(f"validation fit on {args.validate}: {fit:.2f} %")
     if args.json:
         with open(args.json, "w") as fh:
@@ -198,7 +198,7 @@ def _validate(args: argparse.Namespace) -> int:
         raise ValueError(
             f"the model has {model.dim_u} input(s) {list(model.u_names)}, got columns {ucols}"
         )
-    fit = model.compare(table[ucols].to_numpy(float), table[ycol].to_numpy(float)).fit
+    fit = model.compare(table[ucols], table[ycol]).fit  # the time index: gaps missing
     print(f"fit of {args.model} on {args.file}: {fit:.2f} %")
     return 0
 

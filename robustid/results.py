@@ -171,29 +171,85 @@ class Model:
 
         return validation.simulate(self.structure, self.theta, u, x0=x0)
 
-    def predict(self, u, y, *, horizon: int | None = 1) -> np.ndarray:
-        """``horizon``-step-ahead prediction of ``y`` (NaN samples of ``y`` are missing)."""
+    def _data(self, u, y, hold: bool = True):
+        """``(u, y)`` of the validation methods as :func:`~robustid.identify` reads them:
+        pandas time indexes on their regular grid (gaps: missing samples; an irregular
+        index is an error; a sample time other than the model's is warned about), missing
+        inputs held at their last value (``hold``)."""
+        import warnings
+
+        from ._data import as_record, hold_inputs
+
+        rec = as_record(None, u, y)
+        if rec.dt is not None and not math.isclose(rec.dt, self.dt, rel_tol=1e-6):
+            warnings.warn(
+                f"the data are sampled every {rec.dt:g} s, the model every {self.dt:g} s",
+                UserWarning,
+                stacklevel=3,  # _data, the method: its caller
+            )
+        v = rec.u.reshape(rec.y.size, -1)
+        v = hold_inputs(v) if hold else v
+        return (v[:, 0] if v.shape[1] == 1 else v), rec.y
+
+    def predict(self, u, y, *, horizon: int | None = 1, x0="estimate") -> np.ndarray:
+        """``horizon``-step-ahead prediction of ``y`` (NaN samples of ``y`` are missing).
+
+        ``x0``: the initial state, least squares by default (like :meth:`compare`), None
+        for zeros, or an array ``(n,)``.
+        """
         from . import validation
 
-        return validation.predict(self.structure, self.theta, u, y, horizon=horizon, K=self.K)
+        u, y = self._data(u, y)
+        return validation.predict(
+            self.structure, self.theta, u, y, horizon=horizon, K=self.K, x0=x0
+        )
 
     def compare(self, u, y, *, horizon: int | None = None, plot: bool = False, ax=None):
         """MATLAB's ``compare``: NRMSE fit % on ``(u, y)``, initial state by least squares.
 
         Returns the :func:`robustid.validation.compare` result (``.fit``, ``.y_hat``,
-        ``.plot()``); ``plot=True`` (or an ``ax``) draws it.
+        ``.plot()``); ``plot=True`` (or an ``ax``) draws it. pandas data with a time index
+        are put on their regular grid. Where the input is missing (a gap) the data are
+        separate experiments, as MATLAB's merged ``iddata``: each stretch of known input
+        gets its own initial state, and the fit is taken over all of them (``x0`` of the
+        result is the first stretch's).
         """
         from . import validation
 
-        return validation.compare(
-            self.structure, self.theta, u, y, horizon=horizon, K=self.K, dt=self.dt,
-            plot=plot, ax=ax,
+        u, y = self._data(u, y, hold=False)
+        known = np.all(np.isfinite(u.reshape(y.size, -1)), axis=1)
+        if known.all():
+            return validation.compare(
+                self.structure, self.theta, u, y, horizon=horizon, K=self.K, dt=self.dt,
+                plot=plot, ax=ax,
+            )
+        edges = np.flatnonzero(np.diff(np.r_[0, known.astype(np.int8), 0]))
+        shortest = 2 * (self.order + max(self.delay))  # a stretch with more data than state
+        stretches = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True)
+                     if b - a > shortest]
+        if not stretches:
+            raise ValueError(f"no stretch of more than {shortest} samples with the input known")
+        y_hat = np.full(y.size, np.nan)
+        parts = []
+        for a, b in stretches:
+            part = validation.compare(self.structure, self.theta, u[a:b], y[a:b],
+                                      horizon=horizon, K=self.K, dt=self.dt)
+            y_hat[a:b] = part.y_hat
+            parts.append(part)
+        scored = np.where(np.isfinite(y_hat), y, np.nan)
+        res = validation.CompareResult(
+            validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
+            parts[0].horizon, self.structure, self.theta, self.dt,
         )
+        if plot or ax is not None:
+            res.plot(ax)
+        return res
 
     def residuals(self, u, y, *, outliers=None, max_lag: int = 25, alpha: float = 0.01):
         """Residual analysis (MATLAB's ``resid``) of the one-step innovations on ``(u, y)``."""
         from . import validation
 
+        u, y = self._data(u, y)
         return validation.residuals(
             self.structure, self.theta, u, y, K=self.K, outliers=outliers, max_lag=max_lag,
             alpha=alpha,

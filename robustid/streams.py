@@ -86,8 +86,8 @@ def identify_many(
         other = list(ys.keys()) if isinstance(ys, dict) else list(getattr(ys, "columns", []))
         if sorted(map(str, other)) != sorted(map(str, keys)):
             raise ValueError(f"us and ys must have the same keys, got {keys} and {other}")
-        us = [np.asarray(us[k], dtype=float) for k in keys]
-        ys = [np.asarray(ys[k], dtype=float) for k in keys]
+        us = [us[k] for k in keys]  # Series keep their time index: dt and gaps
+        ys = [ys[k] for k in keys]
     else:
         us, ys = list(us), list(ys)
     if len(us) != len(ys):

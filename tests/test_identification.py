@@ -273,6 +273,31 @@ def test_pandas_inputs_frame_and_column_vector_output():
         identify(u, np.c_[y, y], 2)
 
 
+def test_validation_methods_read_pandas_like_identify():
+    """A validation DataFrame with a gap in its time index: the stretches on either side
+    are separate experiments, each with its own initial state (the gap was spliced out and
+    the fit fell from 99 to 80 %); another sample time warns; predict starts from the
+    least-squares initial state (it started from 0, 20 below the operating point)."""
+    u, y = _held_binary_plant(600, 0)
+    est = pd.DataFrame({"u": u, "y": y},
+                       index=pd.date_range("2026-01-01", periods=600, freq="100ms"))
+    result = identify(est, u="u", y="y", order=2, delay=2, random_state=0)
+    u2, y2 = _held_binary_plant(600, 1)
+    val = pd.DataFrame({"u": u2, "y": y2}, index=est.index)
+    whole = result.compare(val[["u"]], val["y"]).fit
+    gap = val.drop(val.index[200:260])
+    assert result.compare(gap[["u"]], gap["y"]).fit == pytest.approx(whole, abs=0.5)
+    assert whole > 98.0
+    slow = val.set_axis(pd.date_range("2026-01-01", periods=600, freq="300ms"))
+    with pytest.warns(UserWarning, match="sampled every 0.3 s, the model every 0.1 s"):
+        result.compare(slow[["u"]], slow["y"])
+    e = y2 - result.predict(u2, y2)
+    assert np.max(np.abs(e[:5])) < 10 * np.sqrt(result.R)
+    cut = est.drop(est.index[100:120])
+    streams = identify_many({"a": cut["u"]}, {"a": cut["y"]}, 2, delay=2, progress=False)
+    assert streams["a"].dt == pytest.approx(0.1) and streams["a"].missing.sum() == 20
+
+
 def test_identify_many_dicts_and_process_pool():
     runs = {f"s{s}": _data(600, epsilon=0.1, seed=s) for s in range(3)}
     us = {k: r.u for k, r in runs.items()}
