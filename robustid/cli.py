@@ -98,14 +98,24 @@ def _print_estimate(name: str, tf, err: float, elapsed: float) -> None:
 
 def _read_table(path: str, columns: list[str], time_column: str | None):
     """The named columns of a CSV file with a header (empty cells: NaN), indexed by the
-    time column when one is named (seconds, or dates)."""
+    time column when one is named (seconds, or dates); comma, semicolon or tab
+    separated."""
+    import numpy as np
     import pandas as pd
 
-    try:
-        table = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
     wanted = columns + ([time_column] if time_column else [])
+    duplicated = sorted({c for c in wanted if wanted.count(c) > 1})
+    if duplicated:
+        raise ValueError(f"column {duplicated[0]!r} is named twice")
+    table = None
+    for sep in (",", ";", "\t"):  # the separators of spreadsheet exports
+        try:
+            table = pd.read_csv(path, sep=sep, skipinitialspace=True)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+        table.columns = [str(c).strip() for c in table.columns]
+        if all(c in table.columns for c in wanted):
+            break
     absent = [c for c in wanted if c not in table.columns]
     if absent:
         raise ValueError(
@@ -113,13 +123,20 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
         )
     if time_column:
         t = table[time_column]
+        if t.isna().any():
+            row = int(np.flatnonzero(t.isna().to_numpy())[0])
+            raise ValueError(f"{path}: the time column {time_column!r} is empty in data row "
+                             f"{row + 1}")
         if pd.api.types.is_numeric_dtype(t):
             table.index = pd.to_timedelta(t.to_numpy(float), unit="s")
         else:
             table.index = pd.to_datetime(t)
     for c in columns:
         if not pd.api.types.is_numeric_dtype(table[c]):
-            raise ValueError(f"{path}: column {c!r} holds a non-numeric value")
+            values = pd.to_numeric(table[c], errors="coerce")
+            row = int(np.flatnonzero(values.isna() & table[c].notna())[0])
+            raise ValueError(f"{path}: column {c!r} holds a non-numeric value "
+                             f"{table[c].iloc[row]!r} in data row {row + 1}")
     return table[columns]
 
 

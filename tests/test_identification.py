@@ -359,6 +359,37 @@ def test_cli_errors_exit_2_with_a_message(tmp_path, capsys):
     assert "format" in capsys.readouterr().err
 
 
+def test_cli_reads_spreadsheet_exports_and_names_the_bad_cell(tmp_path, capsys):
+    """Semicolons, spaces after the separators, a validation file with a gap in its time
+    column (the stretches are separate experiments); a text cell or an empty time stamp
+    is named by its row, a column named twice is an error."""
+    u, y = _held_binary_plant(600, 0)
+    u2, y2 = _held_binary_plant(600, 1)
+    t = 0.1 * np.arange(600)
+    est, val, model = tmp_path / "est.csv", tmp_path / "val.csv", tmp_path / "m.json"
+    rows = (f"{a}; {b}; {c}" for a, b, c in zip(t, u, y, strict=True))
+    est.write_text("t; u; y\n" + "\n".join(rows))
+    keep = np.r_[0:200, 260:600]
+    pd.DataFrame({"t": t[keep], "u": u2[keep], "y": y2[keep]}).to_csv(val, index=False)
+    argv = ["identify", str(est), "--order", "2", "--delay", "2", "--time-column", "t"]
+    assert main([*argv, "--json", str(model)]) == 0
+    capsys.readouterr()
+    assert main(["validate", str(model), str(val), "--time-column", "t"]) == 0
+    assert float(capsys.readouterr().out.split(":")[-1].strip(" %\n")) > 98.0
+    bad = pd.DataFrame({"t": t, "u": u.astype(object), "y": y})
+    bad.loc[17, "u"] = "ERR"
+    bad.to_csv(est, index=False)
+    assert main(argv) == 2
+    assert "'ERR' in data row 18" in capsys.readouterr().err
+    bad = pd.DataFrame({"t": t, "u": u, "y": y})
+    bad.loc[5, "t"] = np.nan
+    bad.to_csv(est, index=False)
+    assert main(argv) == 2
+    assert "time column 't' is empty in data row 6" in capsys.readouterr().err
+    assert main(["identify", str(est), "--order", "2", "--u", "u,u"]) == 2
+    assert "named twice" in capsys.readouterr().err
+
+
 # ------------------------------------------------------------------------ real records
 def _daisy(name):
     path = DAISY / f"{name}.dat"
