@@ -107,15 +107,21 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
     duplicated = sorted({c for c in wanted if wanted.count(c) > 1})
     if duplicated:
         raise ValueError(f"column {duplicated[0]!r} is named twice")
-    table = None
+    best = None
     for sep in (",", ";", "\t"):  # the separators of spreadsheet exports
         try:
-            table = pd.read_csv(path, sep=sep, skipinitialspace=True)
+            read = pd.read_csv(path, sep=sep, skipinitialspace=True)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
-        table.columns = [str(c).strip() for c in table.columns]
-        if all(c in table.columns for c in wanted):
+            if sep == ",":
+                raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+            continue
+        read.columns = [str(c).strip() for c in read.columns]
+        found = sum(c in read.columns for c in wanted)
+        if best is None or found > best[0]:  # the first separator that finds the most
+            best = (found, read)
+        if found == len(wanted):
             break
+    table = best[1]
     absent = [c for c in wanted if c not in table.columns]
     if absent:
         raise ValueError(
