@@ -52,8 +52,9 @@ def arx_lstsq(st, u, y):
     return np.linalg.lstsq(np.array(rows), y[n:], rcond=None)[0]
 
 
-def reference_loglike(st, theta, K, R, Q, u, y, obs, x0):
-    """The time-varying Kalman filter of the model, plainly (correlated noise ``K R``)."""
+def reference_loglike(st, theta, K, R, Q, u, y, obs, x0, start=0):
+    """The time-varying Kalman filter of the model, plainly (correlated noise ``K R``),
+    from the state ``x0`` at sample ``start``."""
     n = st.order
     t = st.from_public(theta)
     A = np.eye(n, k=-1)
@@ -67,7 +68,7 @@ def reference_loglike(st, theta, K, R, Q, u, y, obs, x0):
     else:
         Qw, M = R * np.outer(K, K), R * K
     x, P, ll = x0.astype(float).copy(), np.zeros((n, n)), 0.0
-    for k in range(len(y)):
+    for k in range(start, len(y)):
         drive = B @ ur[k] + c * e1
         if obs[k]:
             S = P[n - 1, n - 1] + R
@@ -141,7 +142,6 @@ def test_loglike_with_gaps_equals_plain_kalman_filter(noise):
     flags = np.zeros(N, dtype=bool)
     flags[[100, 101, 150, 250, 251, 252]] = True
     obs = np.isfinite(y) & ~flags
-    obs[:2] = False  # max(nk) - 1 outputs: the delay states are free with x̂[0]
     x0 = np.array([0.2, -0.1, y[0]])
     if noise == "innovations":
         K, R, Q = np.array([0.1, -0.3, 0.6]), 0.03, None
@@ -149,7 +149,9 @@ def test_loglike_with_gaps_equals_plain_kalman_filter(noise):
     else:
         K, R, Q = None, 0.02, np.diag([0.02, 0.01, 0.03])
         ours = loglike(u, y, st, theta, R=R, Q=Q, x0=x0, outliers=flags, noise="state")
-    ref = reference_loglike(st, theta, K, R, Q, u, y, obs, x0)
+    # the filter starts at max(nk) - 1 = 2, where every input has entered: x0 is the state
+    # there (the delay states free), the outputs before are left out
+    ref = reference_loglike(st, theta, K, R, Q, u, y, obs, x0, start=2)
     assert abs(ours - ref) <= 1e-9 * max(1.0, abs(ref))
 
 

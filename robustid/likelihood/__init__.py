@@ -48,8 +48,9 @@ What is exact
 * The initial state ``x̂[0]`` is a free parameter with ``P[0] = 0`` (the "estimate"
   initial state of MATLAB's ``pem``), equivalent to concentrating it out by least squares;
   it is not counted in ``n_params``. With input delays the first ``max(nk) − 1`` outputs
-  are left out of ``ℓ``: the inputs from before the record still reach the state through
-  the delay, and a free ``x̂[0]`` then frees the delay states too (MATLAB estimates them).
+  are left out of ``ℓ`` (the inputs from before the record still reach them through the
+  delay) and ``x̂[0]`` is the state at sample ``max(nk) − 1``, where the filter starts:
+  the delay states are then free too (MATLAB estimates them).
 * A missing *output* is exact (the update is skipped). A missing *input* is not modelled:
   it is held at its previous value and the ``n`` outputs it reaches through the
   one-step predictor are treated as missing too (exact for the ARX predictor, whose
@@ -169,7 +170,8 @@ def refine(
         error); on both equation-error and output-error data this needs fewer
         evaluations than a fixed start.
     x0 : array_like (n,), optional
-        Start of the initial state (default: least squares given ``theta0``).
+        Start of the initial state (default: least squares given ``theta0``), the state at
+        sample ``max(nk) − 1`` (module docstring, "What is exact").
     maxiter : int
         Most function evaluations (``least_squares``) / iterations (``trust-exact``).
     dt : float
@@ -362,7 +364,8 @@ def loglike(
     Q : float or (n, n)
         State noise (``noise="state"``).
     x0 : array_like (n,), optional
-        Initial state ``x̂[0]`` (default 0).
+        Initial state ``x̂[0]`` (default 0), at sample ``max(nk) − 1`` where the filter
+        starts.
     outliers, noise
         As in :func:`refine`.
 

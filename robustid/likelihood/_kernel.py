@@ -28,7 +28,8 @@ In the same pass the forward sensitivities ``∂x̂/∂φ`` and ``∂P/∂φ`` (
 move ``P``) give ``∂ν_k/∂φ`` and ``∂s_k/∂φ`` exactly, for ``φ = [θ_esr, (K), x0]``.
 In the innovations form ``P[0] = 0`` stays exactly 0 while no sample is missing (the gain
 is ``K``); the ``P`` work is skipped then, and again once ``P`` has decayed below 1e-13
-after a gap.
+after a gap. Samples missing before the first used one leave ``P = 0`` too: ``x̂[0]`` is
+free, so the state at the first used sample is (MATLAB's estimated initial state there).
 """
 
 from __future__ import annotations
@@ -122,8 +123,10 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
             for j in range(n):
                 Qk[i, j] = Q[i, j]
     c = 0  # next row of the outputs
+    started = False  # before the first used sample P stays 0: x̂ there is free with x̂[0]
     for k in range(N):
         ok = obs[k]
+        started = started or ok
         v = 0.0
         sk = 1.0
         if ok:
@@ -215,7 +218,7 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
                 for i in range(n):
                     dx[q, i] = dxn[i]
             # ---- dP for θa and K ----
-            if pjac and not (pzero and ok):
+            if pjac and not (pzero and (ok or not started)):
                 for q in range(npp):
                     dsk = 0.0 if pzero else dp[q, n - 1, n - 1]
                     if pzero:
@@ -246,7 +249,7 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
                             dp[q, i, j] = h
                             dp[q, j, i] = h
         # ---- P ----
-        if not (pzero and ok):
+        if not (pzero and (ok or not started)):
             if pzero:
                 for i in range(n):
                     for j in range(n):

@@ -109,8 +109,9 @@ def _samples(st, uu, yy, flagged):
         reached[lag:] |= reg_nan[:-lag]
     missing = y_missing | u_missing | reg_nan | reached
     obs = ~missing & ~flagged
-    # the inputs from before the record reach the state through the delay: with x̂[0]
-    # free, leaving out the outputs before they have all entered frees the delay states
+    # the inputs from before the record reach the state through the delay: the outputs
+    # before they have all entered are left out, and the filter starts after them with a
+    # free state (_Problem.lead), which frees the delay states
     obs[: max(st.delay) - 1] = False
     ur = np.ascontiguousarray(st.regressors(_held(uu)))
     y_used = np.ascontiguousarray(np.where(obs, yy, 0.0))
@@ -153,6 +154,10 @@ class _Problem:
 
     def __init__(self, st, ur, y, obs, innov, Q, R):
         self.st, self.ur, self.y, self.obs = st, ur, y, obs
+        # the filter starts where every input has entered through its delay (the outputs
+        # before are left out by _samples): x0 is the state there, not a state max(nk) - 1
+        # steps earlier seen through A^(max(nk) - 1) (ill-conditioned for a near-zero a_n)
+        self.lead = min(max(st.delay) - 1, max(y.size - 1, 0))
         self.innov = innov
         self.n, self.m, self.nt = st.order, st.dim_u, st.n_theta
         self.nk = self.n if innov else 0
@@ -191,8 +196,9 @@ class _Problem:
         theta, K, x0 = self.split(np.ascontiguousarray(phi))
         status = filter_pass(
             np.ascontiguousarray(theta), self.n, self.m, np.ascontiguousarray(K),
-            np.ascontiguousarray(x0), self.Q, self.R, self.innov, self.ur, self.y, self.obs,
-            jac, self._nu, self._s, self._dnu, self._ds, x0_only,
+            np.ascontiguousarray(x0), self.Q, self.R, self.innov, self.ur[self.lead :],
+            self.y[self.lead :], self.obs[self.lead :], jac, self._nu, self._s, self._dnu,
+            self._ds, x0_only,
         )
         c = self.nobs  # the kernel writes the used samples' rows first, in order
         nu, s = self._nu[:c].copy(), self._s[:c].copy()
