@@ -192,12 +192,14 @@ def _names(u, default: str) -> tuple[str, ...]:
 
 
 def hold_inputs(u: np.ndarray) -> np.ndarray:
-    """Missing inputs ``(N, m)`` replaced by the last finite one (0 before the first).
+    """Missing inputs ``(N, m)`` replaced by the last finite one; before the first finite
+    one by that one (the plant at rest at its first input, as :func:`esr.delay_inputs`
+    assumes before the record); 0 for an input with no finite value.
 
     Examples
     --------
     >>> hold_inputs(np.array([[np.nan], [1.0], [np.nan], [3.0]]))[:, 0].tolist()
-    [0.0, 1.0, 1.0, 3.0]
+    [1.0, 1.0, 1.0, 3.0]
     """
     finite = np.isfinite(u)
     if finite.all():
@@ -206,5 +208,7 @@ def hold_inputs(u: np.ndarray) -> np.ndarray:
     for j in range(u.shape[1]):
         idx = np.where(finite[:, j], np.arange(u.shape[0]), -1)
         np.maximum.accumulate(idx, out=idx)
-        out[:, j] = np.where(idx >= 0, u[np.maximum(idx, 0), j], 0.0)
+        first = np.flatnonzero(finite[:, j])
+        before = u[first[0], j] if first.size else 0.0
+        out[:, j] = np.where(idx >= 0, u[np.maximum(idx, 0), j], before)
     return out

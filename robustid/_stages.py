@@ -50,8 +50,8 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     the simulation ``focus`` (module docstring). Returns the result and the refine options
     it used (``form``: repeat those instead of choosing again). A given noise model and
     the output-error check are also fitted from ``alternative`` (the offline start), the
-    higher likelihood kept: their local optimisers can stay where a start biased by a
-    wrong ``Q`` left them, and the output-error likelihood has local optima."""
+    converged fit of higher likelihood kept: their local optimisers can stay where a start
+    biased by a wrong ``Q`` left them, and the output-error likelihood has local optima."""
     from .likelihood import refine as ml_refine
 
     def fit(start, options):

@@ -107,13 +107,12 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
     duplicated = sorted({c for c in wanted if wanted.count(c) > 1})
     if duplicated:
         raise ValueError(f"column {duplicated[0]!r} is named twice")
-    best = None
+    best, error = None, None
     for sep in (",", ";", "\t"):  # the separators of spreadsheet exports
         try:
             read = pd.read_csv(path, sep=sep, skipinitialspace=True)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-            if sep == ",":
-                raise ValueError(f"{path}: not a readable CSV file ({exc})") from None
+            error = error or exc
             continue
         read.columns = [str(c).strip() for c in read.columns]
         found = sum(c in read.columns for c in wanted)
@@ -121,6 +120,8 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
             best = (found, read)
         if found == len(wanted):
             break
+    if best is None:
+        raise ValueError(f"{path}: not a readable CSV file ({error})")
     table = best[1]
     absent = [c for c in wanted if c not in table.columns]
     if absent:
@@ -136,7 +137,11 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
         if pd.api.types.is_numeric_dtype(t):
             table.index = pd.to_timedelta(t.to_numpy(float), unit="s")
         else:
-            table.index = pd.to_datetime(t)
+            try:
+                table.index = pd.to_datetime(t)
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"{path}: the time column {time_column!r} holds neither "
+                                 f"seconds nor dates ({exc})") from None
     for c in columns:
         if not pd.api.types.is_numeric_dtype(table[c]):
             values = pd.to_numeric(table[c], errors="coerce")

@@ -298,6 +298,19 @@ def test_validation_methods_read_pandas_like_identify():
     assert streams["a"].dt == pytest.approx(0.1) and streams["a"].missing.sum() == 20
 
 
+def test_leading_missing_inputs_are_held_at_the_first_known_one():
+    """Inputs missing at the start of a record are taken at rest at the first known input
+    (as before the record), not 0: at an operating point of 50 that was a fake step."""
+    rng = np.random.default_rng(3)
+    u = 50.0 + rng.normal(size=300)
+    y = lfilter([0.0, 0.1], [1.0, -0.9], u - 50.0) + 50.0 + 0.01 * rng.normal(size=300)
+    model = Model(esr.Structure(1, offset=True), np.r_[-0.9, 0.1, 0.0])
+    u_gap = u.copy()
+    u_gap[:3] = np.nan
+    e = y - model.predict(u_gap, y)
+    assert np.max(np.abs(e[1:])) < 0.5  # was 5 where u[0..2] entered as 0
+
+
 def test_identify_many_dicts_and_process_pool():
     runs = {f"s{s}": _data(600, epsilon=0.1, seed=s) for s in range(3)}
     us = {k: r.u for k, r in runs.items()}

@@ -198,6 +198,14 @@ def test_quantised_output_steps_are_not_outliers():
         result = identify(u[:600], y[:600], order, delay=2, random_state=0)
         assert result.outliers.mean() <= 0.005
         assert result.compare(u[600:], y[600:]).fit > 90.0
+    # spikes off the grid (3 %) do not hide the step
+    z = y.copy()
+    spikes = rng.choice(600, 18, replace=False)
+    z[spikes] += 5.0 * x.std() * (1.0 + rng.uniform(size=18))
+    assert resolution(z) == pytest.approx(step)
+    result = identify(u[:600], z[:600], 1, delay=2, random_state=0)
+    assert result.outliers[spikes].all()
+    assert np.delete(result.outliers[:600], spikes).mean() <= 0.005
 
 
 def test_a_sensor_dropout_is_flagged_not_withdrawn_as_a_transient():

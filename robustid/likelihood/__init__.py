@@ -260,7 +260,8 @@ def refine(
     n_params = nt + (n + 1 if innov else int(Rv is None))
     if nobs < n_params + n + 1:
         raise ValueError(
-            f"y has {nobs} usable samples (not flagged, not missing); at least "
+            f"y has {nobs} usable samples (not flagged, not missing, not before the "
+            f"delay); at least "
             f"{n_params + n + 1} are needed for {n_params} parameters and the initial state"
         )
     problem = _Problem(st, ur, y_used, obs, innov, Qm, Rv)

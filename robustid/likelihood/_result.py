@@ -35,11 +35,12 @@ class MLResult:
     Q : ndarray (n, n) or None
         The state noise (``noise="state"``; ``Q × R`` when ``R`` was estimated).
     x0 : ndarray (n,)
-        Estimated initial state.
+        Estimated initial state, at sample ``max(nk) − 1`` (0 without an input delay).
     loglike : float
         Gaussian log-likelihood at the estimate.
     nobs : int
-        Samples used (neither flagged nor missing).
+        Samples used: neither flagged nor missing, nor among the first ``max(nk) − 1``
+        (which the inputs before the record reach through the delay).
     n_flagged, n_missing : int
         Samples left out as flagged outliers / as missing.
     n_params : int

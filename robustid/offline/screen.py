@@ -35,8 +35,9 @@ def _scale_floor(y: np.ndarray) -> float:
 
 
 def resolution(y) -> float:
-    """The quantisation step of ``y``: the smallest gap between its distinct values when
-    at least 90 % of the gaps are whole multiples of it (an A/D converter's step), else 0.
+    """The quantisation step of ``y`` (an A/D converter's), else 0: the most frequent gap
+    between neighbouring distinct values, when at least 90 % of the samples lie on its
+    grid (so that a few outliers off the grid do not hide it).
 
     Examples
     --------
@@ -45,18 +46,24 @@ def resolution(y) -> float:
     >>> resolution(np.random.default_rng(0).normal(size=50))
     0.0
     """
-    v = np.unique(np.asarray(y, dtype=float))
+    v = np.asarray(y, dtype=float)
     v = v[np.isfinite(v)]
-    if v.size < 3:
+    levels, counts = np.unique(v, return_counts=True)
+    if levels.size < 3:
         return 0.0
-    gaps = np.diff(v)
-    q = float(gaps.min())
-    if not q > 0.0:
+    gaps = np.diff(levels)
+    tol = 1e-9 * max(float(np.max(np.abs(levels))), 1e-300)  # the values' own rounding
+    rounded = np.round(gaps / tol)
+    values, seen = np.unique(rounded, return_counts=True)
+    mode = values[np.argmax(seen)]
+    q = float(np.median(gaps[rounded == mode]))  # the gaps themselves, not their rounding
+    if not q > 10.0 * tol or seen.max() < 2:
         return 0.0
-    multiple = gaps / q
-    tol = 1e-6 + 1e-9 * float(np.max(np.abs(v))) / q  # the values' own rounding
-    whole = np.abs(multiple - np.round(multiple)) <= tol * np.maximum(multiple, 1.0)
-    return q if np.mean(whole) >= 0.9 else 0.0
+    steps = (v - levels[np.argmax(counts)]) / q
+    on_grid = np.abs(steps - np.round(steps)) <= 1e-6 + 10.0 * tol / q * np.maximum(
+        np.abs(steps), 1.0
+    )
+    return q if np.mean(on_grid) >= 0.9 else 0.0
 
 
 def _clean(structure, params, y, ut, gross, first, sigma):
