@@ -656,10 +656,10 @@ def _follows_model(y, ut, gross, alpha, beta, c0, lo, hi, center, bound):
 
 @numba.njit(cache=True)
 def _frozen_off_model(y, ut, gross, alpha, beta, c0, lo, hi, follow, cutoff):
-    """Whether ``y[lo..hi]`` is a frozen reading (a sensor dropout to a constant, a stuck
-    value): its finite values are all equal, and the model does not follow it from the
-    measured past (:func:`_follows_model` with the centre and ``cutoff`` times the scale
-    of ``follow``)."""
+    """Whether ``y[lo..hi]`` is a frozen reading (a sensor dropout to a constant): its
+    finite values are all equal, and the model does not follow it from the measured past
+    (:func:`_follows_model` with the centre and ``cutoff`` times the scale of
+    ``follow``)."""
     lowest = math.inf
     highest = -math.inf
     for s in range(lo, hi + 1):
@@ -692,7 +692,7 @@ def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_ru
     (an unmodelled transient, not outliers): the pass rewinds to the start of the run and
     accepts the samples that are not ``gross`` up to ``n`` past its end (re-anchoring on
     the data) — unless the run is a frozen reading (:func:`_frozen_off_model`: a
-    sensor dropout to a constant or a stuck value; all its values are equal and fewer
+    sensor dropout to a constant; all its values are equal and fewer
     than half of its one-step errors from the *measured* past (:func:`raw_errors`) lie
     within ``cutoff`` scales of the typical one, ``follow`` being their median and scale
     on the whole record, so that a model that misfits everywhere still re-anchors). A
