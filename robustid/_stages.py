@@ -5,6 +5,7 @@ its choice of noise model and focus, and the steady-state predictor gain.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -57,18 +58,20 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     def fit(start, options):
         return ml_refine(u, z, structure, start, outliers=flagged, **options)
 
-    def best(starts, options):
-        """The fit of the highest likelihood; only its own warnings are shown."""
-        fits = []
-        for start in starts:
-            if start is not None:
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    fits.append((fit(start, options), caught))
-        kept, caught = max(fits, key=lambda fc: (fc[0].converged, fc[0].loglike))
+    def quiet_fit(start, options):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            return fit(start, options), caught
+
+    def kept(fits):
+        """The converged fit of the highest likelihood; only its own warnings are shown."""
+        result, caught = max(fits, key=lambda fc: (fc[0].converged, fc[0].loglike))
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        return kept
+        return result
+
+    def best(starts, options):
+        return kept([quiet_fit(start, options) for start in starts if start is not None])
 
     if form is None and noise is not None:
         form = {"noise": "state", "R": noise[0], "Q": noise[1]}
@@ -82,18 +85,27 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     if focus == "prediction":
         return ml, chosen
     from .selection import _start  # the instrumental-variable fit: consistent for OE data
+    from .validation import compare
 
-    oe = best((ml.params, alternative, _start(structure, u, z, flagged)), OUTPUT_ERROR)
-    if not oe.converged:
-        return ml, chosen
     z_used = np.where(flagged, np.nan, z)
 
     def simulation_error(params) -> float:
-        from .validation import compare
+        with np.errstate(all="ignore"):
+            error = 100.0 - compare(structure, params, u_held, z_used).fit
+        return error if math.isfinite(error) else math.inf
 
-        return 100.0 - compare(structure, params, u_held, z_used).fit
-
-    if FOCUS_RATIO * simulation_error(oe.params) < simulation_error(ml.params):
+    fits = [quiet_fit(ml.params, OUTPUT_ERROR)]
+    first = simulation_error(fits[0][0].params) if fits[0][0].converged else math.inf
+    # the output-error likelihood has local optima: a start that simulates better already,
+    # before any refinement, than the fit from the noise model's estimate is refined too
+    for start in (alternative, _start(structure, u, z, flagged)):
+        if start is not None and simulation_error(start) < first:
+            fits.append(quiet_fit(start, OUTPUT_ERROR))
+    oe = kept(fits)
+    if not oe.converged:
+        return ml, chosen
+    e_oe = first if oe is fits[0][0] else simulation_error(oe.params)
+    if FOCUS_RATIO * e_oe < simulation_error(ml.params):
         return oe, OUTPUT_ERROR
     return ml, chosen
 
