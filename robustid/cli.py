@@ -99,7 +99,7 @@ def _print_estimate(name: str, tf, err: float, elapsed: float) -> None:
 def _read_table(path: str, columns: list[str], time_column: str | None):
     """The named columns of a CSV file with a header (empty cells: NaN), indexed by the
     time column when one is named (seconds, or dates); comma, semicolon or tab
-    separated."""
+    separated, with a decimal point or (semicolon or tab) a decimal comma."""
     import numpy as np
     import pandas as pd
 
@@ -108,17 +108,20 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
     if duplicated:
         raise ValueError(f"column {duplicated[0]!r} is named twice")
     best, error = None, None
-    for sep in (",", ";", "\t"):  # the separators of spreadsheet exports
+    # the separators and decimal marks of spreadsheet exports (a decimal comma needs ';')
+    for sep, decimal in ((",", "."), (";", "."), (";", ","), ("\t", "."), ("\t", ",")):
         try:
-            read = pd.read_csv(path, sep=sep, skipinitialspace=True)
+            read = pd.read_csv(path, sep=sep, decimal=decimal, skipinitialspace=True)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             error = error or exc
             continue
         read.columns = [str(c).strip() for c in read.columns]
-        found = sum(c in read.columns for c in wanted)
-        if best is None or found > best[0]:  # the first separator that finds the most
-            best = (found, read)
-        if found == len(wanted):
+        present = [c for c in wanted if c in read.columns]
+        numeric = sum(pd.api.types.is_numeric_dtype(read[c]) for c in columns if c in present)
+        score = (len(present), numeric)
+        if best is None or score > best[0]:  # the first that finds the most, numeric
+            best = (score, read)
+        if score == (len(wanted), len(columns)):
             break
     if best is None:
         raise ValueError(f"{path}: not a readable CSV file ({error})")

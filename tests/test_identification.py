@@ -401,6 +401,11 @@ def test_cli_reads_spreadsheet_exports_and_names_the_bad_cell(tmp_path, capsys):
     assert "time column 't' is empty in data row 6" in capsys.readouterr().err
     assert main(["identify", str(est), "--order", "2", "--u", "u,u"]) == 2
     assert "named twice" in capsys.readouterr().err
+    # a European export: semicolons and decimal commas
+    rows = (f"{a:.1f};{b:.6f};{c:.6f}".replace(".", ",") for a, b, c in zip(t, u, y, strict=True))
+    est.write_text("t;u;y\n" + "\n".join(rows))
+    assert main([*argv, "--validate", str(val)]) == 0
+    assert float(capsys.readouterr().out.split(":")[-1].strip(" %\n")) > 98.0
 
 
 # ------------------------------------------------------------------------ real records
