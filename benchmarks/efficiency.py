@@ -17,7 +17,9 @@ For every record it computes
   default (an offset estimated too: its ``a, b`` are scored);
 
 and prints the median log10 parameter error (:func:`robustid.metrics.parameter_error`
-over ``a, b``), the share of seeds <= -1.3 and the gaps to the two references. Then the speed of
+over ``a, b``), the share of seeds <= -1.3, the gaps to the two references and a 90 %
+bootstrap interval of the first gap (paired over the seeds; ``--seeds 100`` and
+``--first-seed`` show how much a median of 20 seeds moves). Then the speed of
 ``refine`` on 2000 samples (order 3, SISO, from identify's estimate and flags; compile time
 excluded) against one filterpy ``KalmanFilter`` predict/update pass with ``dim_x = 9``, as
 medians of interleaved repeats (wall and process-CPU time: the CPU time is the robust
@@ -88,6 +90,17 @@ def errors(eps: float, seed: int, samples: int, start: str) -> tuple[dict, int]:
     fits = (ref.params, ref_unknown.params, known.theta, unknown.theta, default.theta[:6])
     est = dict(zip(NAMES, fits, strict=True))
     return {k: metrics.parameter_error(v, truth) for k, v in est.items()}, failures
+
+
+def gap_interval(errors: np.ndarray, reference: np.ndarray, level: float = 0.9) -> tuple:
+    """Percentile bootstrap interval of ``median(errors) - median(reference)`` over the
+    seeds (resampled in pairs: both estimators see the same records); 2000 resamples.
+    It shows how far the gap of a few seeds is from the gap over many."""
+    rng = np.random.default_rng(0)
+    picks = rng.integers(0, errors.size, size=(2000, errors.size))
+    gaps = np.median(errors[picks], axis=1) - np.median(reference[picks], axis=1)
+    tail = 50.0 * (1.0 - level)
+    return tuple(np.percentile(gaps, [tail, 100.0 - tail]))
 
 
 def _candidates(data, ident, theta0) -> dict:
@@ -192,6 +205,8 @@ def daisy() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="seeds first-seed, …, first-seed + seeds - 1")
     parser.add_argument("--samples", type=int, default=2000)
     parser.add_argument("--start", choices=("truth", "ls"), default="truth",
                         help="start of the reference: the truth or LS-ARX on the clean rows")
@@ -206,7 +221,7 @@ def main() -> None:
     for eps in EPSILONS:
         rows = {k: [] for k in NAMES}
         warned = 0
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             err, w = errors(eps, seed, args.samples, args.start)
             warned += w
             for k, v in err.items():
@@ -216,14 +231,16 @@ def main() -> None:
         print(f"\nε = {eps:.0%}" + (f"  ({warned} ConvergenceWarnings)" if warned else ""))
         print(
             f"  {'estimator':<26}{'median log10 err':>17}{'share <= -1.3':>15}{'gap':>8}"
-            f"{'gap, R unknown':>16}"
+            f"{'gap, R unknown':>16}{'gap, 90 % interval':>20}"
         )
         for k in NAMES:
             e = np.asarray(rows[k])
             med = float(np.median(e))
+            low, high = gap_interval(e, np.asarray(rows[NAMES[0]]))
             print(
                 f"  {k:<26}{med:>17.3f}{np.mean(e <= GOAL):>15.0%}"
                 f"{med - ref_median:>8.3f}{med - ref_unknown:>16.3f}"
+                f"{f'[{low:.3f}, {high:.3f}]':>20}"
             )
     print(f"\n({time.perf_counter() - t0:.1f} s)")
     daisy()

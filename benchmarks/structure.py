@@ -1,7 +1,8 @@
 """Robust structure selection: is the true (order, delay) chosen, with and without outliers?
 
 Simulated plants of orders 1–4 with input delays 1–4 (random stable poles, radius
-0.5–0.85, a random numerator with no zero within 0.2 of a pole; white Gaussian input;
+0.5–0.85, a random numerator with no zero within 0.2 of a pole, and the weakest mode at
+least 1 % of the strongest: Hankel singular values ``σ_n / σ_1 >= 0.01``; white Gaussian input;
 white measurement noise at 20 dB SNR; an operating point), ``--samples`` samples,
 ``--seeds`` seeds each; the same records clean and with 10 % one-sided outliers of
 magnitude 1000. For each record
@@ -20,19 +21,40 @@ import time
 import warnings
 
 import numpy as np
+import scipy.linalg
 
 import robustid
 
 
 def plant(order: int, rng) -> tuple[np.ndarray, np.ndarray]:
-    """``(a, b)`` of a random stable plant of ``order``: no zero within 0.2 of a pole (a
-    near pole-zero cancellation makes the true order unidentifiable from any data)."""
+    """``(a, b)`` of a random stable plant of ``order`` that is of that order to within
+    40 dB: no zero within 0.2 of a pole (a near pole-zero cancellation makes the true
+    order unidentifiable from any data) and Hankel singular values ``σ_n / σ_1 >= 0.01``
+    (a weaker mode is 20 dB below the measurement noise: the plant is then order ``n - 1``
+    for any data set of this benchmark)."""
     while True:
         a, b = _draw(order, rng)
         zeros = np.roots(b) if order > 1 else np.zeros(0)
         poles = np.roots(np.r_[1.0, a])
-        if zeros.size == 0 or np.min(np.abs(zeros[:, None] - poles[None, :])) > 0.2:
+        if zeros.size and np.min(np.abs(zeros[:, None] - poles[None, :])) <= 0.2:
+            continue
+        if hankel_ratio(a, b) >= 0.01:
             return a, b
+
+
+def hankel_ratio(a: np.ndarray, b: np.ndarray) -> float:
+    """``σ_n / σ_1``, the smallest over the largest Hankel singular value of
+    ``(b_1 q^-1 + … + b_n q^-n) / (1 + a_1 q^-1 + … + a_n q^-n)`` (controllable form)."""
+    n = len(a)
+    A = np.zeros((n, n))
+    A[0] = -a
+    A[1:, :-1] = np.eye(n - 1)
+    B = np.eye(n, 1)
+    C = np.reshape(b, (1, n))
+    controllability = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
+    observability = scipy.linalg.solve_discrete_lyapunov(A.T, C.T @ C)
+    sigma = np.sqrt(np.abs(np.linalg.eigvals(controllability @ observability)))
+    return float(sigma.min() / sigma.max())
 
 
 def _draw(order: int, rng) -> tuple[np.ndarray, np.ndarray]:
