@@ -150,9 +150,13 @@ def as_record(data=None, u=None, y=None, dt: float | None = None) -> Record:
             raise TypeError("give u and y (arrays or Series), or data with column names")
         u_names = _names(u, "u")
         y_name = getattr(y, "name", None) or _names(y, "y")[0]
-        for obj in (u, y):
-            if _is_pandas(obj) and index is None:
-                index = obj.index
+        indexes = [obj.index for obj in (u, y) if _is_pandas(obj)]
+        if len(indexes) == 2 and not indexes[0].equals(indexes[1]):
+            raise ValueError(
+                "u and y are pandas objects with different indexes: align them first "
+                "(e.g. pandas.concat([u, y], axis=1, join='inner')) or pass .to_numpy()"
+            )
+        index = indexes[0] if indexes else None
         u_arr, y_arr = _numeric(u, "u"), _numeric(y, "y")
     if u_arr.ndim == 2 and u_arr.shape[1] == 1:
         u_arr = u_arr[:, 0]

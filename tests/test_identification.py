@@ -273,6 +273,18 @@ def test_pandas_inputs_frame_and_column_vector_output():
         identify(u, np.c_[y, y], 2)
 
 
+def test_pandas_u_and_y_with_different_indexes_is_an_error():
+    """Series of u and y on different indexes were paired by position (a shifted y gave a
+    model of the wrong delay, silently); now a clear error, as statsmodels gives."""
+    u, y = _general_plant(400, 23, [-0.5], [[1.0]], [1])
+    idx = pd.date_range("2026-01-01", periods=400, freq="1s")
+    us, ys = pd.Series(u, index=idx), pd.Series(y, index=idx + pd.Timedelta("3s"))
+    with pytest.raises(ValueError, match="different indexes: align them first"):
+        identify(us, ys, 1)
+    res = identify(us, ys.set_axis(idx), 1)
+    assert res.dt == pytest.approx(1.0)
+
+
 def test_validation_methods_read_pandas_like_identify():
     """A validation DataFrame with a gap in its time index: the stretches on either side
     are separate experiments, each with its own initial state (the gap was spliced out and
