@@ -9,9 +9,15 @@ become missing samples (NaN), and an irregular index is an error.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+
+from ._validation import as_real_array
+
+#: Largest magnitude of data that least squares can square without overflow (1e308).
+MAX_MAGNITUDE = 1e150
 
 __all__ = ["Record", "as_record", "hold_inputs", "regular_grid"]
 
@@ -94,12 +100,7 @@ def _column(data, name, what: str):
 
 
 def _numeric(values, name: str) -> np.ndarray:
-    if isinstance(values, str | bytes):
-        raise TypeError(f"{name} must be numeric data (an array, Series or column), got a string")
-    try:
-        return np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be numeric data, got {type(values).__name__}") from None
+    return as_real_array(values, name, "numeric data (an array, Series or column)")
 
 
 def as_record(data=None, u=None, y=None, dt: float | None = None) -> Record:
@@ -172,6 +173,15 @@ def as_record(data=None, u=None, y=None, dt: float | None = None) -> Record:
             f"u and y must have the same number of samples, got u {u_arr.shape} and y "
             f"{y_arr.shape}"
         )
+    if y_arr.size == 0:
+        raise ValueError("u and y hold no samples")
+    for arr, name in ((u_arr, "u"), (y_arr, "y")):
+        top = float(np.nanmax(np.abs(arr), initial=0.0))
+        if math.isfinite(top) and top > MAX_MAGNITUDE:
+            raise ValueError(
+                f"{name} reaches {top:.3g}: its squares overflow (above {MAX_MAGNITUDE:g}); "
+                "rescale the data (engineering units)"
+            )
     step, positions = (None, None) if index is None else regular_grid(index)
     if positions is not None and positions[-1] + 1 != positions.size:
         size = int(positions[-1]) + 1

@@ -91,7 +91,10 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
 
     def simulation_error(params) -> float:
         with np.errstate(all="ignore"):
-            error = 100.0 - compare(structure, params, u_held, z_used).fit
+            try:
+                error = 100.0 - compare(structure, params, u_held, z_used).fit
+            except ValueError:  # too few unflagged samples, or constant ones: no score
+                return math.inf
         return error if math.isfinite(error) else math.inf
 
     fits = [quiet_fit(ml.params, OUTPUT_ERROR)]

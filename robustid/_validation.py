@@ -21,6 +21,7 @@ __all__ = [
     "as_covariance",
     "as_vector",
     "as_signal",
+    "as_real_array",
     "as_measurement",
     "as_input",
 ]
@@ -122,14 +123,29 @@ def as_vector(value, size: int, name: str) -> np.ndarray:
     return v
 
 
+def as_real_array(value, name: str, what: str = "a numeric array") -> np.ndarray:
+    """``value`` as a float array, or a TypeError naming ``name``: for a string, for
+    complex values (numpy would drop their imaginary part with only a ComplexWarning) and
+    for text that merely looks like numbers (``["1", "2"]``)."""
+    if isinstance(value, str | bytes):
+        raise TypeError(f"{name} must be {what}, got a string")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {what}") from None
+    if arr.dtype.kind == "c":
+        raise TypeError(f"{name} must be real, got complex values")
+    if arr.dtype.kind in "USV":
+        raise TypeError(f"{name} must be {what}, got {arr.dtype} values (text?)")
+    try:
+        return arr.astype(float, copy=False)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {what}") from None
+
+
 def as_signal(value, name: str, *, allow_nan: bool = True) -> np.ndarray:
     """Return a 1-D float array (NaN marks a missing sample when ``allow_nan``)."""
-    if isinstance(value, str | bytes):
-        raise TypeError(f"{name} must be a 1-D numeric array, got a string")
-    try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a 1-D numeric array") from None
+    v = as_real_array(value, name, "a 1-D numeric array")
     if v.ndim == 2 and 1 in v.shape:
         v = v.reshape(-1)
     if v.ndim != 1:

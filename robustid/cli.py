@@ -131,6 +131,8 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
         raise ValueError(
             f"{path}: no column {absent[0]!r} in the header {list(table.columns)}"
         )
+    if table.shape[0] == 0:
+        raise ValueError(f"{path} has no data rows")
     if time_column:
         t = table[time_column]
         if t.isna().any():

@@ -29,7 +29,7 @@ import math
 import control
 import numpy as np
 
-from ._validation import as_signal, check_order, check_positive
+from ._validation import as_real_array, as_signal, check_order, check_positive
 
 __all__ = [
     "Structure",
@@ -516,12 +516,7 @@ class Structure:
 
     def inputs(self, u) -> np.ndarray:
         """Validated inputs as an ``(N, m)`` float array (NaN allowed)."""
-        if isinstance(u, str | bytes):
-            raise TypeError("u must be a numeric array of shape (N,) or (N, m), got a string")
-        try:
-            v = np.asarray(u, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError("u must be a numeric array of shape (N,) or (N, m)") from None
+        v = as_real_array(u, "u", "a numeric array of shape (N,) or (N, m)")
         if v.ndim == 1 and self.dim_u == 1:
             v = v[:, None]
         if v.ndim != 2 or v.shape[1] != self.dim_u:

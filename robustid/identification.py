@@ -175,7 +175,14 @@ class Identification(Model):
                 f"Refinement: {form}; log-likelihood {self.loglike:.6g}, AIC {self.aic:.6g}, "
                 f"BIC {self.bic:.6g}" + ("" if self.converged else "  (did NOT converge)")
             )
+        else:
+            lines.append("No refinement (refine=None): no log-likelihood, AIC or BIC")
         return lines
+
+    def _noise_label(self) -> str:
+        if self.ml is None:
+            return "measurement-noise variance R of the robust PLID"
+        return super()._noise_label()
 
     def to_dict(self) -> dict:
         """:meth:`Model.to_dict <robustid.results.Model.to_dict>` plus the record.
@@ -490,6 +497,8 @@ def identify(
     usable = np.isfinite(z1)
     suspect = screened | (usable & _flag(np.where(usable, h1.innovation, np.nan)))
     gross = gross_screen(z, min(51, max(3, z.size // 5)))  # shared by the model screens
+    if guess is not None and not guess.screened:  # its flags were a step's transient
+        gross[: guess.start] = False
 
     def screen(theta, prior):
         return model_screen(structure, theta, u_held, z, prior=prior, gross=gross) & ~missing

@@ -23,6 +23,14 @@ import math
 import numpy as np
 
 from . import esr
+from ._validation import (
+    as_covariance,
+    as_signal,
+    as_vector,
+    check_nonnegative,
+    check_order,
+    check_positive,
+)
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
 
@@ -65,6 +73,26 @@ class FrequencyResponse:
         self.alpha = alpha
 
 
+def _same_numbers(given, expected) -> bool:
+    """Whether the (possibly ragged) nested lists of numbers agree to rounding."""
+    if isinstance(expected, list):
+        return (isinstance(given, list) and len(given) == len(expected)
+                and all(_same_numbers(g, e) for g, e in zip(given, expected, strict=True)))
+    try:
+        return bool(np.isclose(float(given), float(expected), rtol=1e-9, atol=1e-12))
+    except (TypeError, ValueError):
+        return False
+
+
+def _check_alpha(alpha) -> float:
+    """A significance level in (0, 1), or a ValueError / TypeError naming ``alpha``."""
+    if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.floating):
+        raise TypeError(f"alpha must be a number in (0, 1), got {alpha!r}")
+    if not 0.0 < float(alpha) < 1.0:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
+    return float(alpha)
+
+
 class Model:
     """A model of the general structure (:ref:`theory-real-plant`) with its statistics.
 
@@ -98,19 +126,23 @@ class Model:
 
     def __init__(self, structure, theta, dt=1.0, *, K=None, cov=None, R=None, Q=None,
                  u_names=None, y_name="y", u0=None):
+        if not isinstance(structure, esr.Structure):
+            raise TypeError(f"structure must be an esr.Structure, got {type(structure).__name__}")
         self.structure = structure
-        self.theta = np.asarray(theta, dtype=float).reshape(structure.n_theta)
-        self.dt = float(dt)
-        self.K = None if K is None else np.asarray(K, dtype=float).reshape(structure.order)
-        self.cov = None if cov is None else np.asarray(cov, dtype=float)
-        self.R = None if R is None else float(R)
+        self.theta = as_vector(theta, structure.n_theta, "theta")
+        self.dt = check_positive(dt, "dt")
+        self.K = None if K is None else as_vector(K, structure.order, "K")
+        self.cov = None if cov is None else as_covariance(cov, structure.n_theta, "cov")
+        self.R = None if R is None else check_nonnegative(R, "R")
         self.Q = Q
         m = structure.dim_u
         self.u_names = tuple(u_names) if u_names is not None else (
             ("u",) if m == 1 else tuple(f"u{j + 1}" for j in range(m))
         )
+        if len(self.u_names) != m:
+            raise ValueError(f"u_names must name the {m} inputs, got {list(self.u_names)}")
         self.y_name = y_name
-        self.u0 = np.zeros(m) if u0 is None else np.asarray(u0, dtype=float).reshape(m)
+        self.u0 = np.zeros(m) if u0 is None else as_vector(u0, m, "u0")
 
     # ----------------------------------------------------------------- parameters
     @property
@@ -229,14 +261,19 @@ class Model:
                      if b - a > shortest]
         if not stretches:
             raise ValueError(f"no stretch of more than {shortest} samples with the input known")
+        from .validation._compare import _compare, check_scorable
+        from .validation._model import _Model
+
         y_hat = np.full(y.size, np.nan)
         parts = []
         for a, b in stretches:
-            part = validation.compare(self.structure, self.theta, u[a:b], y[a:b],
-                                      horizon=horizon, K=self.K, dt=self.dt)
+            part = _compare(_Model(self.structure, self.theta, u[a:b]),
+                            np.where(np.isfinite(y[a:b]), y[a:b], np.nan), horizon, self.K,
+                            "estimate", self.dt)
             y_hat[a:b] = part.y_hat
             parts.append(part)
         scored = np.where(np.isfinite(y_hat), y, np.nan)
+        check_scorable(self.structure, scored)
         res = validation.CompareResult(
             validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
             parts[0].horizon, self.structure, self.theta, self.dt,
@@ -279,9 +316,7 @@ class Model:
         """``(n_theta, 2)`` Wald confidence intervals ``θ ± z_{1-α/2} se``."""
         from scipy.stats import norm
 
-        if not 0.0 < alpha < 1.0:
-            raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
-        half = norm.ppf(1.0 - alpha / 2.0) * self.bse
+        half = norm.ppf(1.0 - _check_alpha(alpha) / 2.0) * self.bse
         return np.column_stack([self.theta - half, self.theta + half])
 
     def frequency_response(self, omega=None, *, alpha: float = 0.05) -> FrequencyResponse:
@@ -301,10 +336,15 @@ class Model:
             Band level (no band without a covariance).
         """
         n, m = self.order, self.dim_u
+        alpha = _check_alpha(alpha)
+        nyq = math.pi / self.dt
         if omega is None:
-            nyq = math.pi / self.dt
             omega = np.logspace(math.log10(nyq) - 3.0, math.log10(nyq), 200)
-        omega = np.asarray(omega, dtype=float).reshape(-1)
+        omega = as_signal(omega, "omega", allow_nan=False)
+        if omega.size == 0 or np.any(omega < 0.0) or np.any(omega > nyq * (1.0 + 1e-12)):
+            raise ValueError(
+                f"omega must hold frequencies in [0, π / dt] = [0, {nyq:.6g}] rad per time unit"
+            )
         z = np.exp(1j * omega * self.dt)
         a, b, _ = self._split()
         powers = z[None, :] ** -np.arange(1, n + 1)[:, None]  # z^{-i}, i = 1…n
@@ -393,6 +433,10 @@ class Model:
     def from_dict(cls, d: dict) -> Model:
         """Rebuild a model from :meth:`to_dict` (a model JSON of another format is refused).
 
+        Returns a :class:`Model` (also from :class:`~robustid.Identification`: the run's
+        history is not in the JSON). Every entry is checked, and the derived ones (``a``,
+        ``b``, ``c``, ``num``, ``den``) must agree with ``theta``.
+
         Examples
         --------
         >>> from robustid import esr
@@ -407,16 +451,41 @@ class Model:
                 f"not a robustid model of format {MODEL_FORMAT!r} (got format "
                 f"{d.get('format')!r}); re-identify the model with this version"
             )
+        missing = [k for k in ("order", "dim_u", "delay", "offset", "theta", "dt") if k not in d]
+        if missing:
+            raise ValueError(f"the model JSON lacks the key {missing[0]!r}")
+        if not isinstance(d["offset"], bool):
+            raise ValueError(
+                f"the model JSON's 'offset' must be true or false, got {d['offset']!r}"
+            )
         try:
             structure = esr.Structure(
-                int(d["order"]), int(d["dim_u"]), list(d["delay"]), bool(d["offset"])
+                check_order(d["order"]), check_order(d["dim_u"], "dim_u"), d["delay"],
+                d["offset"],
             )
-            return cls(
+            model = Model(
                 structure, d["theta"], d["dt"], K=d.get("K"), cov=d.get("cov"), R=d.get("R"),
                 u_names=d.get("u_names"), y_name=d.get("y_name", "y"), u0=d.get("u0"),
             )
-        except KeyError as e:
-            raise ValueError(f"the model JSON lacks the key {e.args[0]!r}") from None
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"the model JSON does not describe a model: {e}") from None
+        model._check_derived(d)
+        return model
+
+    def _check_derived(self, d: dict) -> None:
+        """The derived entries of a model JSON (``a``, ``b``, ``c``, ``num``, ``den``) must
+        agree with its ``theta`` (which alone rebuilds the model): one edited by hand
+        would otherwise be ignored without a word."""
+        mine = self.to_dict()
+        for key in ("a", "b", "c", "num", "den"):
+            if key not in d:
+                continue
+            ok = _same_numbers(d[key], mine[key])
+            if not ok:
+                raise ValueError(
+                    f"the model JSON's {key!r} disagrees with its 'theta' (edited by hand?): "
+                    "'theta' is what rebuilds the model"
+                )
 
     def summary(self) -> str:
         """A statsmodels-style table: coefficient, std err, z, P>|z|, 95 % interval."""
@@ -448,11 +517,14 @@ class Model:
         if self.K is not None:
             lines.append("predictor gain K: " + ", ".join(f"{k:.4g}" for k in self.K))
         if self.R is not None:
-            lines.append(f"innovation variance R: {self.R:.4g}")
+            lines.append(f"{self._noise_label()}: {self.R:.4g}")
         return "\n".join(lines)
 
     def _summary_header(self) -> list[str]:
         return []
+
+    def _noise_label(self) -> str:
+        return "innovation variance R"
 
     def __repr__(self) -> str:
         return (

@@ -27,6 +27,7 @@ import numpy as np
 from . import esr
 from ._blas import one_blas_thread
 from ._data import hold_inputs
+from ._validation import as_real_array, check_positive
 
 __all__ = ["StructureSelection", "select_structure"]
 
@@ -48,8 +49,10 @@ class StructureSelection:
     Attributes
     ----------
     table : pandas.DataFrame
-        One row per candidate: ``order``, ``delay``, ``n_params``, ``loglike``, ``aic``,
-        ``bic`` and (criterion ``"validation"``) ``fit`` (%), sorted by the criterion.
+        One row per candidate: ``order``, ``delay``, ``n_params`` (of ``a``, ``b``, ``c``
+        and the noise model) and ``loglike``, ``aic``, ``bic``, or with criterion
+        ``"validation"`` ``order``, ``delay``, ``n_params`` (of ``a``, ``b``, ``c``) and
+        ``fit`` (%); sorted by the criterion.
     order : int
         The chosen order.
     delay : int or tuple of int
@@ -251,12 +254,16 @@ def select_structure(
     delays = list(delays) if np.iterable(delays) else [delays]
     fixed = [tuple(int(v) for v in d) for d in delays if np.ndim(d) == 1]  # one per input
     delays = sorted({v for d in fixed for v in d}) if fixed else _candidates(delays, "delays")
-    y = np.asarray(y, dtype=float).reshape(-1)
-    u = np.asarray(u, dtype=float)
+    y = as_real_array(y, "y").reshape(-1)
+    u = as_real_array(u, "u")
     m = 1 if u.ndim == 1 else u.shape[1]
     if u.shape[0] != y.size:
         raise ValueError(f"u and y must have the same length, got {u.shape} and {y.shape}")
     N = y.size
+    if criterion == "validation":
+        holdout = check_positive(holdout, "holdout")
+        if not holdout < 1.0:
+            raise ValueError(f"holdout must be a share in (0, 1), got {holdout}")
     fit_size = int(N * (1.0 - holdout)) if criterion == "validation" else N
     feasible = [n for n in orders if minimum_samples(n, 4 * n) + max(delays) <= fit_size]
     if not feasible:
@@ -266,6 +273,15 @@ def select_structure(
             + (" in the estimation part" if criterion == "validation" else "")
             + f", got {fit_size}"
         )
+    if criterion == "validation":
+        need = 2 * (max(feasible) + max(delays))  # validation.compare's least
+        measured = int(np.sum(np.isfinite(y[fit_size:])))
+        if measured <= need:
+            raise ValueError(
+                f"the held-out part (the last {N - fit_size} samples) has {measured} measured "
+                f"outputs, fewer than the {need + 1} criterion='validation' needs: a larger "
+                "holdout, or criterion='bic'"
+            )
     # the orders the input can identify (a sum of s sines excites orders n <= s only)
     orders = [n for n in feasible if _excites(u, n, offset)]
     if not orders:
@@ -282,6 +298,7 @@ def select_structure(
         structure = esr.Structure(n, m, list(nk), offset)
         row = {"order": n, "delay": nk[0] if m == 1 else nk, "n_params": math.nan}
         if criterion == "validation":
+            row["n_params"] = structure.n_theta
             row["fit"] = _holdout_fit(structure, u, y, flags, fit_size, refine)
         else:
             start = _start(structure, u, y, flags)
@@ -361,7 +378,8 @@ def _common_flags(u, y, order, delay, offset, random_state, refine, initial_gues
         # delay is the shortest candidate), and its one-step predictions can then let an
         # absurd value through, which would dominate every candidate's likelihood
         kept = guess.gross_outliers & guess.outliers
-        flags = (screen(structure, ml.params, held, y, prior=flags) | kept) & ~missing
+        gross = None if guess.screened else np.zeros(y.size, dtype=bool)
+        flags = (screen(structure, ml.params, held, y, prior=flags, gross=gross) | kept) & ~missing
     return flags, missing
 
 
@@ -375,6 +393,9 @@ def _holdout_fit(structure, u, y, flags, fit_size, refine) -> float:
         return -math.inf
     with _quiet():
         ml = refine(u[:fit_size], y[:fit_size], structure, start, outliers=flags[:fit_size])
-    tail = validation.compare(structure, ml.params, u[fit_size:], y_est[fit_size:])
+    try:
+        tail = validation.compare(structure, ml.params, u[fit_size:], y_est[fit_size:])
+    except ValueError:  # the flags leave too few (or constant) held-out samples
+        return -math.inf
     return float(tail.fit)
 

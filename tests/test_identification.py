@@ -203,6 +203,64 @@ def test_validation_methods_and_json_round_trip():
     assert res.acf.shape[0] == 26 and res.white
     with pytest.raises(ValueError, match="format"):
         Model.from_dict({**result.to_dict(), "format": "robustid.model/0"})
+    assert type(Identification.from_dict(result.to_dict())) is Model  # it raised TypeError
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("theta", [0.1] * 5, r"theta must have shape \(6,\)"),
+        ("cov", [[1.0]], r"cov must be a scalar or a \(6, 6\) matrix"),
+        ("dt", -1, "dt must be a finite number > 0"),
+        ("offset", "false", "'offset' must be true or false"),
+        ("order", 2.7, "order must be an integer"),
+        ("a", [0.0, 0.0, 0.0], "'a' disagrees with its 'theta'"),
+        ("den", [[1.0, 0.5]], "'den' disagrees with its 'theta'"),
+    ],
+)
+def test_a_hand_edited_model_json_is_refused_naming_the_key(key, value, match):
+    """Each of these was accepted: a short theta failed in numpy's reshape, a 1 x 1 cov
+    broke summary() later, "false" read as True, 2.7 as order 2, and edits to a, b, c,
+    num or den were ignored without a word (theta alone rebuilds the model)."""
+    d = _data(600, seed=13)
+    doc = identify(d.u, d.z, 3, offset=False, random_state=0).to_dict()
+    with pytest.raises(ValueError, match=match):
+        Model.from_dict({**doc, key: value})
+
+
+def test_frequency_response_checks_alpha_and_omega():
+    """alpha = 0 gave an infinite band, alpha = -0.1 NaN, 1.5 a band upside down; NaN,
+    negative or above-Nyquist frequencies were accepted."""
+    d = _data(600, seed=13)
+    m = identify(d.u, d.z, 3, offset=False, random_state=0)
+    for alpha in (0, -0.1, 1.5):
+        with pytest.raises(ValueError, match="alpha must be in"):
+            m.frequency_response([1.0], alpha=alpha)
+    with pytest.raises(TypeError, match="alpha"):
+        m.frequency_response([1.0], alpha=None)
+    for omega in ([np.nan], [-1.0, 1.0], [4.0], []):
+        with pytest.raises(ValueError, match="omega"):
+            m.frequency_response(omega)
+    assert m.frequency_response([np.pi]).magnitude.shape == (1, 1)
+
+
+def test_degenerate_data_give_clear_errors():
+    d = _data(600, seed=13)
+    with pytest.raises(ValueError, match="u and y hold no samples"):
+        identify(np.zeros(0), np.zeros(0), 2)
+    with pytest.raises(ValueError, match="squares overflow"):
+        identify(d.u, d.z * 1e300, 3)
+    with pytest.raises(ValueError, match="got window=5"):
+        identify(d.u, d.z, 3, window=5)
+    with pytest.raises(TypeError, match="u must be real"):
+        identify(d.u + 1j, d.z, 3)
+    y = d.z.copy()
+    y[400:] = np.nan  # the sensor lost during the hold-out third: every score was NaN
+    with pytest.raises(ValueError, match="held-out part .* has 0 measured outputs"):
+        robustid.select_structure(d.u, y, orders=[1, 2], delays=[1], criterion="validation")
+    with pytest.raises(ValueError, match="holdout must be a share in"):
+        robustid.select_structure(d.u, d.z, orders=[1], delays=[1], criterion="validation",
+                                  holdout=1.0)
 
 
 def test_missing_samples_and_a_thesis_start():
@@ -382,6 +440,10 @@ def test_cli_errors_exit_2_with_a_message(tmp_path, capsys):
     other.write_text(json.dumps({"format": "robustid.model/0"}))
     assert main(["validate", str(other), str(csv)]) == 2
     assert "format" in capsys.readouterr().err
+    header = tmp_path / "header.csv"  # an IndexError deep in the reader
+    header.write_text("u,y\n")
+    assert main(["identify", str(header), "--order", "1"]) == 2
+    assert "has no data rows" in capsys.readouterr().err
 
 
 def test_cli_reads_spreadsheet_exports_and_names_the_bad_cell(tmp_path, capsys):
@@ -597,6 +659,27 @@ def test_auto_structure_on_the_dryer_record():
     result = identify(u[:n_est], y[:n_est], "auto", delay="auto", random_state=0)
     assert result.delay == (3,)
     assert _protocol_fit(result, u[n_est:], y[n_est:]) >= 91.0
+
+
+@pytest.mark.parametrize("k0", [30, 100])
+def test_a_single_step_test_is_identified_not_screened_away(k0):
+    """One input step in a record mostly at one level: the MAD of y is the noise's, so the
+    gross screen flagged the transient (and a short first level), the start interpolated
+    it away and identify returned a = [0.001, -0.008], b = [688, -683] (fit -1501 %);
+    delay="auto" picked 9 for 1. The transient is the record's only excitation."""
+    rng = np.random.default_rng(0)
+    u = np.r_[np.zeros(k0), np.ones(600 - k0)]
+    st = esr.Structure(2)
+    y = robustid.validation.simulate(st, [-1.2, 0.5, 1.0, 0.4], u) + 0.02 * rng.normal(size=600)
+    with pytest.warns(UserWarning, match="a step transient"):
+        m = identify(u, y, 2, random_state=0)
+    np.testing.assert_allclose(m.a, [-1.2, 0.5], atol=0.03)
+    np.testing.assert_allclose(m.b, [1.0, 0.4], atol=0.08)
+    assert not m.outliers[k0 : k0 + 20].any() and m.compare(u, y).fit > 97.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        auto = identify(u, y, 2, delay="auto", random_state=0)
+    assert auto.structure.delay == (1,)
 
 
 # ------------------------------------------------------------------------- uncertainty

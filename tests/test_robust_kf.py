@@ -425,3 +425,18 @@ def test_the_replay_uses_the_recorded_inputs_and_copies_a_reused_measurement_buf
             z[0, 0] = 0.1 * (k + 1) ** 2  # the truth accelerates at 0.2; the buffer is reused
             kf.update(z)
     assert kf.n_resets == 1 and abs(kf.x[0, 0] - 3.6) < 0.5 and kf.weights[0] == 1.0
+
+
+def test_an_indefinite_innovation_covariance_is_a_clear_error():
+    """An R that is not a covariance (or a P filled by a scalar, as filterpy allows):
+    numpy's "LinAlgError: Matrix is not positive definite" surfaced from the update."""
+    kf = RobustKalmanFilter(4, 2, psi="huber")
+    kf.F = np.eye(4)
+    kf.F[0, 2] = kf.F[1, 3] = 1.0
+    kf.H = np.eye(2, 4)
+    kf.x = np.array([0.0, 0.0, 1.0, 1.0])
+    kf.R, kf.Q, kf.P = 0.5, 1e-3, 100.0
+    with pytest.raises(ValueError, match="S = H P Hᵀ \\+ R is not positive definite"):
+        for k in range(20):
+            kf.predict()
+            kf.update([k + 0.1, k - 0.1])

@@ -400,6 +400,14 @@ def test_plots_return_figures():
         (lambda s, u, y: estimate_delay(u, y, max_delay=0), ValueError, "max_delay"),
         (lambda s, u, y: estimate_delay(u, y, max_delay=2, order=1), ValueError, "need at least"),
         (lambda s, u, y: estimate_delay(u, y, method="ols"), ValueError, "method"),
+        # a fit of too few, no or constant measured samples (100 %, NaN and NaN before)
+        (lambda s, u, y: compare(s, [0.1, 1.0], u[:3], y[:3]), ValueError, "3 measured"),
+        (lambda s, u, y: compare(s, [0.1, 1.0], u, y * np.nan), ValueError, "0 measured"),
+        (lambda s, u, y: compare(s, [0.1, 1.0], u, 0 * y + 2), ValueError, "y is constant"),
+        # complex data lost their imaginary part with a ComplexWarning; text was read
+        (lambda s, u, y: compare(s, [0.1, 1.0], u + 1j, y), TypeError, "u must be real"),
+        (lambda s, u, y: fit_percent(y.astype(str), y), TypeError, "y must be a numeric"),
+        (lambda s, u, y: estimate_delay(u + 1j, y), TypeError, "u must be real"),
     ],
 )
 def test_bad_input_names_the_argument(call, exc, match):

@@ -492,7 +492,7 @@ def _resolve_max_rejections(value, norm) -> int | None:
 def _cholesky(S: np.ndarray) -> np.ndarray:
     """Lower Cholesky factor of the innovation covariance; closed form for 1×1 and 2×2.
 
-    numpy's (LinAlgError) for anything not positive definite.
+    A ValueError for anything not positive definite.
     """
     m = S.shape[0]
     if m <= 2 and S[0, 0] > 0.0:
@@ -503,7 +503,13 @@ def _cholesky(S: np.ndarray) -> np.ndarray:
         d = S[1, 1] - l21 * l21
         if d > 0.0:
             return np.array([[l11, 0.0], [l21, math.sqrt(d)]])
-    return np.linalg.cholesky(S)
+    try:
+        return np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            "the innovation covariance S = H P Hᵀ + R is not positive definite: check P "
+            "and R (a scalar assigned to P or R fills every entry, as in filterpy)"
+        ) from None
 
 
 def _forward_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:

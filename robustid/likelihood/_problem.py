@@ -13,6 +13,7 @@ import numpy as np
 from scipy import optimize
 
 from .. import esr
+from .._validation import as_real_array
 from ._kernel import filter_pass
 
 _MAD = 1.482602218505602
@@ -67,12 +68,7 @@ def _held(u: np.ndarray) -> np.ndarray:
 def _data(st, u, y):
     """Validated ``(u (N, m), y (N,))``."""
     uu = st.inputs(u)
-    if isinstance(y, str | bytes):
-        raise ValueError("y must be a 1-D numeric array, got a string")
-    try:
-        yy = np.asarray(y, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError("y must be a 1-D numeric array") from None
+    yy = as_real_array(y, "y", "a 1-D numeric array")
     if yy.ndim == 2 and yy.shape[1] == 1:
         yy = yy[:, 0]
     if yy.ndim != 1:

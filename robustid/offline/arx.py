@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import esr
 from .._scale import MAD_TO_SIGMA, mad_scale
-from .._validation import as_signal, check_order, check_positive
+from .._validation import as_real_array, as_signal, check_order, check_positive
 from ._kernels import rolling_median_mad
 
 __all__ = ["arx_regressors", "screen_outliers", "check_excitation", "as_inputs", "gross_screen"]
@@ -37,12 +37,7 @@ def as_inputs(u, name: str = "u") -> np.ndarray:
     >>> as_inputs([1.0, 2.0]).shape, as_inputs(np.zeros((5, 2))).shape
     ((2, 1), (5, 2))
     """
-    if isinstance(u, str | bytes):
-        raise TypeError(f"{name} must be a numeric array of shape (N,) or (N, m), got a string")
-    try:
-        v = np.asarray(u, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a numeric array of shape (N,) or (N, m)") from None
+    v = as_real_array(u, name, "a numeric array of shape (N,) or (N, m)")
     if v.ndim == 1:
         v = v[:, None]
     if v.ndim != 2 or v.shape[1] < 1:

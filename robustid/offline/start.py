@@ -79,6 +79,9 @@ _IV_ITERATIONS = 3
 GRAM_RCOND = 1e-8
 #: Thresholds of the gross pre-screen, tried in turn while too few usable rows remain.
 GROSS_THRESHOLDS = (4.0, 8.0)
+#: Largest share of ARX rows touched by the gross flags for which the unscreened rows are
+#: tried before the flagged samples are interpolated (:func:`_screened_rows`).
+UNSCREENED_SHARE = 0.25
 #: Order in which the regressions are tried after the requested one fails.
 FALLBACKS = ("lts", "mm", "huber")
 #: ``confidence`` of the LTS search (:meth:`robustid.offline.LTS.fit`): its elemental
@@ -119,6 +122,11 @@ class InitialGuess:
         Samples of the window judged outliers by the model-based cleaner.
     gross_outliers : ndarray of bool, shape (window,)
         Samples flagged by the gross pre-screen (left out of the first fit only).
+    screened : bool
+        False when the pre-screen's flags were set aside because they took the record's
+        only excitation (a step transient in a record mostly at one level: see
+        :data:`UNSCREENED_SHARE`); the later screens then judge those samples by the
+        model only.
     result : RobustRegressionResults or None
         The robust ARX regression of step 2 (None if every method failed and least
         squares was used).
@@ -163,6 +171,7 @@ class InitialGuess:
         method,
         dt,
         screen,
+        screened=True,
     ):
         s = self.structure = structure
         n = s.order
@@ -186,6 +195,7 @@ class InitialGuess:
         self.method = method
         self.start = outliers.size
         self.screen_window = screen
+        self.screened = bool(screened)
 
     def __repr__(self) -> str:
         b = np.round(self.b, 4).tolist()
@@ -348,6 +358,22 @@ def _usable(phi: np.ndarray, p: int) -> bool:
     return int(np.linalg.matrix_rank(phi / np.where(scale > 0, scale, 1.0))) == p
 
 
+def _touched(flags: np.ndarray, n: int, nk) -> float:
+    """Share of the samples whose ARX row (target and regressors: ``n + max(nk)`` samples
+    back) holds a flagged sample."""
+    span = n + int(np.max(nk))
+    window = np.convolve(flags.astype(float), np.ones(span + 1))[: flags.size]
+    return float(np.mean(window > 0))
+
+
+def _all_rows(u, y, n, nk, offset):
+    """The ARX rows of every complete sample, or None when there are none."""
+    try:
+        return arx_regressors(u, y, n, delay=nk, intercept=offset)
+    except ValueError:
+        return None
+
+
 def _interpolated(y: np.ndarray, flags: np.ndarray) -> np.ndarray:
     """``y`` with the flagged samples linearly interpolated between unflagged neighbours."""
     good = ~flags & np.isfinite(y)
@@ -366,14 +392,26 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
     or rank deficient (heavy contamination of a staircase input, where the rows around
     the few input steps carry all the information), the rows whose *target* is
     unflagged, with the flagged samples interpolated in the regressors; then every row,
-    with the flagged samples interpolated (targets too). Then no screen.
+    with the flagged samples interpolated (targets too). Then no screen. Between the strict
+    rows and the interpolation, when the flags touch at most
+    :data:`UNSCREENED_SHARE` of the rows, every row *without* the screen: flags that few and
+    yet rank-deciding are the transient of a step in a record mostly at one level (whose
+    MAD is the noise's: interpolating them erases the only dynamics of the record), and
+    the robust regression copes with outliers in a quarter of its rows anyway.
     Returns ``phi, target, rows, flags, threshold, mode``.
     """
     p = n * (1 + u.shape[1]) + int(offset)
     last = "no complete row"
     for threshold in GROSS_THRESHOLDS:
         flags = flags_for(threshold)
-        for mode in ("strict", "regressors", "all"):
+        for mode in ("strict", "unscreened", "regressors", "all"):
+            if mode == "unscreened":
+                if threshold != GROSS_THRESHOLDS[0] or _touched(flags, n, nk) > UNSCREENED_SHARE:
+                    continue
+                rows_all = _all_rows(u, y, n, nk, offset)
+                if rows_all is not None and _usable(rows_all[0], p):
+                    return (*rows_all, np.zeros(y.size, dtype=bool), None, mode)
+                continue
             try:
                 if mode == "strict":
                     phi, target, rows = arx_regressors(
@@ -519,7 +557,7 @@ def initial_guess(
         raise ValueError(
             f"order {n} needs at least {need} samples ({structure.n_theta} parameters"
             + (f", {lags} instruments" if lags else "")
-            + f"), got {size}"
+            + (f"), got {size}" if window is None else f"), got window={size}")
         )
     u, y = u[:size], y[:size]
     if np.all(np.isnan(u)):
@@ -536,6 +574,9 @@ def initial_guess(
     )
     if threshold != GROSS_THRESHOLDS[0] or mode != "strict":
         what = "fitting all rows" if threshold is None else f"screen at {threshold} sd"
+        if mode == "unscreened":
+            what = ("fitting all rows: the samples it flags carry the record's only "
+                    "excitation (a step transient?) and are judged by the model")
         if mode == "regressors":
             what += ", flagged samples interpolated in the regressors"
         elif mode == "all":
@@ -662,6 +703,7 @@ def initial_guess(
         method=label,
         dt=dt,
         screen=screen_window,
+        screened=mode != "unscreened",
     )
 
 

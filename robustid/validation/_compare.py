@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from .._validation import as_real_array
 from ._model import _check_horizon, _check_K, _check_x0, _check_y, _fit_x0, _Model
 
 # --------------------------------------------------------------------------------------
@@ -38,11 +39,8 @@ def fit_percent(y, y_hat):
     >>> fit_percent([1.0, 2.0, 3.0], [1.0, float("nan"), 3.0])
     100.0
     """
-    try:
-        a = np.asarray(y, dtype=float)
-        b = np.asarray(y_hat, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError("y and y_hat must be numeric arrays of shape (N,) or (N, p)") from None
+    a = as_real_array(y, "y", "a numeric array of shape (N,) or (N, p)")
+    b = as_real_array(y_hat, "y_hat", "a numeric array of shape (N,) or (N, p)")
     if a.ndim not in (1, 2):
         raise ValueError(f"y must have shape (N,) or (N, p), got {a.shape}")
     if b.shape != a.shape:
@@ -278,6 +276,22 @@ class CompareResult:
         return fig
 
 
+def check_scorable(structure, y: np.ndarray) -> None:
+    """A fit needs more measured samples than a stretch's state (``2 (n + max nk)``, the
+    least-squares initial state alone fits ``n`` plus the delayed inputs) and a ``y`` that
+    varies on them (else ``‖y − ȳ‖ = 0``); a ValueError says which is missing."""
+    s = structure
+    shortest = 2 * (s.order + max(s.delay))
+    measured = y[np.isfinite(y)]
+    if measured.size <= shortest:
+        raise ValueError(
+            f"y has {measured.size} measured samples: scoring a model of order {s.order} "
+            f"and delay {max(s.delay)} needs more than {shortest}"
+        )
+    if np.ptp(measured) == 0.0:
+        raise ValueError("y is constant on its measured samples: its fit is undefined")
+
+
 def compare(
     structure, theta, u, y, *, horizon=None, K=None, x0="estimate", ax=None, plot=False,
     dt=1.0,
@@ -330,14 +344,21 @@ def compare(
     """
     model = _Model(structure, theta, u)
     y = _check_y(y, model.N)
+    check_scorable(model.structure, y)
+    res = _compare(model, y, horizon, K, x0, dt)
+    if plot or ax is not None:
+        res.plot(ax)
+    return res
+
+
+def _compare(model, y, horizon, K, x0, dt) -> CompareResult:
+    """:func:`compare` of a checked model and output, whatever their number of samples
+    (a stretch of a record split at its input gaps)."""
     h = _check_horizon(horizon)
     K = _check_K(K, model.n)
     x0, drive = _initial(model, y, K, h, x0)
     y_hat = model.outputs(y, K, x0, h, drive)[:, 0].copy()
-    res = CompareResult(
+    return CompareResult(
         fit_percent(y, y_hat), y_hat, y, x0, h, model.structure, model.theta, float(dt)
     )
-    if plot or ax is not None:
-        res.plot(ax)
-    return res
 

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .._validation import as_signal, check_order
+from .._validation import as_real_array, as_signal, check_order
 
 #: A leading numerator coefficient below this many standard errors counts as zero.
 LEAD_T = 2.0
@@ -118,12 +118,7 @@ def estimate_delay(
     n = check_order(order)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if isinstance(u, str | bytes):
-        raise TypeError("u must be a numeric array of shape (N,) or (N, m)")
-    try:
-        uu = np.asarray(u, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError("u must be a numeric array of shape (N,) or (N, m)") from None
+    uu = as_real_array(u, "u", "a numeric array of shape (N,) or (N, m)")
     siso = uu.ndim == 1
     if siso:
         uu = uu[:, None]
