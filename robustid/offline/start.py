@@ -358,11 +358,10 @@ def _usable(phi: np.ndarray, p: int) -> bool:
     return int(np.linalg.matrix_rank(phi / np.where(scale > 0, scale, 1.0))) == p
 
 
-def _touched(flags: np.ndarray, n: int, nk) -> float:
-    """Share of the samples whose ARX row (target and regressors: ``n + max(nk)`` samples
-    back) holds a flagged sample."""
-    span = n + int(np.max(nk))
-    window = np.convolve(flags.astype(float), np.ones(span + 1))[: flags.size]
+def _touched(flags: np.ndarray, n: int) -> float:
+    """Share of the samples whose ARX row (the target and the ``n`` outputs before it)
+    holds a flagged output."""
+    window = np.convolve(flags.astype(float), np.ones(n + 1))[: flags.size]
     return float(np.mean(window > 0))
 
 
@@ -406,7 +405,7 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
         flags = flags_for(threshold)
         for mode in ("strict", "unscreened", "regressors", "all"):
             if mode == "unscreened":
-                if threshold != GROSS_THRESHOLDS[0] or _touched(flags, n, nk) > UNSCREENED_SHARE:
+                if threshold != GROSS_THRESHOLDS[0] or _touched(flags, n) > UNSCREENED_SHARE:
                     continue
                 rows_all = _all_rows(u, y, n, nk, offset)
                 if rows_all is not None and _usable(rows_all[0], p):
