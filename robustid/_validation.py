@@ -135,8 +135,10 @@ def as_real_array(value, name: str, what: str = "a numeric array") -> np.ndarray
         raise TypeError(f"{name} must be {what}") from None
     if arr.dtype.kind == "c":
         raise TypeError(f"{name} must be real, got complex values")
-    if arr.dtype.kind in "USV":
-        raise TypeError(f"{name} must be {what}, got {arr.dtype} values (text?)")
+    if arr.dtype.kind in "USV" or (
+        arr.dtype.kind == "O" and any(isinstance(v, str | bytes | complex) for v in arr.flat)
+    ):
+        raise TypeError(f"{name} must be {what} of real numbers, got text or complex values")
     try:
         return arr.astype(float, copy=False)
     except (TypeError, ValueError):

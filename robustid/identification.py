@@ -497,8 +497,8 @@ def identify(
     usable = np.isfinite(z1)
     suspect = screened | (usable & _flag(np.where(usable, h1.innovation, np.nan)))
     gross = gross_screen(z, min(51, max(3, z.size // 5)))  # shared by the model screens
-    if guess is not None and not guess.screened:  # its flags were a step's transient
-        gross[: guess.start] = False
+    if guess is not None and not guess.screened:  # step responses withdrawn from its flags
+        gross[: guess.start] = guess.gross_outliers
 
     def screen(theta, prior):
         return model_screen(structure, theta, u_held, z, prior=prior, gross=gross) & ~missing

@@ -19,18 +19,12 @@ K (y[k] - x_n[k])``. The free-run simulation ignores ``K``.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
 from . import esr
-from ._validation import (
-    as_covariance,
-    as_signal,
-    as_vector,
-    check_nonnegative,
-    check_order,
-    check_positive,
-)
+from ._validation import as_signal, as_vector, check_order, check_positive
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
 
@@ -84,9 +78,30 @@ def _same_numbers(given, expected) -> bool:
         return False
 
 
+def _as_square(value, dim: int, name: str) -> np.ndarray:
+    """A ``(dim, dim)`` float matrix (a covariance from an observed information: it may be
+    slightly indefinite, or NaN where the information is singular, and is kept as it is)."""
+    try:
+        m = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a numeric ({dim}, {dim}) matrix") from None
+    if m.shape != (dim, dim):
+        raise ValueError(f"{name} must be a ({dim}, {dim}) matrix, got shape {m.shape}")
+    return m
+
+
+def _as_variance(value, name: str) -> float:
+    """A variance >= 0, or NaN (not estimated)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    if float(value) < 0.0 or float(value) == math.inf:
+        raise ValueError(f"{name} must be a finite number >= 0 (or NaN), got {value!r}")
+    return float(value)
+
+
 def _check_alpha(alpha) -> float:
     """A significance level in (0, 1), or a ValueError / TypeError naming ``alpha``."""
-    if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.floating):
+    if isinstance(alpha, bool) or not isinstance(alpha, numbers.Real):
         raise TypeError(f"alpha must be a number in (0, 1), got {alpha!r}")
     if not 0.0 < float(alpha) < 1.0:
         raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
@@ -132,10 +147,12 @@ class Model:
         self.theta = as_vector(theta, structure.n_theta, "theta")
         self.dt = check_positive(dt, "dt")
         self.K = None if K is None else as_vector(K, structure.order, "K")
-        self.cov = None if cov is None else as_covariance(cov, structure.n_theta, "cov")
-        self.R = None if R is None else check_nonnegative(R, "R")
+        self.cov = None if cov is None else _as_square(cov, structure.n_theta, "cov")
+        self.R = None if R is None else _as_variance(R, "R")
         self.Q = Q
         m = structure.dim_u
+        if isinstance(u_names, str):
+            u_names = (u_names,)
         self.u_names = tuple(u_names) if u_names is not None else (
             ("u",) if m == 1 else tuple(f"u{j + 1}" for j in range(m))
         )
@@ -267,13 +284,15 @@ class Model:
         y_hat = np.full(y.size, np.nan)
         parts = []
         for a, b in stretches:
+            if np.sum(np.isfinite(y[a:b])) <= shortest:  # its own x0 would fit it alone
+                continue
             part = _compare(_Model(self.structure, self.theta, u[a:b]),
                             np.where(np.isfinite(y[a:b]), y[a:b], np.nan), horizon, self.K,
                             "estimate", self.dt)
             y_hat[a:b] = part.y_hat
             parts.append(part)
         scored = np.where(np.isfinite(y_hat), y, np.nan)
-        check_scorable(self.structure, scored)
+        check_scorable(self.structure, scored)  # also when every stretch was too short
         res = validation.CompareResult(
             validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
             parts[0].horizon, self.structure, self.theta, self.dt,

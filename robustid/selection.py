@@ -378,7 +378,7 @@ def _common_flags(u, y, order, delay, offset, random_state, refine, initial_gues
         # delay is the shortest candidate), and its one-step predictions can then let an
         # absurd value through, which would dominate every candidate's likelihood
         kept = guess.gross_outliers & guess.outliers
-        gross = None if guess.screened else np.zeros(y.size, dtype=bool)
+        gross = None if guess.screened else guess.gross_outliers
         flags = (screen(structure, ml.params, held, y, prior=flags, gross=gross) | kept) & ~missing
     return flags, missing
 

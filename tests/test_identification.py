@@ -210,7 +210,7 @@ def test_validation_methods_and_json_round_trip():
     ("key", "value", "match"),
     [
         ("theta", [0.1] * 5, r"theta must have shape \(6,\)"),
-        ("cov", [[1.0]], r"cov must be a scalar or a \(6, 6\) matrix"),
+        ("cov", [[1.0]], r"cov must be a \(6, 6\) matrix"),
         ("dt", -1, "dt must be a finite number > 0"),
         ("offset", "false", "'offset' must be true or false"),
         ("order", 2.7, "order must be an integer"),
@@ -244,6 +244,17 @@ def test_frequency_response_checks_alpha_and_omega():
     assert m.frequency_response([np.pi]).magnitude.shape == (1, 1)
 
 
+def test_an_indefinite_covariance_still_gives_a_model():
+    """The observed information of a short step record (47 of 200 samples flagged) has an
+    indefinite inverse: the argument check of Model refused it and identify raised."""
+    d = simulate(thesis_plant(), 200, u=np.r_[np.zeros(40), np.ones(160)], epsilon=0.05, rng=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = identify(d.u, d.z, 3, random_state=0)
+    assert np.all(np.isfinite(result.theta)) and result.cov.shape == (7, 7)
+    assert "coef" in result.summary()
+
+
 def test_degenerate_data_give_clear_errors():
     d = _data(600, seed=13)
     with pytest.raises(ValueError, match="u and y hold no samples"):
@@ -254,6 +265,8 @@ def test_degenerate_data_give_clear_errors():
         identify(d.u, d.z, 3, window=5)
     with pytest.raises(TypeError, match="u must be real"):
         identify(d.u + 1j, d.z, 3)
+    with pytest.raises(TypeError, match="text or complex"):  # read as numbers before
+        identify(pd.Series(d.u.astype(str), dtype=object), d.z, 3)
     y = d.z.copy()
     y[400:] = np.nan  # the sensor lost during the hold-out third: every score was NaN
     with pytest.raises(ValueError, match="held-out part .* has 0 measured outputs"):
@@ -671,8 +684,8 @@ def test_a_single_step_test_is_identified_not_screened_away(k0):
     u = np.r_[np.zeros(k0), np.ones(600 - k0)]
     st = esr.Structure(2)
     y = robustid.validation.simulate(st, [-1.2, 0.5, 1.0, 0.4], u) + 0.02 * rng.normal(size=600)
-    with pytest.warns(UserWarning, match="a step transient"):
-        m = identify(u, y, 2, random_state=0)
+    m = identify(u, y, 2, random_state=0)
+    assert not m.initial.screened  # the pre-screen's flags of the transient withdrawn
     np.testing.assert_allclose(m.a, [-1.2, 0.5], atol=0.03)
     np.testing.assert_allclose(m.b, [1.0, 0.4], atol=0.08)
     assert not m.outliers[k0 : k0 + 20].any() and m.compare(u, y).fit > 97.0
@@ -680,6 +693,22 @@ def test_a_single_step_test_is_identified_not_screened_away(k0):
         warnings.simplefilter("ignore", UserWarning)
         auto = identify(u, y, 2, delay="auto", random_state=0)
     assert auto.structure.delay == (1,)
+    # with 5 % spikes and two bursts away from the steps (a second input steps at 400):
+    # the outliers stay flagged, the transient does not
+    rng = np.random.default_rng(1)
+    u2 = np.c_[u, np.r_[np.zeros(400), np.ones(200)]]
+    st2 = esr.Structure(2, 2)
+    y2 = robustid.validation.simulate(st2, [-1.2, 0.5, 1.0, 0.4, 0.5, -0.3], u2)
+    y2 += 0.02 * rng.normal(size=600)
+    bad = np.zeros(600, dtype=bool)
+    bad[rng.choice(np.arange(k0 + 30, 600), 30, replace=False)] = True
+    bad[250:260] = bad[450:458] = True
+    y2[bad] += 1000.0 * (0.5 + rng.random(bad.sum()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        m2 = identify(u2, y2, 2, random_state=0)
+    assert m2.outliers[bad].all() and not m2.outliers[k0 : k0 + 20].any()
+    np.testing.assert_allclose(m2.a, [-1.2, 0.5], atol=0.03)
 
 
 # ------------------------------------------------------------------------- uncertainty

@@ -260,3 +260,20 @@ def test_thesis_one_sided_outliers_are_flagged(epsilon):
     assert g.outliers[d.outliers].all() and g.outliers[~d.outliers].mean() < 0.01
     np.testing.assert_allclose(g.a, [-1.8, 1.3, -0.4], atol=0.06)
     assert g.method == "lts+iv"
+
+
+def test_step_responses_are_the_flag_runs_at_input_steps_within_the_levels():
+    """The pre-screen's runs that answer an input step are withdrawn; bursts away from
+    the steps and values beyond the record's levels are not: a burst of 1000 right at a
+    step stays an outlier."""
+    from robustid.offline.start import _step_responses
+
+    u = np.r_[np.zeros(100), np.ones(200), np.zeros(100)][:, None]
+    y = np.r_[np.zeros(100), np.full(200, 5.0), np.zeros(100)]
+    flags = np.zeros(400, dtype=bool)
+    flags[101:110] = True  # the response to the first step
+    flags[200:208] = True  # a burst between the steps
+    flags[301:306] = True  # at the second step, but beyond the levels: a burst of 1000
+    y[301:306] = 1000.0
+    out = _step_responses(flags, u, y, 2, [1])
+    np.testing.assert_array_equal(np.flatnonzero(out), np.r_[101:110])

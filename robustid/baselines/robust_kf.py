@@ -492,7 +492,7 @@ def _resolve_max_rejections(value, norm) -> int | None:
 def _cholesky(S: np.ndarray) -> np.ndarray:
     """Lower Cholesky factor of the innovation covariance; closed form for 1×1 and 2×2.
 
-    A ValueError for anything not positive definite.
+    A LinAlgError (a ValueError) naming S for anything not positive definite.
     """
     m = S.shape[0]
     if m <= 2 and S[0, 0] > 0.0:
@@ -506,7 +506,7 @@ def _cholesky(S: np.ndarray) -> np.ndarray:
     try:
         return np.linalg.cholesky(S)
     except np.linalg.LinAlgError:
-        raise ValueError(
+        raise np.linalg.LinAlgError(  # a ValueError too
             "the innovation covariance S = H P Hᵀ + R is not positive definite: check P "
             "and R (a scalar assigned to P or R fills every entry, as in filterpy)"
         ) from None

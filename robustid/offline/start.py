@@ -58,9 +58,10 @@ import numpy as np
 from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 
 from .. import esr
+from .._scale import MAD_TO_SIGMA
 from .._validation import as_signal, check_nonnegative, check_order
 from ._results import RANK_DEFICIENT
-from .arx import arx_regressors, as_inputs, check_excitation, gross_screen
+from .arx import _rolling_median_mad, arx_regressors, as_inputs, check_excitation, gross_screen
 from .lts import SubsetError
 from .mm import METHODS, fit_robust
 from .screen import CLEAN_CUTOFF as CLEAN_CUTOFF
@@ -79,9 +80,6 @@ _IV_ITERATIONS = 3
 GRAM_RCOND = 1e-8
 #: Thresholds of the gross pre-screen, tried in turn while too few usable rows remain.
 GROSS_THRESHOLDS = (4.0, 8.0)
-#: Largest share of ARX rows touched by the gross flags for which the unscreened rows are
-#: tried before the flagged samples are interpolated (:func:`_screened_rows`).
-UNSCREENED_SHARE = 0.25
 #: Order in which the regressions are tried after the requested one fails.
 FALLBACKS = ("lts", "mm", "huber")
 #: ``confidence`` of the LTS search (:meth:`robustid.offline.LTS.fit`): its elemental
@@ -121,12 +119,13 @@ class InitialGuess:
     outliers : ndarray of bool, shape (window,)
         Samples of the window judged outliers by the model-based cleaner.
     gross_outliers : ndarray of bool, shape (window,)
-        Samples flagged by the gross pre-screen (left out of the first fit only).
+        Samples flagged by the gross pre-screen (left out of the first fit only), without
+        the step responses withdrawn from them (:attr:`screened`).
     screened : bool
-        False when the pre-screen's flags were set aside because they took the record's
-        only excitation (a step transient in a record mostly at one level: see
-        :data:`UNSCREENED_SHARE`); the later screens then judge those samples by the
-        model only.
+        False when the pre-screen's flags right after input steps were withdrawn as step
+        responses (they took the record's only excitation: a step test, mostly at one
+        level); :attr:`gross_outliers` then holds the remaining ones, and the later
+        screens judge the withdrawn samples by the model only.
     result : RobustRegressionResults or None
         The robust ARX regression of step 2 (None if every method failed and least
         squares was used).
@@ -358,19 +357,43 @@ def _usable(phi: np.ndarray, p: int) -> bool:
     return int(np.linalg.matrix_rank(phi / np.where(scale > 0, scale, 1.0))) == p
 
 
-def _touched(flags: np.ndarray, n: int) -> float:
-    """Share of the samples whose ARX row (the target and the ``n`` outputs before it)
-    holds a flagged output."""
-    window = np.convolve(flags.astype(float), np.ones(n + 1))[: flags.size]
-    return float(np.mean(window > 0))
+def _step_responses(flags: np.ndarray, u: np.ndarray, y: np.ndarray, n: int, nk) -> np.ndarray:
+    """The samples of ``flags`` that answer an input step, not outliers.
 
-
-def _all_rows(u, y, n, nk, offset):
-    """The ARX rows of every complete sample, or None when there are none."""
-    try:
-        return arx_regressors(u, y, n, delay=nk, intercept=offset)
-    except ValueError:
-        return None
+    The runs of flags (gaps of at most ``n`` samples merged) that meet
+    ``[c, c + nk_j + n]`` for a change ``c`` of an input ``j`` (``|Δu_j| > 5 × 1.4826
+    median |Δu_j|``: every change of a clean step or staircase input, the steps of a noisy
+    one; never a white input's) are candidates; of these, the samples within the range of
+    the record's levels widened by its width on either side (an overshoot as large as the
+    step) are responses. The levels are the centred rolling median (51 samples) of the
+    record without the other flags, so that neither a burst nor a local majority of
+    outliers moves them. A burst away from the input's steps, or a value beyond that
+    range, is not a response.
+    """
+    N = flags.size
+    near = np.zeros(N, dtype=bool)
+    for j in range(u.shape[1]):
+        du = np.abs(np.diff(u[:, j]))
+        du = np.where(np.isfinite(du), du, 0.0)
+        tol = 5.0 * MAD_TO_SIGMA * float(np.median(du)) if du.size else 0.0
+        for c in np.flatnonzero(du > tol) + 1:
+            near[c : c + int(nk[j]) + n + 1] = True
+    candidates = np.zeros(N, dtype=bool)
+    idx = np.flatnonzero(flags)
+    if idx.size == 0 or not near.any():
+        return candidates
+    for run in np.split(idx, np.flatnonzero(np.diff(idx) > n + 1) + 1):
+        span = slice(run[0], run[-1] + 1)
+        if near[span].any():
+            candidates[span] = flags[span]
+    others = np.where(flags & ~candidates, np.nan, y)
+    levels = _rolling_median_mad(others, min(51, max(3, N // 5)))[0]
+    levels = levels[np.isfinite(levels)]
+    if levels.size == 0:
+        return np.zeros(N, dtype=bool)
+    lo, hi = float(levels.min()), float(levels.max())
+    with np.errstate(invalid="ignore"):
+        return candidates & (y >= 2.0 * lo - hi) & (y <= 2.0 * hi - lo)
 
 
 def _interpolated(y: np.ndarray, flags: np.ndarray) -> np.ndarray:
@@ -392,26 +415,32 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
     the few input steps carry all the information), the rows whose *target* is
     unflagged, with the flagged samples interpolated in the regressors; then every row,
     with the flagged samples interpolated (targets too). Then no screen. Between the strict
-    rows and the interpolation, when the flags touch at most
-    :data:`UNSCREENED_SHARE` of the rows, every row *without* the screen: flags that few and
-    yet rank-deciding are the transient of a step in a record mostly at one level (whose
-    MAD is the noise's: interpolating them erases the only dynamics of the record), and
-    the robust regression copes with outliers in a quarter of its rows anyway.
-    Returns ``phi, target, rows, flags, threshold, mode``.
+    rows and the interpolation, the strict rows of the flags that are not step responses
+    (:func:`_step_responses`): in a record mostly at one level (a step test, whose MAD
+    is the noise's) the pre-screen flags the transient after an input step, the record's
+    only excitation, which interpolation would erase; the model judges those samples
+    later. Returns ``phi, target, rows, flags, threshold, mode``.
     """
     p = n * (1 + u.shape[1]) + int(offset)
     last = "no complete row"
     for threshold in GROSS_THRESHOLDS:
         flags = flags_for(threshold)
-        for mode in ("strict", "unscreened", "regressors", "all"):
-            if mode == "unscreened":
-                if threshold != GROSS_THRESHOLDS[0] or _touched(flags, n) > UNSCREENED_SHARE:
+        for mode in ("responses", "strict", "regressors", "all"):
+            if mode == "responses":  # the first threshold only
+                if threshold != GROSS_THRESHOLDS[0]:
                     continue
-                rows_all = _all_rows(u, y, n, nk, offset)
-                if rows_all is not None and _usable(rows_all[0], p):
-                    return (*rows_all, np.zeros(y.size, dtype=bool), None, mode)
-                continue
+                responses = _step_responses(flags, u, y, n, nk)
+                if not responses.any():
+                    continue
+                kept = flags & ~responses
             try:
+                if mode == "responses":
+                    phi, target, rows = arx_regressors(
+                        u, y, n, delay=nk, intercept=offset, mask=kept
+                    )
+                    if _usable(phi, p):
+                        return phi, target, rows, kept, threshold, mode
+                    continue
                 if mode == "strict":
                     phi, target, rows = arx_regressors(
                         u, y, n, delay=nk, intercept=offset, mask=flags
@@ -571,11 +600,8 @@ def initial_guess(
     phi, target, rows, gross, threshold, mode = _screened_rows(
         u, y, n, nk, structure.offset, lambda t: gross_screen(y, screen_window, t)
     )
-    if threshold != GROSS_THRESHOLDS[0] or mode != "strict":
+    if threshold != GROSS_THRESHOLDS[0] or mode not in ("strict", "responses"):
         what = "fitting all rows" if threshold is None else f"screen at {threshold} sd"
-        if mode == "unscreened":
-            what = ("fitting all rows: the samples it flags carry the record's only "
-                    "excitation (a step transient?) and are judged by the model")
         if mode == "regressors":
             what += ", flagged samples interpolated in the regressors"
         elif mode == "all":
@@ -702,7 +728,7 @@ def initial_guess(
         method=label,
         dt=dt,
         screen=screen_window,
-        screened=mode != "unscreened",
+        screened=mode != "responses",
     )
 
 
