@@ -19,6 +19,7 @@ __all__ = [
     "check_nonnegative",
     "check_fraction",
     "as_covariance",
+    "as_square",
     "as_vector",
     "as_signal",
     "as_real_array",
@@ -87,12 +88,7 @@ def as_covariance(value, dim: int, name: str, *, definite: bool = False) -> np.n
     if np.ndim(value) == 0:
         c = check_positive(value, name) if definite else check_nonnegative(value, name)
         return c * np.eye(dim)
-    try:
-        m = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a scalar or a ({dim}, {dim}) matrix") from None
-    if m.shape != (dim, dim):
-        raise ValueError(f"{name} must be a scalar or a ({dim}, {dim}) matrix, got shape {m.shape}")
+    m = as_square(value, dim, name, f"a scalar or a ({dim}, {dim}) matrix")
     if not np.all(np.isfinite(m)):
         raise ValueError(f"{name} must be finite")
     if not np.allclose(m, m.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(m).max())):
@@ -106,6 +102,15 @@ def as_covariance(value, dim: int, name: str, *, definite: bool = False) -> np.n
         raise ValueError(
             f"{name} must be positive semi-definite (smallest eigenvalue {eig_min:.3g})"
         )
+    return m
+
+
+def as_square(value, dim: int, name: str, what: str | None = None) -> np.ndarray:
+    """A ``(dim, dim)`` float matrix (a copy), NaN and indefinite ones included."""
+    what = what or f"a ({dim}, {dim}) matrix"
+    m = np.array(as_real_array(value, name, what), dtype=float)
+    if m.shape != (dim, dim):
+        raise ValueError(f"{name} must be {what}, got shape {m.shape}")
     return m
 
 

@@ -24,7 +24,7 @@ import numbers
 import numpy as np
 
 from . import esr
-from ._validation import as_signal, as_vector, check_order, check_positive
+from ._validation import as_signal, as_square, as_vector, check_order, check_positive
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
 
@@ -76,18 +76,6 @@ def _same_numbers(given, expected) -> bool:
         return bool(np.isclose(float(given), float(expected), rtol=1e-9, atol=1e-12))
     except (TypeError, ValueError):
         return False
-
-
-def _as_square(value, dim: int, name: str) -> np.ndarray:
-    """A ``(dim, dim)`` float matrix (a covariance from an observed information: it may be
-    slightly indefinite, or NaN where the information is singular, and is kept as it is)."""
-    try:
-        m = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a numeric ({dim}, {dim}) matrix") from None
-    if m.shape != (dim, dim):
-        raise ValueError(f"{name} must be a ({dim}, {dim}) matrix, got shape {m.shape}")
-    return m
 
 
 def _as_variance(value, name: str) -> float:
@@ -147,7 +135,7 @@ class Model:
         self.theta = as_vector(theta, structure.n_theta, "theta")
         self.dt = check_positive(dt, "dt")
         self.K = None if K is None else as_vector(K, structure.order, "K")
-        self.cov = None if cov is None else _as_square(cov, structure.n_theta, "cov")
+        self.cov = None if cov is None else as_square(cov, structure.n_theta, "cov")
         self.R = None if R is None else _as_variance(R, "R")
         self.Q = Q
         m = structure.dim_u
