@@ -122,9 +122,9 @@ class InitialGuess:
         Samples flagged by the gross pre-screen (left out of the first fit only), without
         the step responses withdrawn from them (:attr:`screened`).
     screened : bool
-        False when the pre-screen's flags right after input steps were withdrawn as step
-        responses (they took the record's only excitation: a step test, mostly at one
-        level); :attr:`gross_outliers` then holds the remaining ones, and the later
+        False when some of the pre-screen's flags were withdrawn as step responses (runs at
+        an input step within the record's levels: the transient of a step test, mostly at
+        one level); :attr:`gross_outliers` then holds the remaining ones, and the later
         screens judge the withdrawn samples by the model only.
     result : RobustRegressionResults or None
         The robust ARX regression of step 2 (None if every method failed and least
@@ -414,12 +414,13 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
     or rank deficient (heavy contamination of a staircase input, where the rows around
     the few input steps carry all the information), the rows whose *target* is
     unflagged, with the flagged samples interpolated in the regressors; then every row,
-    with the flagged samples interpolated (targets too). Then no screen. Between the strict
-    rows and the interpolation, the strict rows of the flags that are not step responses
-    (:func:`_step_responses`): in a record mostly at one level (a step test, whose MAD
-    is the noise's) the pre-screen flags the transient after an input step, the record's
-    only excitation, which interpolation would erase; the model judges those samples
-    later. Returns ``phi, target, rows, flags, threshold, mode``.
+    with the flagged samples interpolated (targets too). Then no screen. First of all, at
+    the first threshold, the step responses among the flags (:func:`_step_responses`) are
+    withdrawn: the pre-screen judges a sample by its neighbours' level, so in a record
+    mostly at one level (a step test, whose MAD is the noise's) it flags the transient
+    after an input step, the record's only excitation, which interpolation would erase;
+    the model judges those samples later. Returns ``phi, target, rows, flags, threshold,
+    mode``.
     """
     p = n * (1 + u.shape[1]) + int(offset)
     last = "no complete row"
