@@ -252,6 +252,8 @@ class Model:
         result is the first stretch's).
         """
         from . import validation
+        from .validation._compare import _compare, check_scorable, fewest_scored
+        from .validation._model import _Model
 
         u, y = self._data(u, y, hold=False)
         known = np.all(np.isfinite(u.reshape(y.size, -1)), axis=1)
@@ -261,14 +263,11 @@ class Model:
                 plot=plot, ax=ax,
             )
         edges = np.flatnonzero(np.diff(np.r_[0, known.astype(np.int8), 0]))
-        shortest = 2 * (self.order + max(self.delay))  # a stretch with more data than state
+        shortest = fewest_scored(self.order, max(self.delay))  # more data than state
         stretches = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True)
                      if b - a > shortest]
         if not stretches:
             raise ValueError(f"no stretch of more than {shortest} samples with the input known")
-        from .validation._compare import _compare, check_scorable
-        from .validation._model import _Model
-
         y_hat = np.full(y.size, np.nan)
         parts = []
         for a, b in stretches:

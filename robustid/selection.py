@@ -247,6 +247,7 @@ def select_structure(
     from .offline.arx import check_excitation
     from .offline.screen import model_screen
     from .offline.start import initial_guess, minimum_samples
+    from .validation._compare import fewest_scored
 
     if criterion not in CRITERIA:
         raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
@@ -274,7 +275,7 @@ def select_structure(
             + f", got {fit_size}"
         )
     if criterion == "validation":
-        need = 2 * (max(feasible) + max(delays))  # validation.compare's least
+        need = fewest_scored(max(feasible), max(delays))
         measured = int(np.sum(np.isfinite(y[fit_size:])))
         if measured <= need:
             raise ValueError(

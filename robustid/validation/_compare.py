@@ -276,12 +276,17 @@ class CompareResult:
         return fig
 
 
+def fewest_scored(order: int, delay: int) -> int:
+    """A fit needs more measured samples than this, ``2 (n + max nk)``: the least-squares
+    initial state alone fits ``n`` plus the delayed inputs."""
+    return 2 * (order + delay)
+
+
 def check_scorable(structure, y: np.ndarray) -> None:
-    """A fit needs more measured samples than a stretch's state (``2 (n + max nk)``, the
-    least-squares initial state alone fits ``n`` plus the delayed inputs) and a ``y`` that
+    """A fit needs more than :func:`fewest_scored` measured samples and a ``y`` that
     varies on them (else ``‖y − ȳ‖ = 0``); a ValueError says which is missing."""
     s = structure
-    shortest = 2 * (s.order + max(s.delay))
+    shortest = fewest_scored(s.order, max(s.delay))
     measured = y[np.isfinite(y)]
     if measured.size <= shortest:
         raise ValueError(
