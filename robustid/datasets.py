@@ -27,8 +27,20 @@ Known records (:data:`RECORDS`):
     voltage ``u``, plate temperature ``y`` (°C). 801 samples, 2 s; the input is a
     staircase of only five steps. About two samples of dead time.
 
-Both carry an operating point (``y`` around 4.8 V and 130 °C): they are raw, not
-mean-removed.
+``"ballbeam"`` (DaISy 96-004)
+    The ESAT-SISTA ball-and-beam practicum: beam angle ``u``, ball position ``y``. 1000
+    samples, 0.1 s; open-loop unstable.
+``"CD_player_arm"`` (DaISy 96-007)
+    The arm of a CD player: actuator forces ``u1, u2``, tracking outputs ``y1, y2``
+    (two outputs). 2048 samples, no sample time given (1); closed-loop data converted to
+    open-loop-equivalent data, highly coloured inputs.
+``"thermic_res_wall"`` (DaISy 96-011)
+    Heat flow density through a two-layer wall: internal and external wall temperatures
+    ``u1, u2``, heat flow density ``y``. 1680 samples, no sample time given (1); the heat
+    flow responds within the sample (direct feedthrough).
+
+The dryer and the heating system carry an operating point (``y`` around 4.8 V and
+130 °C): they are raw, not mean-removed.
 """
 
 from __future__ import annotations
@@ -104,6 +116,51 @@ RECORDS: dict[str, _Meta] = {
             "(°C); dt 2 s; about 2 samples of dead time"
         ),
         units={"time": "s", "u": "V", "y": "°C"},
+    ),
+    "ballbeam": _Meta(
+        daisy_id="96-004",
+        category="mechanical",
+        file="ballbeam.dat",
+        columns={"u": 0, "y": 1},
+        dt=0.1,
+        delay=1,
+        n_samples=1000,
+        md5="519ffba869d2cb026ffb44c972f25a77",
+        description=(
+            "Ball and beam (DaISy 96-004), the ESAT-SISTA practicum: u beam angle, y ball "
+            "position; dt 0.1 s; open-loop unstable; no transport delay beyond the sample"
+        ),
+    ),
+    "CD_player_arm": _Meta(
+        daisy_id="96-007",
+        category="mechanical",
+        file="CD_player_arm.dat",
+        columns={"u": [0, 1], "y": [2, 3]},
+        dt=1.0,
+        delay=1,
+        n_samples=2048,
+        md5="f001b46c3dad847a67506caebd7321a7",
+        description=(
+            "CD-player arm (DaISy 96-007): u1, u2 actuator forces, y1, y2 tracking "
+            "outputs; measured in closed loop and converted to open-loop-equivalent data; "
+            "highly coloured inputs; no sample time given (1)"
+        ),
+    ),
+    "thermic_res_wall": _Meta(
+        daisy_id="96-011",
+        category="thermic",
+        file="thermic_res_wall.dat",
+        columns={"u": [0, 1], "y": 2},
+        dt=1.0,
+        delay=0,
+        n_samples=1680,
+        md5="26dfb3c40114c76f5f125a87f0ad8a72",
+        description=(
+            "Heat flow density through a two-layer wall of brick and insulation (DaISy "
+            "96-011): u1 internal, u2 external wall temperature, y heat flow density; no "
+            "sample time given (1); the heat flow responds within the sample (direct "
+            "feedthrough, delay 0)"
+        ),
     ),
 }
 

@@ -10,23 +10,13 @@ from urllib.error import URLError
 
 import numpy as np
 import pytest
+from _daisy import DAISY, has_record
 
 import robustid
 from robustid import datasets
 from robustid.datasets import RECORDS, DaisyRecord, fetch_daisy, get_data_home, load_daisy
 
-# ../shared/data/daisy beside the repository (or beside a parent folder, for a worktree)
-SHARED = next(
-    (
-        p / "shared/data/daisy"
-        for p in Path(__file__).resolve().parents[2:]
-        if (p / "shared/data/daisy").is_dir()
-    ),
-    Path(__file__).resolve().parents[2] / "shared/data/daisy",
-)
-needs_shared = pytest.mark.skipif(
-    not (SHARED / "dryer.dat").is_file(), reason=f"no shared DaISy data at {SHARED}"
-)
+needs_shared = pytest.mark.skipif(not has_record("dryer"), reason=f"no DaISy data at {DAISY}")
 
 
 def _write(path: Path, rows) -> Path:
@@ -178,12 +168,12 @@ def test_exports():
 
 @needs_shared
 def test_shared_real_records():
-    dryer = load_daisy(SHARED / "dryer.dat")
+    dryer = load_daisy(DAISY / "dryer.dat")
     assert dryer.u.shape == (1000,) and dryer.y.shape == (1000,)
     assert dryer.dt == 0.08 and dryer.delay == 3 and dryer.name == "dryer"
     assert set(np.unique(dryer.u)) == {3.41, 6.41}
     assert 4.0 < dryer.y.mean() < 6.0
-    heat = load_daisy(SHARED / "heating_system.dat")
+    heat = load_daisy(DAISY / "heating_system.dat")
     assert heat.u.shape == (801,) and heat.y.shape == (801,) and heat.time.shape == (801,)
     assert heat.dt == 2.0 and heat.delay == 2 and heat.time[-1] == 1600.0
     assert 100.0 < heat.y.mean() < 160.0
@@ -193,14 +183,34 @@ def test_shared_real_records():
         assert len(rec) == meta.n_samples
 
 
+@pytest.mark.parametrize(
+    ("name", "u_shape", "y_shape", "delay"),
+    [
+        ("ballbeam", (1000,), (1000,), 1),
+        ("CD_player_arm", (2048, 2), (2048, 2), 1),
+        ("thermic_res_wall", (1680, 2), (1680,), 0),
+    ],
+)
+def test_the_other_shared_records_by_name(name, u_shape, y_shape, delay):
+    """Read by name from the one data location: the metadata match the files."""
+    if not has_record(name):
+        pytest.skip(f"no {name} at {DAISY}")
+    rec = load_daisy(name, data_home=DAISY)
+    meta = RECORDS[name]
+    assert rec.u.shape == u_shape and rec.y.shape == y_shape and len(rec) == meta.n_samples
+    assert rec.delay == delay and rec.daisy_id == meta.daisy_id
+    assert hashlib.md5(rec.source.read_bytes()).hexdigest() == meta.md5
+    assert rec.data.shape[1] == np.size(meta.columns["u"]) + np.size(meta.columns["y"])
+
+
 @needs_shared
 def test_shared_records_through_the_cache(tmp_path, monkeypatch):
     """A file URL stands in for the DaISy server."""
     from urllib.request import urlopen
 
     gz = tmp_path / "dryer.dat.gz"
-    gz.write_bytes(gzip.compress((SHARED / "dryer.dat").read_bytes()))
+    gz.write_bytes(gzip.compress((DAISY / "dryer.dat").read_bytes()))
     monkeypatch.setattr(datasets, "urlopen", lambda url, timeout: urlopen(gz.as_uri()))
     path = fetch_daisy("dryer", data_home=tmp_path / "cache")
-    assert path.read_bytes() == (SHARED / "dryer.dat").read_bytes()
+    assert path.read_bytes() == (DAISY / "dryer.dat").read_bytes()
     assert load_daisy("dryer", data_home=tmp_path / "cache").u.shape == (1000,)

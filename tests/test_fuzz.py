@@ -3,8 +3,7 @@
 import warnings
 
 import numpy as np
-import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import robustid
@@ -144,17 +143,25 @@ def test_offline_estimators_reject_garbage_cleanly(fn, a, b):
     _call(fn, a, b)
 
 
-IDENTIFY = [
-    name for name in ("identify", "initial_guess", "identify_many") if hasattr(robustid, name)
-]
+_U = np.sign(np.sin(0.21 * np.arange(200)))
+_Y = np.convolve(_U, np.r_[0.0, 0.5 ** np.arange(29)])[:200] + 0.01 * np.cos(np.arange(200))
 
 
-@pytest.mark.skipif(not IDENTIFY, reason="identify/initial_guess not available")
 @settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
-@given(name=st.sampled_from(IDENTIFY or ["-"]), u=garbage, y=garbage, order=garbage)
+@given(
+    name=st.sampled_from(["identify", "initial_guess", "identify_many"]),
+    u=garbage,
+    y=garbage,
+    order=garbage,
+)
+@example(name="identify", u=_U, y=_Y, order=1)  # valid data: the success branch is checked
+@example(name="identify_many", u=_U, y=_Y, order=1)
 def test_identify_entry_points_reject_garbage_cleanly(name, u, y, order):
     fn = getattr(robustid, name)
     if name == "identify_many":
-        _call(fn, [u], [y], order, progress=False)
+        out = _call(fn, [u], [y], order, progress=False)
     else:
-        _call(fn, u, y, order)
+        out = _call(fn, u, y, order)
+    if not isinstance(out, Exception):  # it worked: then the estimate is finite
+        for result in out if name == "identify_many" else [out]:
+            assert np.isfinite(result.theta).all()

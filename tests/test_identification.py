@@ -9,6 +9,7 @@ import control
 import numpy as np
 import pandas as pd
 import pytest
+from _daisy import daisy
 from scipy.signal import lfilter
 
 import robustid
@@ -23,8 +24,6 @@ from robustid import (
 from robustid.cli import main
 from robustid.results import Model
 from robustid.simulation import simulate, thesis_plant
-
-DAISY = Path(__file__).resolve().parents[2] / "shared" / "data" / "daisy"
 
 
 def _data(n_samples=2000, epsilon=0.0, seed=0, **kw):
@@ -497,11 +496,8 @@ def test_cli_reads_spreadsheet_exports_and_names_the_bad_cell(tmp_path, capsys):
 
 # ------------------------------------------------------------------------ real records
 def _daisy(name):
-    path = DAISY / f"{name}.dat"
-    if not path.exists():
-        pytest.skip("../shared/data/daisy is absent")
-    data = np.loadtxt(path)
-    return (data[:, 0], data[:, 1]) if name == "dryer" else (data[:, 1], data[:, 2])
+    rec = daisy(name)
+    return rec.u, rec.y
 
 
 def _protocol_fit(result, u, y):

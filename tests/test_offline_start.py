@@ -3,19 +3,15 @@
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _daisy import daisy
 from scipy.signal import lfilter
 
 from robustid.offline import LTS, arx_regressors, initial_guess
 from robustid.offline.start import minimum_samples
 from robustid.simulation import simulate, thesis_plant
-
-DAISY = Path(__file__).resolve().parents[1] / ".." / ".." / "shared" / "data" / "daisy"
-if not DAISY.is_dir():
-    DAISY = Path("/work/shared/data/daisy")
 
 
 def _square(seed: int, size: int = 2000):
@@ -35,13 +31,9 @@ def _staircase(seed: int = 0):
 
 
 def _daisy(name: str):
-    path = DAISY / f"{name}.dat"
-    if not path.exists():
-        pytest.skip(f"DaISy record {path} not available")
-    data = np.loadtxt(path)
-    u, y = (data[:, 0], data[:, 1]) if name == "dryer" else (data[:, 1], data[:, 2])
-    size = 2 * y.size // 3  # the estimation part
-    return u[:size], y[:size]
+    rec = daisy(name)
+    size = 2 * len(rec) // 3  # the estimation part
+    return rec.u[:size], rec.y[:size]
 
 
 def _agreement(g, ref, u, delay):

@@ -48,8 +48,11 @@ def test_arx_baselines_survive_absurd_values(make):
     f = make()
     f.batch_filter(z, u)
     assert np.isfinite(f.x).all() and np.isfinite(f.P).all()
-    assert f.n_skipped > 0 or getattr(f, "norm", None) is not None  # robust: rejected
     assert np.abs(f.theta).max() < 1e100 and _psd(f.P)
+    if getattr(f, "norm", None) is None:  # least squares: the rows that would overflow are skipped
+        assert f.n_skipped > 0
+    else:  # robust: nothing is skipped, the absurd values get no weight and leave θ sane
+        assert f.n_skipped == 0 and np.abs(f.theta).max() < 10.0
 
 
 @pytest.mark.parametrize("psi", [None, "huber", "hampel", "reject", sm_norms.TukeyBiweight()])
