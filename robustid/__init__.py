@@ -41,6 +41,7 @@ _LAZY = {
     "RobustPLID": "plid",
     "RunHistory": "history",
     "DivergenceWarning": "divergence",
+    "RobustIDWarning": "exceptions",
     "Huber": "psi",
     "HampelTanh": "psi",
     "HardRejection": "psi",
@@ -53,7 +54,7 @@ _LAZY = {
     "load_daisy": "datasets",
     "fetch_daisy": "datasets",
 }
-_SUBMODULES = ("datasets", "divergence", "esr", "metrics", "simulation", "validation")
+_SUBMODULES = ("datasets", "divergence", "esr", "exceptions", "metrics", "simulation", "validation")
 
 __all__ = list(_LAZY) + list(_SUBMODULES)
 

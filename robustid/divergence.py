@@ -34,6 +34,7 @@ import warnings
 import numpy as np
 
 from ._validation import check_order
+from .exceptions import RobustIDWarning
 
 __all__ = [
     "DIVERGED",
@@ -58,8 +59,9 @@ def bounded(a: np.ndarray) -> bool:
     return bool(np.abs(a).max(initial=0.0) < DIVERGED)  # False for NaN as well
 
 
-class DivergenceWarning(RuntimeWarning):
-    """Warned when an estimator re-initialises itself (a subclass of RuntimeWarning).
+class DivergenceWarning(RobustIDWarning, RuntimeWarning):
+    """Warned when an estimator re-initialises itself (a RuntimeWarning and a
+    :class:`~robustid.RobustIDWarning`).
 
     Filter it without silencing numpy's other RuntimeWarnings.
 

@@ -46,6 +46,7 @@ from ._stages import RICCATI_ITERATIONS as RICCATI_ITERATIONS
 from ._stages import _flag, _kalman_gain, _refine, _rest_state
 from ._validation import check_nonnegative, check_order, check_positive
 from .divergence import DivergenceWarning
+from .exceptions import RobustIDWarning
 from .offline import METHODS
 from .offline.arx import gross_screen
 from .offline.screen import model_screen
@@ -70,7 +71,7 @@ AUTO_MAX_DELAY = 10
 FOCUS = ("auto", "prediction", "simulation")
 
 
-class OutlierWarning(UserWarning):
+class OutlierWarning(RobustIDWarning, UserWarning):
     """More samples flagged as outliers than a model should need (see :func:`identify`).
 
     Examples

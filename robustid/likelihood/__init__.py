@@ -76,8 +76,10 @@ import math
 import warnings
 
 import numpy as np
+from statsmodels.tools import sm_exceptions
 
 from .._blas import one_blas_thread
+from ..exceptions import RobustIDWarning
 from ._problem import (
     _best_gain,
     _data,
@@ -98,8 +100,11 @@ __all__ = ["refine", "loglike", "MLResult", "ConvergenceWarning", "NOISE_MODELS"
 NOISE_MODELS = ("innovations", "state", "auto")
 
 
-class ConvergenceWarning(UserWarning):
+class ConvergenceWarning(RobustIDWarning, sm_exceptions.ConvergenceWarning):
     """An iterative estimate did not converge; the start was kept.
+
+    A :class:`~robustid.RobustIDWarning` and statsmodels' ``ConvergenceWarning`` (a
+    ``UserWarning``): filters written for statsmodels catch it too.
 
     Examples
     --------
