@@ -50,6 +50,7 @@ _LAZY = {
     "thesis_plant": "simulation",
     "fit_percent": "validation",
     "estimate_delay": "validation",
+    "detrend": "validation",
     "load_daisy": "datasets",
     "fetch_daisy": "datasets",
 }

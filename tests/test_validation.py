@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import control
 import matplotlib
 import numpy as np
@@ -144,18 +146,21 @@ def test_compare_with_offset_and_two_inputs_equals_control():
 
 @pytest.mark.parametrize("scale", [1e-30, 1e30])
 @pytest.mark.parametrize("horizon", [None, 1, 3])
-def test_compare_is_scale_equivariant(scale, horizon):
+@pytest.mark.parametrize("offset", ["model", "estimate"])
+def test_compare_is_scale_equivariant(scale, horizon, offset):
     """The fit of ``scale · y`` by the model with ``scale · b`` and ``scale · c`` is the
-    same: the least-squares initial condition mixes initial states and past inputs (other
-    units), and its columns are responses, not differences from a large base output."""
+    same: the least-squares initial condition mixes initial states, past inputs and (with
+    ``offset="estimate"``) the constant (other units), and its columns are responses, not
+    differences from a large base output."""
     rng = np.random.default_rng(11)
     s = esr.Structure(2, delay=3, offset=True)
     theta = np.r_[-1.45, 0.68, 1.05, 0.45, 2.0]
     u = rng.normal(size=200)
     y = simulate(s, np.r_[A2, B2, 2.0], u, x0=[1.0, 30.0]) + 0.2 * rng.normal(size=200)
-    ref = compare(s, theta, u, y, horizon=horizon).fit
+    ref = compare(s, theta, u, y, horizon=horizon, offset=offset).fit
     scaled = np.r_[theta[:2], scale * theta[2:]]
-    assert compare(s, scaled, u, scale * y, horizon=horizon).fit == pytest.approx(ref, abs=1e-6)
+    fit = compare(s, scaled, u, scale * y, horizon=horizon, offset=offset).fit
+    assert fit == pytest.approx(ref, abs=1e-6)
 
 
 def test_estimate_initial_state_recovers_x0_exactly():
@@ -408,6 +413,27 @@ def test_plots_return_figures():
         (lambda s, u, y: compare(s, [0.1, 1.0], u + 1j, y), TypeError, "u must be real"),
         (lambda s, u, y: fit_percent(y.astype(str), y), TypeError, "y must be a numeric"),
         (lambda s, u, y: estimate_delay(u + 1j, y), TypeError, "u must be real"),
+        # the operating point: the choices are listed
+        (
+            lambda s, u, y: compare(s, [0.1, 1.0], u, y, offset="mean"),
+            ValueError,
+            "offset must be one of 'model', 'estimate', 'none', got 'mean'",
+        ),
+        (lambda s, u, y: predict(s, [0.1, 1.0], u, y, offset=None), ValueError, "'none'"),
+        (lambda s, u, y: residuals(s, [0.1, 1.0], u, y, offset=1), ValueError, "'estimate'"),
+        (
+            lambda s, u, y: estimate_initial_state(s, [0.1, 1.0], u, y, offset="e"),
+            ValueError,
+            "offset must be one of",
+        ),
+        (
+            lambda s, u, y: robustid.Model(s, [0.1, 1.0]).compare(u, y, offset="raw"),
+            ValueError,
+            "'model', 'estimate', 'none'",
+        ),
+        (lambda s, u, y: validation.detrend(y, type="mean"), ValueError, "'linear', 'constant'"),
+        (lambda s, u, y: validation.detrend(np.ones((2, 2, 2))), ValueError, r"\(N, m\)"),
+        (lambda s, u, y: validation.detrend(["a", "b"]), TypeError, "data must be"),
     ],
 )
 def test_bad_input_names_the_argument(call, exc, match):
@@ -421,9 +447,153 @@ def test_bad_input_names_the_argument(call, exc, match):
 def test_module_exports():
     assert robustid.validation is validation
     assert robustid.estimate_delay is estimate_delay
+    assert robustid.detrend is validation.detrend
 
 
 def test_estimate_delay_constant_input_fails_clearly():
     y = np.random.default_rng(14).normal(size=200)
     with pytest.raises(ValueError, match="failed for every delay"):
         estimate_delay(np.ones(200), y, max_delay=3)
+
+
+# ------------------------------------------------------------- operating points (offset=)
+def _other_levels(s, theta, N=300, seed=21, du=2.0, dy=5.0, noise=0.0):
+    """Data of the model at other levels: ``y = G (u + du) + dy`` (x0 from rest)."""
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=N)
+    y = simulate(s, theta, u + du, x0=[1.0, -3.0]) + dy + noise * rng.normal(size=N)
+    return u, y
+
+
+def test_offset_estimate_fits_the_records_operating_point():
+    """The fitted constant takes up the output's level and, through the DC gain, the
+    input's: c' = c + A(1) dy + B(1) du, and the fit is exact; the model's own c misses."""
+    s = esr.Structure(2, delay=3, offset=True)
+    theta = np.r_[A2, B2, 0.3]
+    u, y = _other_levels(s, theta)
+    A1, B1 = 1 + sum(A2), sum(B2)
+    res = compare(s, theta, u, y, offset="estimate")
+    assert res.fit == pytest.approx(100.0, abs=1e-8)
+    assert res.offset == pytest.approx(0.3 + A1 * 5.0 + B1 * 2.0, rel=1e-9)
+    model = compare(s, theta, u, y, offset="model")
+    assert model.offset == 0.3 and model.fit < 50.0
+    assert compare(s, theta, u, y).fit == model.fit  # the functional default: the model
+    # Model's default is the record's own operating point
+    m = robustid.Model(s, theta)
+    assert m.compare(u, y).fit == pytest.approx(100.0, abs=1e-8)
+    assert m.compare(u, y, offset="model").fit == pytest.approx(model.fit, abs=1e-9)
+
+
+def test_offset_estimate_for_a_model_without_offset_and_none_drops_c():
+    s0 = esr.Structure(2, delay=2)
+    u, y = _other_levels(s0, np.r_[A2, B2])
+    m0 = robustid.Model(s0, np.r_[A2, B2])
+    assert m0.compare(u, y).fit == pytest.approx(100.0, abs=1e-8)
+    assert m0.compare(u, y, offset="none").fit == m0.compare(u, y, offset="model").fit < 60
+    # data in deviations: "none" is exact for a model with an offset, "model" is not
+    s1 = esr.Structure(2, delay=2, offset=True)
+    m1 = robustid.Model(s1, np.r_[A2, B2, 4.0])
+    u, y = _other_levels(s1, np.r_[A2, B2, 0.0], du=0.0, dy=0.0)
+    none = m1.compare(u, y, offset="none")
+    assert none.fit == pytest.approx(100.0, abs=1e-8) and none.offset == 0.0
+    assert m1.compare(u, y, offset="model").fit < 60
+
+
+@pytest.mark.parametrize("horizon", [1, 4])
+def test_offset_estimate_in_predict_and_residuals(horizon):
+    """ARX data at another operating point: with the constant fitted the prediction is
+    exact (also with a given x0: the constant alone is fitted) and the residuals have no
+    mean; with the model's constant they carry the level as a bias."""
+    s = esr.Structure(2, delay=2, offset=True)
+    theta = np.r_[A2, B2, 0.5]
+    rng = np.random.default_rng(5)
+    u = rng.normal(size=400)
+    y = difference_equation(A2, B2, 0.5 + 2.0, [2], u, y_init=np.r_[3.0, 4.0, np.zeros(398)])
+    m = robustid.Model(s, theta)
+    exact = m.predict(u, y, horizon=horizon)
+    np.testing.assert_allclose(exact[horizon + 2:], y[horizon + 2:], atol=1e-8)
+    biased = m.predict(u, y, horizon=horizon, offset="model")
+    assert np.abs(biased - y)[50:].min() > 1.0
+    # x0 = 0 given: the constant alone is fitted (the first samples' transient pulls it a
+    # little), the level is taken up
+    given = predict(s, theta, u, y, horizon=horizon, x0=None, offset="estimate")
+    assert np.abs(given - y)[50:].max() < 0.05
+    y_noisy = y + 0.1 * rng.normal(size=400)
+    fitted = m.residuals(u, y_noisy).resid
+    kept = m.residuals(u, y_noisy, offset="model").resid
+    assert abs(np.nanmean(fitted)) < 0.02 < 1.0 < abs(np.nanmean(kept))
+
+
+def test_offset_estimate_per_stretch_of_a_record_with_input_gaps():
+    """Each stretch between input gaps is its own experiment with its own level."""
+    s = esr.Structure(2, delay=2, offset=True)
+    theta = np.r_[A2, B2, 0.3]
+    u1, y1 = _other_levels(s, theta, N=150, seed=1, du=1.0, dy=2.0)
+    u2, y2 = _other_levels(s, theta, N=150, seed=2, du=-3.0, dy=7.0)
+    u = np.r_[u1, np.full(10, np.nan), u2]
+    y = np.r_[y1, np.full(10, np.nan), y2]
+    m = robustid.Model(s, theta)
+    res = m.compare(u, y)
+    assert res.fit == pytest.approx(100.0, abs=1e-8)
+    assert res.offset == pytest.approx(0.3 + 0.2 * 2.0 + 1.5 * 1.0, rel=1e-9)
+    assert m.compare(u, y, offset="model").fit < 90
+
+
+def test_detrend_matches_scipy_and_keeps_pandas_and_missing_samples():
+    import pandas as pd
+    from scipy import signal
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(60, 2)) + np.c_[0.1 * np.arange(60), np.full(60, 5.0)]
+    for kind in ("linear", "constant"):
+        np.testing.assert_allclose(
+            validation.detrend(x, type=kind), signal.detrend(x, axis=0, type=kind), atol=1e-12
+        )
+        np.testing.assert_allclose(
+            validation.detrend(x[:, 0], type=kind), signal.detrend(x[:, 0], type=kind),
+            atol=1e-12,
+        )
+    index = pd.to_timedelta(2.0 * np.arange(60), unit="s")
+    df = pd.DataFrame(x, columns=["u", "y"], index=index)
+    out = validation.detrend(df)
+    assert isinstance(out, pd.DataFrame) and list(out.columns) == ["u", "y"]
+    assert out.index.equals(index)
+    np.testing.assert_allclose(out.to_numpy(), signal.detrend(x, axis=0), atol=1e-12)
+    series = validation.detrend(df["y"], type="constant")
+    assert isinstance(series, pd.Series) and series.name == "y"
+    # a gap in the time index: the line is fitted against time, not the row number
+    line = pd.Series(3.0 + 0.5 * np.r_[0:20, 40:60], index=np.r_[0:20, 40:60].astype(float))
+    np.testing.assert_allclose(validation.detrend(line).to_numpy(), 0.0, atol=1e-12)
+    # NaN stays missing and is left out of the fit
+    z = x[:, 0].copy()
+    z[[4, 30]] = np.nan
+    d = validation.detrend(z)
+    assert np.isnan(d[[4, 30]]).all()
+    keep = np.isfinite(z)
+    t = np.arange(60.0)[keep]
+    np.testing.assert_allclose(d[keep], z[keep] - np.polyval(np.polyfit(t, z[keep], 1), t),
+                               atol=1e-12)
+
+
+# ------------------------------------------------------------------------ real records
+DAISY = next(
+    (p / "shared/data/daisy" for p in Path(__file__).resolve().parents[2:]
+     if (p / "shared/data/daisy").is_dir()),
+    Path(__file__).resolve().parents[2] / "shared/data/daisy",
+)
+
+
+@pytest.mark.skipif(not (DAISY / "dryer.dat").is_file(), reason=f"no DaISy data at {DAISY}")
+def test_dryer_raw_validation_with_estimated_offset_scores_the_protocol():
+    """Dryer, order 2, delay 3, fitted on the raw estimation part: compare on the raw
+    validation part with offset="estimate" is within a point of the protocol's score
+    (../shared/data/daisy/README.md: dynamics only, each part mean-removed)."""
+    est, val = robustid.load_daisy(DAISY / "dryer.dat").split(2 / 3)
+    model = robustid.identify(est.u, est.y, 2, delay=3, random_state=0)
+    dyn = esr.Structure(2, delay=3)
+    protocol = compare(dyn, model.theta[: dyn.n_theta], val.u - val.u.mean(),
+                       val.y - val.y.mean()).fit
+    fit = model.compare(val.u, val.y, offset="estimate").fit
+    assert protocol > 85.0
+    assert abs(fit - protocol) < 1.0
+    assert model.compare(val.u, val.y, offset="model").fit < protocol - 3.0

@@ -52,6 +52,7 @@ from ._compare import (
 )
 from ._delay import LEAD_T as LEAD_T  # documented constant, not in __all__
 from ._delay import estimate_delay
+from ._detrend import detrend
 from ._residuals import ResidualAnalysis, residuals
 
 __all__ = [
@@ -64,5 +65,6 @@ __all__ = [
     "residuals",
     "ResidualAnalysis",
     "estimate_delay",
+    "detrend",
 ]
 

@@ -9,7 +9,15 @@ import math
 import numpy as np
 
 from .._validation import as_real_array
-from ._model import _check_horizon, _check_K, _check_x0, _check_y, _fit_x0, _Model
+from ._model import (
+    _check_horizon,
+    _check_K,
+    _check_offset,
+    _check_x0,
+    _check_y,
+    _fit_x0,
+    _Model,
+)
 
 # --------------------------------------------------------------------------------------
 # fit, simulation, prediction
@@ -102,7 +110,9 @@ def simulate(structure, theta, u, *, x0=None) -> np.ndarray:
     return model.outputs(None, None, x0, None)[:, 0].copy()
 
 
-def predict(structure, theta, u, y, *, horizon=1, K=None, x0=None) -> np.ndarray:
+def predict(
+    structure, theta, u, y, *, horizon=1, K=None, x0=None, offset="model"
+) -> np.ndarray:
     r"""``horizon``-step-ahead prediction ``ŷ[k | k − horizon]`` (MATLAB's ``predict``).
 
     The one-step predictor (``K=None``: the ARX predictor ``x[k+1] = J x + θa y + …``;
@@ -126,6 +136,8 @@ def predict(structure, theta, u, y, *, horizon=1, K=None, x0=None) -> np.ndarray
     x0 : None, "estimate" or array_like (n,)
         Initial state of the predictor (zeros by default; ``"estimate"``: least
         squares, :func:`estimate_initial_state`).
+    offset : {"model", "estimate", "none"}
+        The operating point (:func:`compare`).
 
     Returns
     -------
@@ -146,19 +158,21 @@ def predict(structure, theta, u, y, *, horizon=1, K=None, x0=None) -> np.ndarray
     y = _check_y(y, model.N)
     h = _check_horizon(horizon)
     K = _check_K(K, model.n)
-    x0, drive = _initial(model, y, K, h, x0)
+    x0, drive, _ = _initial(model, y, K, h, x0, offset)
     return model.outputs(y, K, x0, h, drive)[:, 0].copy()
 
 
-def _initial(model, y, K, h, x0):
-    """``(x0, drive)``: the given initial state and the model's drive, or both fitted."""
+def _initial(model, y, K, h, x0, offset):
+    """``(x0, drive, c)``: the given or fitted initial state, the drive with the constant
+    ``c`` that ``offset`` asks for (the model's, none, or fitted with ``x0``)."""
     x0 = _check_x0(x0, model.n)
-    if isinstance(x0, str):
-        return _fit_x0(model, y, K, h)
-    return x0, model.drive
+    offset = _check_offset(offset)
+    return _fit_x0(model, y, K, h, x0=None if isinstance(x0, str) else x0, offset=offset)
 
 
-def estimate_initial_state(structure, theta, u, y, *, K=None, horizon=None) -> np.ndarray:
+def estimate_initial_state(
+    structure, theta, u, y, *, K=None, horizon=None, offset="model"
+) -> np.ndarray:
     r"""Least-squares initial state ``x0`` (MATLAB's ``'InitialCondition', 'e'``).
 
     The model output is affine in ``x0``: ``ŷ(x0) = ŷ(0) + Φ x0`` with ``Φ``'s columns
@@ -178,6 +192,9 @@ def estimate_initial_state(structure, theta, u, y, *, K=None, horizon=None) -> n
     horizon : int >= 1, None or inf
         Which output is fitted: None (default) the free-run simulation, what
         :func:`compare` uses; an int the ``horizon``-step prediction of :func:`predict`.
+    offset : {"model", "estimate", "none"}
+        The operating point (:func:`compare`); ``"estimate"`` fits the record's constant
+        with ``x0``.
 
     Returns
     -------
@@ -196,7 +213,8 @@ def estimate_initial_state(structure, theta, u, y, *, K=None, horizon=None) -> n
     """
     model = _Model(structure, theta, u)
     y = _check_y(y, model.N)
-    return _fit_x0(model, y, _check_K(K, model.n), _check_horizon(horizon))[0]
+    K, h = _check_K(K, model.n), _check_horizon(horizon)
+    return _fit_x0(model, y, K, h, offset=_check_offset(offset))[0]
 
 
 # --------------------------------------------------------------------------------------
@@ -216,6 +234,10 @@ class CompareResult:
         The measured output it is scored against.
     x0 : ndarray (n,)
         The initial state used (least squares by default).
+    offset : float
+        The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` the output was computed with:
+        the model's (``offset="model"``), 0 (``"none"``) or the one fitted to the record
+        (``"estimate"``).
     horizon : int or None
         None for the free run.
     structure : robustid.esr.Structure
@@ -234,11 +256,12 @@ class CompareResult:
     (100.0, array([1.]))
     """
 
-    def __init__(self, fit, y_hat, y, x0, horizon, structure, theta, dt):
+    def __init__(self, fit, y_hat, y, x0, horizon, structure, theta, dt, offset=0.0):
         self.fit = fit
         self.y_hat = y_hat
         self.y = y
         self.x0 = x0
+        self.offset = offset
         self.horizon = horizon
         self.structure = structure
         self.theta = theta
@@ -298,8 +321,8 @@ def check_scorable(structure, y: np.ndarray) -> None:
 
 
 def compare(
-    structure, theta, u, y, *, horizon=None, K=None, x0="estimate", ax=None, plot=False,
-    dt=1.0,
+    structure, theta, u, y, *, horizon=None, K=None, x0="estimate", offset="model", ax=None,
+    plot=False, dt=1.0,
 ) -> CompareResult:
     r"""MATLAB's ``compare``: the model's output on the data and its NRMSE fit.
 
@@ -319,6 +342,18 @@ def compare(
         Innovations gain of the predictor (finite ``horizon`` only).
     x0 : "estimate", None or array_like (n,)
         Initial state: least squares (default), zeros, or the given one.
+    offset : {"model", "estimate", "none"}
+        The operating point of the data. ``"model"`` (default here): the model as given,
+        its constant ``c`` included (the level it was estimated at; right when the data
+        come from the same experiment, e.g. a hold-out part of the estimation record).
+        ``"estimate"``: the data's own operating point, the constant ``c`` of
+        ``A(q) y = Σ B_j(q) u_j + c`` fitted by least squares together with ``x0``, in
+        place of the model's — what detrending each experiment does in MATLAB, for raw
+        data of another experiment (another level of the output, or of the inputs: their
+        level reaches the output through the DC gain, and the fitted ``c`` absorbs both),
+        also for a model without offset. ``"none"``: no operating point at all (``c``
+        dropped), for data already in deviations (detrended, :func:`robustid.detrend`).
+        :meth:`robustid.Model.compare` defaults to ``"estimate"``.
     ax : matplotlib.axes.Axes, optional
         Draw the comparison into ``ax`` (implies ``plot``).
     plot : bool
@@ -350,20 +385,20 @@ def compare(
     model = _Model(structure, theta, u)
     y = _check_y(y, model.N)
     check_scorable(model.structure, y)
-    res = _compare(model, y, horizon, K, x0, dt)
+    res = _compare(model, y, horizon, K, x0, dt, offset)
     if plot or ax is not None:
         res.plot(ax)
     return res
 
 
-def _compare(model, y, horizon, K, x0, dt) -> CompareResult:
+def _compare(model, y, horizon, K, x0, dt, offset="model") -> CompareResult:
     """:func:`compare` of a checked model and output, whatever their number of samples
     (a stretch of a record split at its input gaps)."""
     h = _check_horizon(horizon)
     K = _check_K(K, model.n)
-    x0, drive = _initial(model, y, K, h, x0)
+    x0, drive, c = _initial(model, y, K, h, x0, offset)
     y_hat = model.outputs(y, K, x0, h, drive)[:, 0].copy()
     return CompareResult(
-        fit_percent(y, y_hat), y_hat, y, x0, h, model.structure, model.theta, float(dt)
+        fit_percent(y, y_hat), y_hat, y, x0, h, model.structure, model.theta, float(dt), c
     )
 

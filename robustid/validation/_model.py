@@ -2,7 +2,8 @@
 
 :class:`_Model` holds the canonical realisation ``A`` and the drive ``d[k]`` of
 ``structure`` and ``theta``; the compiled :func:`_propagate` runs its states (with an
-optional predictor gain), and :func:`_fit_x0` fits the initial state by least squares.
+optional predictor gain), and :func:`_fit_x0` fits the initial state (and, with
+``offset="estimate"``, the record's operating point) by least squares.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ class _Model:
     :meth:`outputs`).
     """
 
-    __slots__ = ("structure", "theta", "A", "theta_a", "theta_b", "drive", "n", "N", "u")
+    __slots__ = ("structure", "theta", "A", "theta_a", "theta_b", "drive", "c", "n", "N", "u")
 
     def __init__(self, structure, theta, u):
         s = _check_structure(structure)
@@ -77,8 +78,8 @@ class _Model:
         self.A = A
         self.theta_b = t[n : n * (1 + m)].reshape(m, n)
         drive = s.regressors(v) @ self.theta_b
-        if s.offset:
-            drive[:, 0] += t[-1]
+        self.c = float(t[-1]) if s.offset else 0.0
+        drive[:, 0] += self.c
         self.drive = drive
 
     def past_inputs(self) -> list[tuple[int, int]]:
@@ -183,37 +184,73 @@ def _check_x0(x0, n: int):
     return as_vector(x0, n, "x0")
 
 
-def _fit_x0(model: _Model, y: np.ndarray, K, horizon) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares initial state ``x0`` and the drive with the delayed inputs from
-    before the record fitted with it (:meth:`_Model.past_inputs`; MATLAB's ``'e'``
-    estimates the delay states of its realisation too)."""
+#: The choices of ``offset=`` (the operating point of the validation record).
+OFFSETS = ("model", "estimate", "none")
+
+
+def _check_offset(offset) -> str:
+    """One of :data:`OFFSETS`, or a ValueError listing them."""
+    if not isinstance(offset, str) or offset not in OFFSETS:
+        raise ValueError(
+            f"offset must be one of {', '.join(repr(o) for o in OFFSETS)}, got {offset!r}"
+        )
+    return offset
+
+
+def _fit_x0(
+    model: _Model, y: np.ndarray, K, horizon, *, x0=None, offset: str = "model"
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Least squares ``(x0, drive, c)``: the initial state, the drive and its constant.
+
+    ``x0`` None: the initial state is fitted, with the delayed inputs from before the
+    record (:meth:`_Model.past_inputs`; MATLAB's ``'e'`` estimates the delay states of
+    its realisation too); an array: it is kept. ``offset``: ``"model"`` keeps the
+    model's constant ``c``, ``"none"`` drops it, ``"estimate"`` drops it and fits the
+    record's own constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` (one more column, the
+    response to a unit constant drive: it absorbs the operating points of the output and,
+    through the DC gain, of the inputs).
+    """
     n = model.n
-    base = model.outputs(y, K, np.zeros((n, 1)), horizon)[:, 0]
-    # the output is affine in (x0, past inputs): its linear part is the response with no
-    # drive and a zero output (the same samples missing), not a difference from ``base``,
-    # which would cancel digits when the operating point is large
+    fit_state = x0 is None
+    x0 = np.zeros(n) if fit_state else x0
+    c = model.c if offset == "model" else 0.0
+    drive = model.drive.copy()
+    drive[:, 0] += c - model.c
+    # the output is affine in (x0, past inputs, c): its linear part is the response with
+    # no drive and a zero output (the same samples missing), not a difference from the
+    # output, which would cancel digits when the operating point is large
     y0 = y * 0.0
     still = np.zeros_like(model.drive)
-    past = model.past_inputs()
-    columns = [model.outputs(y0, K, np.eye(n), horizon, still)]
+    past = model.past_inputs() if fit_state else []
+    columns = [model.outputs(y0, K, np.eye(n), horizon, still)] if fit_state else []
     for k, j in past:  # the response to a unit change of ũ_j[k]
         impulse = still.copy()
         impulse[k] = model.theta_b[j]
         columns.append(model.outputs(y0, K, np.zeros((n, 1)), horizon, impulse))
+    if offset == "estimate":  # the response to a unit constant c
+        step = still.copy()
+        step[:, 0] = 1.0
+        columns.append(model.outputs(y0, K, np.zeros((n, 1)), horizon, step))
+    if not columns:
+        return x0, drive, c
+    base = model.outputs(y, K, x0.reshape(n, 1), horizon, drive)[:, 0]
     with np.errstate(over="ignore", invalid="ignore"):
         Phi = np.hstack(columns)
         target = y - base
     rows = np.isfinite(target) & np.all(np.isfinite(Phi), axis=1)
     if not np.any(rows):
-        return np.zeros(n), model.drive
-    # columns scaled to unit norm: the initial states and the past inputs act in other
-    # units, and lstsq's rank cut-off must not drop one kind for the other's size
+        return x0, drive, c
+    # columns scaled to unit norm: the initial states, the past inputs and the constant
+    # act in other units, and lstsq's rank cut-off must not drop one kind for another's size
     norms = np.linalg.norm(Phi[rows], axis=0)
     norms = np.where((norms > 0) & np.isfinite(norms), norms, 1.0)
     sol = np.linalg.lstsq(Phi[rows] / norms, target[rows], rcond=None)[0] / norms
     sol = np.where(np.isfinite(sol), sol, 0.0)
-    drive = model.drive.copy()
+    if offset == "estimate":
+        c = float(sol[-1])
+        drive[:, 0] += c
+        sol = sol[:-1]
     for (k, j), delta in zip(past, sol[n:], strict=True):
         drive[k] += delta * model.theta_b[j]
-    return sol[:n], drive
+    return (sol[:n] if fit_state else x0), drive, c
 

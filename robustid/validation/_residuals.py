@@ -11,7 +11,8 @@ import numpy as np
 from scipy import stats
 
 from .._validation import check_order
-from ._model import _check_K, _check_x0, _check_y, _fit_x0, _Model
+from ._compare import _initial
+from ._model import _check_K, _check_y, _Model
 
 # --------------------------------------------------------------------------------------
 # residual analysis
@@ -192,7 +193,8 @@ class ResidualAnalysis:
 
 
 def residuals(
-    structure, theta, u, y, *, K=None, outliers=None, max_lag=25, alpha=0.01, x0="estimate"
+    structure, theta, u, y, *, K=None, outliers=None, max_lag=25, alpha=0.01, x0="estimate",
+    offset="model",
 ) -> ResidualAnalysis:
     r"""Residual analysis (MATLAB's ``resid``): whiteness and input independence.
 
@@ -215,6 +217,9 @@ def residuals(
         Significance level of the tests and the bands (default 1 %: 99 % bounds).
     x0 : "estimate", None or array_like (n,)
         Initial state of the predictor (least squares by default, as MATLAB).
+    offset : {"model", "estimate", "none"}
+        The operating point (:func:`compare`; ``"estimate"`` fits the record's constant
+        with ``x0``, so a level the model misses no longer shows as correlation).
 
     Returns
     -------
@@ -249,10 +254,7 @@ def residuals(
         if flags.shape != (model.N,):
             raise ValueError(f"outliers must have shape ({model.N},), got {flags.shape}")
         y = np.where(flags, np.nan, y)
-    x0 = _check_x0(x0, model.n)
-    drive = model.drive
-    if isinstance(x0, str):
-        x0, drive = _fit_x0(model, y, K, 1)
+    x0, drive, _ = _initial(model, y, K, 1, x0, offset)
     e = y - model.outputs(y, K, x0, 1, drive)[:, 0]
     e = np.where(np.isfinite(e), e, np.nan)
     N = int(np.isfinite(e).sum())
