@@ -10,7 +10,11 @@ several inputs, ``--time-column t`` for the sample time), prints the transfer fu
 the flagged share and, with ``--validate FILE2``, the fit on a validation file; ``--json``
 writes the model (all that rebuilds it) and ``--plot`` its convergence figure.
 
-``robustid validate MODEL.json FILE.csv`` prints the fit % of a saved model on new data.
+``robustid validate MODEL.json FILE.csv`` prints the fit % of a saved model on new data
+(``--offset estimate|model|none``: the file's own operating point, fitted by default, the
+model's, or none; ``identify --validate-offset`` likewise). A file with another number of
+inputs than the model is an error; another sample time and a negative fit are warned
+about on stderr.
 
 ``robustid study NAME`` runs an experiment of the thesis' simulation study
 (:mod:`robustid.study`; ``all`` for every one, ``--list`` to list them) and writes its
@@ -32,6 +36,10 @@ import warnings
 # and pandas are imported by the subcommand that needs them, so --help is fast.
 
 __all__ = ["main"]
+
+#: ``--offset`` of ``validate`` (``--validate-offset`` of ``identify``): as ``offset=`` of
+#: :meth:`robustid.Model.compare` (the list is here: numpy is not imported for --help).
+OFFSETS = ("estimate", "model", "none")
 
 
 def _format_tf(tf) -> str:
@@ -96,17 +104,11 @@ def _print_estimate(name: str, tf, err: float, elapsed: float) -> None:
     print(f"  {name:<26} {_format_tf(tf)}   log10 error {err:+.2f}   ({elapsed:.2f} s)")
 
 
-def _read_table(path: str, columns: list[str], time_column: str | None):
-    """The named columns of a CSV file with a header (empty cells: NaN), indexed by the
-    time column when one is named (seconds, or dates); comma, semicolon or tab
-    separated, with a decimal point or (semicolon or tab) a decimal comma."""
-    import numpy as np
+def _read_csv(path: str, wanted: list[str], columns: list[str]):
+    """The whole CSV file, read with the separator and decimal mark that find the most of
+    the ``wanted`` columns, numeric ones for the data ``columns``."""
     import pandas as pd
 
-    wanted = columns + ([time_column] if time_column else [])
-    duplicated = sorted({c for c in wanted if wanted.count(c) > 1})
-    if duplicated:
-        raise ValueError(f"column {duplicated[0]!r} is named twice")
     best, error = None, None
     # the separators and decimal marks of spreadsheet exports (a decimal comma needs ';')
     for sep, decimal in ((",", "."), (";", "."), (";", ","), ("\t", "."), ("\t", ",")):
@@ -125,7 +127,21 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
             break
     if best is None:
         raise ValueError(f"{path}: not a readable CSV file ({error})")
-    table = best[1]
+    return best[1]
+
+
+def _read_table(path: str, columns: list[str], time_column: str | None):
+    """The named columns of a CSV file with a header (empty cells: NaN), indexed by the
+    time column when one is named (seconds, or dates); comma, semicolon or tab
+    separated, with a decimal point or (semicolon or tab) a decimal comma."""
+    import numpy as np
+    import pandas as pd
+
+    wanted = columns + ([time_column] if time_column else [])
+    duplicated = sorted({c for c in wanted if wanted.count(c) > 1})
+    if duplicated:
+        raise ValueError(f"column {duplicated[0]!r} is named twice")
+    table = _read_csv(path, wanted, columns)
     absent = [c for c in wanted if c not in table.columns]
     if absent:
         raise ValueError(
@@ -205,8 +221,8 @@ def _identify(args: argparse.Namespace) -> int:
         print(f"  offset c = {result.offset:.6g} (y0 = {result.y0:.6g} at u0 = "
               f"{np.round(result.u0, 6).tolist()})")
     if args.validate:
-        vt = _read_table(args.validate, [*ucols, args.y], args.time_column)
-        fit = result.compare(vt[ucols], vt[args.y]).fit  # the time index: gaps missing
+        fit = _score(result, args.validate, ucols, args.y, args.time_column,
+                     args.validate_offset, "identify")
         print(f"validation fit on {args.validate}: {fit:.2f} %")
     if args.json:
         with open(args.json, "w") as fh:
@@ -226,14 +242,39 @@ def _validate(args: argparse.Namespace) -> int:
         raise ValueError(f"{args.model}: not a model JSON ({exc})") from None
     ucols = _columns(args.u) if args.u else list(model.u_names)
     ycol = args.y or model.y_name
-    table = _read_table(args.file, [*ucols, ycol], args.time_column)
-    if len(ucols) != model.dim_u:
-        raise ValueError(
-            f"the model has {model.dim_u} input(s) {list(model.u_names)}, got columns {ucols}"
-        )
-    fit = model.compare(table[ucols], table[ycol]).fit  # the time index: gaps missing
+    fit = _score(model, args.file, ucols, ycol, args.time_column, args.offset, "validate")
     print(f"fit of {args.model} on {args.file}: {fit:.2f} %")
     return 0
+
+
+def _score(model, path: str, ucols: list[str], ycol: str, time_column: str | None,
+           offset: str, command: str) -> float:
+    """The fit % of ``model`` on the CSV file (:meth:`~robustid.Model.compare`, the time
+    index's gaps missing): an error when the file holds another number of inputs than the
+    model, a warning on stderr when its sample time differs and when the fit is negative."""
+    if len(ucols) != model.dim_u:
+        raise ValueError(f"the model has {model.dim_u} input(s) {list(model.u_names)}, "
+                         f"--u names {len(ucols)}: {ucols}")
+    header = list(_read_csv(path, [*ucols, ycol], ucols).columns)
+    others = [c for c in header if c not in (ycol, time_column)]
+    if ycol in header and any(c not in header for c in ucols) and len(others) != model.dim_u:
+        raise ValueError(
+            f"the model has {model.dim_u} input(s) {ucols}, {path} has {len(others)} "
+            f"input column(s) {others} beside the output {ycol!r}"
+        )
+    table = _read_table(path, [*ucols, ycol], time_column)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit = model.compare(table[ucols], table[ycol], offset=offset).fit
+    for w in caught:  # the sample time of the file against the model's, named
+        print(f"robustid {command}: warning: {path}: {w.message}", file=sys.stderr)
+    if fit < 0:
+        print(
+            f"robustid {command}: warning: the fit on {path} is negative ({fit:.4g} %): the "
+            "model predicts this record worse than its mean does. Is it a model of this "
+            "plant, with the right columns and sample time?", file=sys.stderr,
+        )
+    return fit
 
 
 def _study(args: argparse.Namespace) -> int:
@@ -313,6 +354,11 @@ def _parser() -> argparse.ArgumentParser:
     ident.add_argument("--dt", type=float, help="sample time (from --time-column, else 1)")
     ident.add_argument("--time-column", help="column of times (seconds or dates) giving dt")
     ident.add_argument("--validate", metavar="FILE2", help="CSV file to report the fit on")
+    ident.add_argument(
+        "--validate-offset", choices=OFFSETS, default="estimate",
+        help="operating point of FILE2: fitted to it (estimate), the model's, or none "
+        "(data in deviations) (estimate)",
+    )
     ident.add_argument("--json", help="write the model as JSON to this file")
     ident.add_argument("--plot", help="save the convergence plot to this file")
     ident.set_defaults(func=_identify)
@@ -322,6 +368,11 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("--u", help="input column(s) (the model's)")
     val.add_argument("--y", help="output column (the model's)")
     val.add_argument("--time-column", help="column of times (checked to be regular)")
+    val.add_argument(
+        "--offset", choices=OFFSETS, default="estimate",
+        help="operating point of the file: fitted to it (estimate), the model's, or none "
+        "(data in deviations) (estimate)",
+    )
     val.set_defaults(func=_validate)
     st = sub.add_parser("study", help="run the thesis' simulation study (figures, tables)")
     st.add_argument("name", nargs="?", help="experiment name, or 'all'")
