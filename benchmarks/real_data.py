@@ -8,12 +8,15 @@ DaISy, KU Leuven), read from ``<repo>/../shared/data/daisy`` (``--data DIR`` els
 * fit on the *raw* estimation part (offsets are the estimator's job), with 0, 5, 15 or
   30 % of its samples replaced by spikes at mean ± 10 sd of the clean estimation ``y``
   (random sign), seeds 0–4 (the same spikes for every method);
-* score on the clean validation part: MATLAB's NRMSE fit of the free-run simulation
-  (initial state by least squares, ``compare(..., 'InitialCondition', 'e')``), each
-  part mean-removed for scoring — the model's dynamics ``(a, b)`` simulated from the
-  mean-removed validation input against the mean-removed validation output (an
-  estimated offset ``c`` is dropped there; the "raw" column scores the model with its
-  offset on the raw validation data instead).
+* score on the clean, raw validation part through the public call
+  ``model.compare(u_val, y_val, offset="estimate").fit``: MATLAB's NRMSE fit of the
+  free-run simulation with the initial state (``compare(..., 'InitialCondition', 'e')``)
+  and the validation part's own operating point fitted by least squares — what the
+  README's "each part mean-removed for scoring" does (the model's dynamics from the
+  mean-removed validation input against the mean-removed validation output), with the
+  constant fitted instead of fixed at the means (never lower, within a fraction of a
+  point on these records). The "model's offset" column scores the model with its own
+  estimated offset (``offset="model"``) on the raw validation data instead.
 
 Methods: least-squares ARX on the mean-removed estimation data with the known delay
 (numpy ``lstsq``, the README's reference column) and ``robustid.identify(u, y, order,
@@ -44,7 +47,6 @@ import numpy as np
 
 import robustid
 from robustid import esr
-from robustid.validation import compare
 
 ROOT = Path(__file__).resolve().parents[1]
 # ../shared/data/daisy beside the repository root (or beside a parent, for a worktree)
@@ -104,7 +106,7 @@ def identify_supports_delay() -> bool:
 
 
 def run_identify(u, y, order, delay, seed, native: bool):
-    """(structure, theta, native) of robustid.identify on the raw estimation data."""
+    """(model, native): robustid.identify on the raw estimation data."""
     if native:
         try:
             res = robustid.identify(u, y, order, delay=delay, offset=True, random_state=seed)
@@ -113,28 +115,27 @@ def run_identify(u, y, order, delay, seed, native: bool):
                 raise
             native = False
         else:
-            structure = getattr(res, "structure", None) or esr.Structure(order)
-            theta = getattr(res, "theta", None)
-            if theta is None:
-                theta = np.concatenate([res.a, np.ravel(res.b)])
-            return structure, np.asarray(theta, float), True
+            return res, True
     res = robustid.identify(u - u.mean(), y - y.mean(), order, random_state=seed)
-    return esr.Structure(order), np.concatenate([res.a, np.ravel(res.b)]), False
+    return robustid.Model(esr.Structure(order), np.r_[res.a, np.ravel(res.b)]), False
 
 
-def score(structure, theta, u_val, y_val) -> float:
-    """Protocol fit: dynamics only, mean-removed validation data, LS initial state."""
-    s = structure
-    dyn = esr.Structure(s.order, s.dim_u, s.delay, offset=False)
-    theta_dyn = theta[: dyn.n_theta]
-    return compare(dyn, theta_dyn, u_val - u_val.mean(), y_val - y_val.mean()).fit
+def compare(model, u_val, y_val):
+    """The protocol's comparison through the public call: the raw validation part, its
+    operating point fitted with the least-squares initial state."""
+    return model.compare(u_val, y_val, offset="estimate")
 
 
-def score_raw(structure, theta, u_val, y_val) -> float:
-    """The model with its offset on the raw validation data (NaN without an offset)."""
-    if not structure.offset:
+def score(model, u_val, y_val) -> float:
+    """The protocol's fit (:func:`compare`)."""
+    return compare(model, u_val, y_val).fit
+
+
+def score_raw(model, u_val, y_val) -> float:
+    """The model with its own offset on the raw validation data (NaN without an offset)."""
+    if not model.structure.offset:
         return float("nan")
-    return compare(structure, theta, u_val, y_val).fit
+    return model.compare(u_val, y_val, offset="model").fit
 
 
 def fmt(values) -> str:
@@ -150,7 +151,7 @@ def fmt(values) -> str:
 def table(records, native: bool) -> tuple[list[str], int]:
     lines = [
         "| data set | order | delay | spikes % | LS ARX | robustid identify "
-        "| identify, raw with offset | README: LS ARX | SIPPY OE | N4SID |",
+        "| identify, the model's offset | README: LS ARX | SIPPY OE | N4SID |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     failures = []
@@ -161,11 +162,11 @@ def table(records, native: bool) -> tuple[list[str], int]:
             for seed in SEEDS:
                 y_c = contaminate(est.y, level, seed)
                 th = ls_arx(est.u - est.u.mean(), y_c - y_c.mean(), n, d)
-                arx.append(score(esr.Structure(n, delay=d), th, val.u, val.y))
+                arx.append(score(robustid.Model(esr.Structure(n, delay=d), th), val.u, val.y))
                 try:
-                    s, theta, native = run_identify(est.u, y_c, n, d, seed, native)
-                    ident.append(score(s, theta, val.u, val.y))
-                    raw.append(score_raw(s, theta, val.u, val.y))
+                    model, native = run_identify(est.u, y_c, n, d, seed, native)
+                    ident.append(score(model, val.u, val.y))
+                    raw.append(score_raw(model, val.u, val.y))
                 except Exception:  # reported under the table, not hidden
                     last = traceback.format_exc().strip().splitlines()[-1]
                     failures.append(
@@ -199,13 +200,16 @@ def header(records, native: bool) -> list[str]:
         f"robustid {robustid.__version__}; DaISy dryer (96-006: {len(de)} + {len(dv)} samples) "
         f"and heating_system (99-001: {len(he)} + {len(hv)} samples).",
         f"identify: {mode}.",
-        "Validation fit, % (MATLAB NRMSE, free-run simulation, least-squares initial "
-        f"state, mean-removed validation data): median [min, max] over seeds "
+        "Validation fit, % (MATLAB NRMSE of the free-run simulation on the raw validation "
+        'part, model.compare(u, y, offset="estimate"): initial state and the part\'s '
+        "operating point by least squares): median [min, max] over seeds "
         f"{SEEDS.start}–{SEEDS.stop - 1}. Spikes: mean ± {SPIKE_SD:g} sd of the "
         "estimation y, random sign. LS ARX: least squares on the mean-removed estimation "
         "data with the known delay, computed here; README: the README's clean-data "
         "figures of the same protocol (with 15–30 % spikes every peer collapses to fits "
-        "of −23 to 58 %). A failed run counts as NaN (left out of the median).",
+        "of −23 to 58 %). The model's offset: offset=\"model\", the operating point "
+        "estimated on the estimation part carried over. A failed run counts as NaN (left "
+        "out of the median).",
         "",
     ]
 
@@ -227,8 +231,8 @@ def sweep(records, native: bool) -> tuple[list[str], int]:
                         if key not in done:
                             y_c = contaminate(est.y, level, seed)
                             try:
-                                s, theta, native = run_identify(est.u, y_c, n, d, seed, native)
-                                done[key] = (score(s, theta, val.u, val.y), None)
+                                model, native = run_identify(est.u, y_c, n, d, seed, native)
+                                done[key] = (score(model, val.u, val.y), None)
                             except Exception:
                                 last = traceback.format_exc().strip().splitlines()[-1]
                                 done[key] = (None, last)

@@ -6,8 +6,9 @@ is committed:
 * ``docs/_static/real_data_fit.png``: the validation fit of ``robustid.identify`` on the
   DaISy dryer (order 2, delay 3) and heating_system (order 3, delay 2) records, fitted on
   the raw estimation part (first 2/3) clean and with 15 % spikes (seed 0, the spikes of
-  ``benchmarks/real_data.py``), shown as the mean-removed validation output (last 1/3)
-  against the model's free-run simulation, scored by the protocol of ``real_data.py``;
+  ``benchmarks/real_data.py``), shown as the raw validation output (last 1/3) against the
+  model's free-run simulation, scored as ``real_data.py`` does
+  (``model.compare(u, y, offset="estimate")``);
 * ``docs/_static/real_data_table.rst``: the markdown table that ``real_data.py --out``
   wrote to ``docs/_static/real_data.md``, converted to an RST list-table.
 
@@ -33,8 +34,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import real_data  # noqa: E402  (the protocol: split, spikes, scoring)
 
 import robustid  # noqa: E402
-from robustid import esr  # noqa: E402
-from robustid.validation import compare  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 STATIC = ROOT / "docs" / "_static"
@@ -82,21 +81,19 @@ def main(argv=None) -> int:
     fig, axes = plt.subplots(len(CASES), 1, figsize=(8.0, 6.0), layout="constrained")
     for ax, (name, n, d, title) in zip(axes, CASES, strict=True):
         est, val = records[name]
-        uv, yv = val.u - val.u.mean(), val.y - val.y.mean()
-        t = np.arange(yv.size)
-        ax.plot(t, yv, color="0.2", lw=1.6, label="validation output (mean removed)")
+        t = np.arange(val.y.size)
+        ax.plot(t, val.y, color="0.2", lw=1.6, label="validation output")
         for level, style in ((0, "-"), (SPIKES, "--")):
             y_fit = real_data.contaminate(est.y, level, SEED)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 res = robustid.identify(est.u, y_fit, n, delay=d, offset=True, random_state=SEED)
-            dyn = esr.Structure(n, 1, d, offset=False)
-            cmp = compare(dyn, res.theta[: dyn.n_theta], uv, yv)
+            cmp = real_data.compare(res, val.u, val.y)
             label = "clean estimation data" if level == 0 else f"{level} % spikes (±10 sd)"
             ax.plot(t, cmp.y_hat, style, lw=1.1, label=f"identify, {label}: fit {cmp.fit:.1f} %")
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("validation sample")
-        ax.set_ylabel("y − mean")
+        ax.set_ylabel("y")
         ax.legend(fontsize="small", loc="best")
         ax.grid(alpha=0.3)
     out = STATIC / "real_data_fit.png"
