@@ -28,10 +28,16 @@ delay 1 (the dead time must then come out of the numerator).
 contamination level and seed on the raw data and counts the exceptions (there must be
 none), printing each failure with the last line of its traceback.
 
+``--corpus`` runs the same protocol (spikes 0, 15 and 30 %) on the further shared records
+(ballbeam at its best clean order of 1–10, the CD-player arm's two channels, the thermic
+wall's two inputs; the arm's two outputs together are not supported yet) and prints the
+README's clean-data peers (LS ARX, SIPPY, N4SID) beside robustid's fits.
+
 Usage::
 
     python benchmarks/real_data.py [--out FILE] [--data DIR]
     python benchmarks/real_data.py --sweep [--out FILE]
+    python benchmarks/real_data.py --corpus [--out FILE]
 """
 
 from __future__ import annotations
@@ -92,10 +98,13 @@ def contaminate(y: np.ndarray, percent: int, seed: int) -> np.ndarray:
 
 
 def ls_arx(u: np.ndarray, y: np.ndarray, order: int, delay: int) -> np.ndarray:
-    """Least-squares ARX ``y[k+1] = -Σ a_i y[k+1-i] + Σ b_i u[k+2-i-nk]``: ``[a, b]``."""
+    """Least-squares ARX ``y[k+1] = -Σ a_i y[k+1-i] + Σ_j Σ_i b_ji u_j[k+2-i-nk]``:
+    ``[a, b_1, …, b_m]`` (``u`` of shape (N,) or (N, m), one delay for every input)."""
     n, d = order, delay
+    v = u.reshape(y.size, -1)
     k = np.arange(n + d - 2, y.size - 1)
-    phi = np.hstack([y[k[:, None] - np.arange(n)], u[(k[:, None] + 1 - d) - np.arange(n)]])
+    lagged = (k[:, None] + 1 - d) - np.arange(n)
+    phi = np.hstack([y[k[:, None] - np.arange(n)]] + [v[lagged, j] for j in range(v.shape[1])])
     p = np.linalg.lstsq(phi, y[k + 1], rcond=None)[0]
     return np.r_[-p[:n], p[n:]]
 
@@ -186,6 +195,98 @@ def table(records, native: bool) -> tuple[list[str], int]:
     )
     lines += [f"* FAILED {f}" for f in failures]
     return lines, len(failures)
+
+
+# The further shared records (../shared/data/daisy/README.md): label, file, columns,
+# orders (several: the best clean validation fit among them, as the README's "best order
+# of each"), delay, and the README's clean-data peers (LS ARX, SIPPY, N4SID, best).
+CORPUS = [
+    ("ballbeam", "ballbeam", {"u": 0, "y": 1}, range(1, 11), 1, (84.3, 79.9, 85.1, 85.1)),
+    ("CD arm u1 → y1", "CD_player_arm", {"u": 0, "y": 2}, (7,), 1, (68.7, 70.3, 69.0, 70.3)),
+    ("CD arm u2 → y2", "CD_player_arm", {"u": 1, "y": 3}, (5,), 1, (78.5, 81.9, 81.0, 81.9)),
+    ("thermic wall (2 inputs)", "thermic_res_wall", {"u": [0, 1], "y": 2}, (4,), 1,
+     (70.6, 75.2, 84.4, 84.4)),
+    ("CD arm 2 inputs → 2 outputs", "CD_player_arm", {"u": [0, 1], "y": [2, 3]}, (5,), 1,
+     (None, None, 75.6, 75.6)),
+]
+CORPUS_LEVELS = (0, 15, 30)
+
+
+def corpus(data_dir: Path) -> tuple[list[str], int]:
+    """The table of the further shared records, robustid beside the README's peers."""
+    lines = [
+        "| record | order | delay | LS ARX, clean | robustid, clean | 15 % spikes | "
+        "30 % spikes | peers: LS ARX | SIPPY | N4SID | best peer |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    failures, notes = [], []
+    for label, file, columns, orders, d, peers in CORPUS:
+        peer = ["—" if p is None else f"{p:.1f}" for p in peers]
+        path = data_dir / f"{file}.dat"
+        if not path.is_file():
+            notes.append(f"{label}: no {path.name} in {data_dir}")
+            continue
+        est, val = robustid.load_daisy(path, columns=columns).split(2 / 3)
+        if est.y.ndim > 1:
+            cells = ["—"] * 4
+            lines.append(f"| {label} | {orders[0]} | {d} | " + " | ".join(cells + peer) + " |")
+            notes.append(f"{label}: identify fits one output; several outputs are not "
+                         "supported yet")
+            continue
+        dim_u = est.u.reshape(est.y.size, -1).shape[1]
+        arx = {n: score(robustid.Model(esr.Structure(n, dim_u, d), ls_arx(
+            est.u - est.u.mean(0), est.y - est.y.mean(), n, d)), val.u, val.y) for n in orders}
+        several = len(orders) > 1  # the best clean order first, then its spikes
+        fits = {n: _fits(label, est, val, n, d, (0,) if several else CORPUS_LEVELS, failures)
+                for n in orders}
+        clean = {n: fits[n].get(0, [np.nan])[0] for n in orders}
+        best = max(orders, key=lambda n: -np.inf if np.isnan(clean[n]) else clean[n])
+        if several:
+            fits[best].update(_fits(label, est, val, best, d, CORPUS_LEVELS[1:], failures))
+            notes.append(f"{label}: orders {orders[0]}–{orders[-1]} tried, the best clean "
+                         f"fit at order {best} (" + ", ".join(
+                             f"{n}: {clean[n]:.1f}" for n in orders) + ")")
+        cells = [fmt([arx[best]])] + [fmt(fits[best].get(lv, [np.nan]))
+                                      for lv in CORPUS_LEVELS]
+        lines.append(f"| {label} | {best} | {d} | " + " | ".join(cells + peer) + " |")
+    lines.append("")
+    lines += [f"* {note}" for note in notes]
+    lines.append(f"* identify exceptions: {len(failures)}.")
+    lines += [f"* FAILED {f}" for f in failures]
+    return lines, len(failures)
+
+
+def _fits(label, est, val, n, d, levels, failures) -> dict[int, list[float]]:
+    """Validation fits of identify at order ``n`` per spike level (seeds 0–4; one seed
+    for clean data); a failure is appended to ``failures``."""
+    fits: dict[int, list[float]] = {}
+    for level in levels:
+        for seed in SEEDS if level else SEEDS[:1]:
+            try:
+                model, _ = run_identify(est.u, contaminate(est.y, level, seed), n, d, seed, True)
+                fits.setdefault(level, []).append(score(model, val.u, val.y))
+            except Exception:  # reported under the table, not hidden
+                last = traceback.format_exc().strip().splitlines()[-1]
+                failures.append(f"{label} order {n} {level}% seed {seed}: {last}")
+    return fits
+
+
+def corpus_header() -> list[str]:
+    return [
+        f"robustid {robustid.__version__}; the further shared DaISy records, the same "
+        "protocol: 2/3 estimation (raw, with an offset), 1/3 validation, scored by "
+        'model.compare(u, y, offset="estimate").fit; spikes: median [min, max] over seeds '
+        f"{SEEDS.start}–{SEEDS.stop - 1}. LS ARX: least squares on the mean-removed "
+        "estimation data with robustid's order and delay, computed here. Peers: the "
+        "clean-data fits measured by the same protocol on the mean-removed estimation "
+        "part (the project's data README) for least-squares ARX, SIPPY's output-error "
+        "model and N4SID (nfoursid), each at the same order (ballbeam: each at its best "
+        "order; SIPPY's ARMAX reaches 83.6 there). "
+        "The thermic wall responds within the sample (delay 0, direct feedthrough), which "
+        "robustid's models do not have yet: delay 1 here (N4SID's 84.4 uses D; 70.2 "
+        "without). A failed run counts as NaN (left out of the median).",
+        "",
+    ]
 
 
 def header(records, native: bool) -> list[str]:
@@ -288,6 +389,8 @@ def sweep(records, native: bool) -> tuple[list[str], int]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweep", action="store_true", help="orders × delays × levels × seeds")
+    parser.add_argument("--corpus", action="store_true",
+                        help="the further shared records (ballbeam, CD arm, thermic wall)")
     parser.add_argument("--out", type=Path, help="also write the table (markdown) here")
     parser.add_argument("--data", type=Path, default=DATA, help=f"DaISy files (default {DATA})")
     args = parser.parse_args(argv)
@@ -299,11 +402,15 @@ def main(argv=None) -> int:
         )
         return 0
     print(f"robustid imported from {Path(robustid.__file__).parent}", file=sys.stderr)
-    records = load(args.data)
-    native = identify_supports_delay()
     t0 = time.perf_counter()
-    lines, errors = sweep(records, native) if args.sweep else table(records, native)
-    text = "\n".join(header(records, native) + lines) + "\n"
+    if args.corpus:
+        head, (lines, errors) = corpus_header(), corpus(args.data)
+    else:
+        records = load(args.data)
+        native = identify_supports_delay()
+        lines, errors = sweep(records, native) if args.sweep else table(records, native)
+        head = header(records, native)
+    text = "\n".join(head + lines) + "\n"
     print(text, end="")
     print(f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     if args.out is not None:

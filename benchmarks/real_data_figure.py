@@ -10,7 +10,8 @@ is committed:
   model's free-run simulation, scored as ``real_data.py`` does
   (``model.compare(u, y, offset="estimate")``);
 * ``docs/_static/real_data_table.rst``: the markdown table that ``real_data.py --out``
-  wrote to ``docs/_static/real_data.md``, converted to an RST list-table.
+  wrote to ``docs/_static/real_data.md``, converted to an RST list-table (and
+  ``real_data_table_corpus.rst`` from ``real_data.py --corpus``'s ``real_data_corpus.md``).
 
 Usage::
 
@@ -70,10 +71,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=real_data.DATA)
     args = parser.parse_args(argv)
-    md = STATIC / "real_data.md"
-    if md.is_file():
-        (STATIC / "real_data_table.rst").write_text(markdown_to_rst(md.read_text()), "utf-8")
-        print(f"wrote {STATIC / 'real_data_table.rst'}")
+    for stem in ("real_data", "real_data_corpus"):  # real_data.py's and its --corpus table
+        md, rst = STATIC / f"{stem}.md", STATIC / f"{stem.replace('data', 'data_table', 1)}.rst"
+        if md.is_file():
+            rst.write_text(markdown_to_rst(md.read_text()), "utf-8")
+            print(f"wrote {rst}")
     if not all((args.data / f"{n}.dat").is_file() for n, *_ in CASES):
         print(f"no DaISy records in {args.data}: no figure (robustid.fetch_daisy downloads them)")
         return 0
