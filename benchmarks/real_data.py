@@ -8,12 +8,15 @@ DaISy, KU Leuven), read from ``<repo>/../shared/data/daisy`` (``--data DIR`` els
 * fit on the *raw* estimation part (offsets are the estimator's job), with 0, 5, 15 or
   30 % of its samples replaced by spikes at mean ± 10 sd of the clean estimation ``y``
   (random sign), seeds 0–4 (the same spikes for every method);
-* score on the clean validation part: MATLAB's NRMSE fit of the free-run simulation
-  (initial state by least squares, ``compare(..., 'InitialCondition', 'e')``), each
-  part mean-removed for scoring — the model's dynamics ``(a, b)`` simulated from the
-  mean-removed validation input against the mean-removed validation output (an
-  estimated offset ``c`` is dropped there; the "raw" column scores the model with its
-  offset on the raw validation data instead).
+* score on the clean, raw validation part through the public call
+  ``model.compare(u_val, y_val, offset="estimate").fit``: MATLAB's NRMSE fit of the
+  free-run simulation with the initial state (``compare(..., 'InitialCondition', 'e')``)
+  and the validation part's own operating point fitted by least squares — what the
+  README's "each part mean-removed for scoring" does (the model's dynamics from the
+  mean-removed validation input against the mean-removed validation output), with the
+  constant fitted instead of fixed at the means (never lower, within a fraction of a
+  point on these records). The "model's offset" column scores the model with its own
+  estimated offset (``offset="model"``) on the raw validation data instead.
 
 Methods: least-squares ARX on the mean-removed estimation data with the known delay
 (numpy ``lstsq``, the README's reference column) and ``robustid.identify(u, y, order,
@@ -25,10 +28,16 @@ delay 1 (the dead time must then come out of the numerator).
 contamination level and seed on the raw data and counts the exceptions (there must be
 none), printing each failure with the last line of its traceback.
 
+``--corpus`` runs the same protocol (spikes 0, 15 and 30 %) on the further shared records
+(ballbeam at its best clean order of 1–10, the CD-player arm's two channels, the thermic
+wall's two inputs; the arm's two outputs together are not supported yet) and prints the
+README's clean-data peers (LS ARX, SIPPY, N4SID) beside robustid's fits.
+
 Usage::
 
     python benchmarks/real_data.py [--out FILE] [--data DIR]
     python benchmarks/real_data.py --sweep [--out FILE]
+    python benchmarks/real_data.py --corpus [--out FILE]
 """
 
 from __future__ import annotations
@@ -44,7 +53,6 @@ import numpy as np
 
 import robustid
 from robustid import esr
-from robustid.validation import compare
 
 ROOT = Path(__file__).resolve().parents[1]
 # ../shared/data/daisy beside the repository root (or beside a parent, for a worktree)
@@ -90,10 +98,13 @@ def contaminate(y: np.ndarray, percent: int, seed: int) -> np.ndarray:
 
 
 def ls_arx(u: np.ndarray, y: np.ndarray, order: int, delay: int) -> np.ndarray:
-    """Least-squares ARX ``y[k+1] = -Σ a_i y[k+1-i] + Σ b_i u[k+2-i-nk]``: ``[a, b]``."""
+    """Least-squares ARX ``y[k+1] = -Σ a_i y[k+1-i] + Σ_j Σ_i b_ji u_j[k+2-i-nk]``:
+    ``[a, b_1, …, b_m]`` (``u`` of shape (N,) or (N, m), one delay for every input)."""
     n, d = order, delay
+    v = u.reshape(y.size, -1)
     k = np.arange(n + d - 2, y.size - 1)
-    phi = np.hstack([y[k[:, None] - np.arange(n)], u[(k[:, None] + 1 - d) - np.arange(n)]])
+    lagged = (k[:, None] + 1 - d) - np.arange(n)
+    phi = np.hstack([y[k[:, None] - np.arange(n)]] + [v[lagged, j] for j in range(v.shape[1])])
     p = np.linalg.lstsq(phi, y[k + 1], rcond=None)[0]
     return np.r_[-p[:n], p[n:]]
 
@@ -104,7 +115,7 @@ def identify_supports_delay() -> bool:
 
 
 def run_identify(u, y, order, delay, seed, native: bool):
-    """(structure, theta, native) of robustid.identify on the raw estimation data."""
+    """(model, native): robustid.identify on the raw estimation data."""
     if native:
         try:
             res = robustid.identify(u, y, order, delay=delay, offset=True, random_state=seed)
@@ -113,28 +124,27 @@ def run_identify(u, y, order, delay, seed, native: bool):
                 raise
             native = False
         else:
-            structure = getattr(res, "structure", None) or esr.Structure(order)
-            theta = getattr(res, "theta", None)
-            if theta is None:
-                theta = np.concatenate([res.a, np.ravel(res.b)])
-            return structure, np.asarray(theta, float), True
+            return res, True
     res = robustid.identify(u - u.mean(), y - y.mean(), order, random_state=seed)
-    return esr.Structure(order), np.concatenate([res.a, np.ravel(res.b)]), False
+    return robustid.Model(esr.Structure(order), np.r_[res.a, np.ravel(res.b)]), False
 
 
-def score(structure, theta, u_val, y_val) -> float:
-    """Protocol fit: dynamics only, mean-removed validation data, LS initial state."""
-    s = structure
-    dyn = esr.Structure(s.order, s.dim_u, s.delay, offset=False)
-    theta_dyn = theta[: dyn.n_theta]
-    return compare(dyn, theta_dyn, u_val - u_val.mean(), y_val - y_val.mean()).fit
+def compare(model, u_val, y_val):
+    """The protocol's comparison through the public call: the raw validation part, its
+    operating point fitted with the least-squares initial state."""
+    return model.compare(u_val, y_val, offset="estimate")
 
 
-def score_raw(structure, theta, u_val, y_val) -> float:
-    """The model with its offset on the raw validation data (NaN without an offset)."""
-    if not structure.offset:
+def score(model, u_val, y_val) -> float:
+    """The protocol's fit (:func:`compare`)."""
+    return compare(model, u_val, y_val).fit
+
+
+def score_raw(model, u_val, y_val) -> float:
+    """The model with its own offset on the raw validation data (NaN without an offset)."""
+    if not model.structure.offset:
         return float("nan")
-    return compare(structure, theta, u_val, y_val).fit
+    return model.compare(u_val, y_val, offset="model").fit
 
 
 def fmt(values) -> str:
@@ -150,7 +160,7 @@ def fmt(values) -> str:
 def table(records, native: bool) -> tuple[list[str], int]:
     lines = [
         "| data set | order | delay | spikes % | LS ARX | robustid identify "
-        "| identify, raw with offset | README: LS ARX | SIPPY OE | N4SID |",
+        "| identify, the model's offset | README: LS ARX | SIPPY OE | N4SID |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     failures = []
@@ -161,11 +171,11 @@ def table(records, native: bool) -> tuple[list[str], int]:
             for seed in SEEDS:
                 y_c = contaminate(est.y, level, seed)
                 th = ls_arx(est.u - est.u.mean(), y_c - y_c.mean(), n, d)
-                arx.append(score(esr.Structure(n, delay=d), th, val.u, val.y))
+                arx.append(score(robustid.Model(esr.Structure(n, delay=d), th), val.u, val.y))
                 try:
-                    s, theta, native = run_identify(est.u, y_c, n, d, seed, native)
-                    ident.append(score(s, theta, val.u, val.y))
-                    raw.append(score_raw(s, theta, val.u, val.y))
+                    model, native = run_identify(est.u, y_c, n, d, seed, native)
+                    ident.append(score(model, val.u, val.y))
+                    raw.append(score_raw(model, val.u, val.y))
                 except Exception:  # reported under the table, not hidden
                     last = traceback.format_exc().strip().splitlines()[-1]
                     failures.append(
@@ -187,6 +197,98 @@ def table(records, native: bool) -> tuple[list[str], int]:
     return lines, len(failures)
 
 
+# The further shared records (../shared/data/daisy/README.md): label, file, columns,
+# orders (several: the best clean validation fit among them, as the README's "best order
+# of each"), delay, and the README's clean-data peers (LS ARX, SIPPY, N4SID, best).
+CORPUS = [
+    ("ballbeam", "ballbeam", {"u": 0, "y": 1}, range(1, 11), 1, (84.3, 79.9, 85.1, 85.1)),
+    ("CD arm u1 → y1", "CD_player_arm", {"u": 0, "y": 2}, (7,), 1, (68.7, 70.3, 69.0, 70.3)),
+    ("CD arm u2 → y2", "CD_player_arm", {"u": 1, "y": 3}, (5,), 1, (78.5, 81.9, 81.0, 81.9)),
+    ("thermic wall (2 inputs)", "thermic_res_wall", {"u": [0, 1], "y": 2}, (4,), 1,
+     (70.6, 75.2, 84.4, 84.4)),
+    ("CD arm 2 inputs → 2 outputs", "CD_player_arm", {"u": [0, 1], "y": [2, 3]}, (5,), 1,
+     (None, None, 75.6, 75.6)),
+]
+CORPUS_LEVELS = (0, 15, 30)
+
+
+def corpus(data_dir: Path) -> tuple[list[str], int]:
+    """The table of the further shared records, robustid beside the README's peers."""
+    lines = [
+        "| record | order | delay | LS ARX, clean | robustid, clean | 15 % spikes | "
+        "30 % spikes | peers: LS ARX | SIPPY | N4SID | best peer |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    failures, notes = [], []
+    for label, file, columns, orders, d, peers in CORPUS:
+        peer = ["—" if p is None else f"{p:.1f}" for p in peers]
+        path = data_dir / f"{file}.dat"
+        if not path.is_file():
+            notes.append(f"{label}: no {path.name} in {data_dir}")
+            continue
+        est, val = robustid.load_daisy(path, columns=columns).split(2 / 3)
+        if est.y.ndim > 1:
+            cells = ["—"] * 4
+            lines.append(f"| {label} | {orders[0]} | {d} | " + " | ".join(cells + peer) + " |")
+            notes.append(f"{label}: identify fits one output; several outputs are not "
+                         "supported yet")
+            continue
+        dim_u = est.u.reshape(est.y.size, -1).shape[1]
+        arx = {n: score(robustid.Model(esr.Structure(n, dim_u, d), ls_arx(
+            est.u - est.u.mean(0), est.y - est.y.mean(), n, d)), val.u, val.y) for n in orders}
+        several = len(orders) > 1  # the best clean order first, then its spikes
+        fits = {n: _fits(label, est, val, n, d, (0,) if several else CORPUS_LEVELS, failures)
+                for n in orders}
+        clean = {n: fits[n].get(0, [np.nan])[0] for n in orders}
+        best = max(orders, key=lambda n: -np.inf if np.isnan(clean[n]) else clean[n])
+        if several:
+            fits[best].update(_fits(label, est, val, best, d, CORPUS_LEVELS[1:], failures))
+            notes.append(f"{label}: orders {orders[0]}–{orders[-1]} tried, the best clean "
+                         f"fit at order {best} (" + ", ".join(
+                             f"{n}: {clean[n]:.1f}" for n in orders) + ")")
+        cells = [fmt([arx[best]])] + [fmt(fits[best].get(lv, [np.nan]))
+                                      for lv in CORPUS_LEVELS]
+        lines.append(f"| {label} | {best} | {d} | " + " | ".join(cells + peer) + " |")
+    lines.append("")
+    lines += [f"* {note}" for note in notes]
+    lines.append(f"* identify exceptions: {len(failures)}.")
+    lines += [f"* FAILED {f}" for f in failures]
+    return lines, len(failures)
+
+
+def _fits(label, est, val, n, d, levels, failures) -> dict[int, list[float]]:
+    """Validation fits of identify at order ``n`` per spike level (seeds 0–4; one seed
+    for clean data); a failure is appended to ``failures``."""
+    fits: dict[int, list[float]] = {}
+    for level in levels:
+        for seed in SEEDS if level else SEEDS[:1]:
+            try:
+                model, _ = run_identify(est.u, contaminate(est.y, level, seed), n, d, seed, True)
+                fits.setdefault(level, []).append(score(model, val.u, val.y))
+            except Exception:  # reported under the table, not hidden
+                last = traceback.format_exc().strip().splitlines()[-1]
+                failures.append(f"{label} order {n} {level}% seed {seed}: {last}")
+    return fits
+
+
+def corpus_header() -> list[str]:
+    return [
+        f"robustid {robustid.__version__}; the further shared DaISy records, the same "
+        "protocol: 2/3 estimation (raw, with an offset), 1/3 validation, scored by "
+        'model.compare(u, y, offset="estimate").fit; spikes: median [min, max] over seeds '
+        f"{SEEDS.start}–{SEEDS.stop - 1}. LS ARX: least squares on the mean-removed "
+        "estimation data with robustid's order and delay, computed here. Peers: the "
+        "clean-data fits measured by the same protocol on the mean-removed estimation "
+        "part (the project's data README) for least-squares ARX, SIPPY's output-error "
+        "model and N4SID (nfoursid), each at the same order (ballbeam: each at its best "
+        "order; SIPPY's ARMAX reaches 83.6 there). "
+        "The thermic wall responds within the sample (delay 0, direct feedthrough), which "
+        "robustid's models do not have yet: delay 1 here (N4SID's 84.4 uses D; 70.2 "
+        "without). A failed run counts as NaN (left out of the median).",
+        "",
+    ]
+
+
 def header(records, native: bool) -> list[str]:
     (de, dv), (he, hv) = records["dryer"], records["heating_system"]
     mode = (
@@ -199,13 +301,16 @@ def header(records, native: bool) -> list[str]:
         f"robustid {robustid.__version__}; DaISy dryer (96-006: {len(de)} + {len(dv)} samples) "
         f"and heating_system (99-001: {len(he)} + {len(hv)} samples).",
         f"identify: {mode}.",
-        "Validation fit, % (MATLAB NRMSE, free-run simulation, least-squares initial "
-        f"state, mean-removed validation data): median [min, max] over seeds "
+        "Validation fit, % (MATLAB NRMSE of the free-run simulation on the raw validation "
+        'part, model.compare(u, y, offset="estimate"): initial state and the part\'s '
+        "operating point by least squares): median [min, max] over seeds "
         f"{SEEDS.start}–{SEEDS.stop - 1}. Spikes: mean ± {SPIKE_SD:g} sd of the "
         "estimation y, random sign. LS ARX: least squares on the mean-removed estimation "
         "data with the known delay, computed here; README: the README's clean-data "
         "figures of the same protocol (with 15–30 % spikes every peer collapses to fits "
-        "of −23 to 58 %). A failed run counts as NaN (left out of the median).",
+        "of −23 to 58 %). The model's offset: offset=\"model\", the operating point "
+        "estimated on the estimation part carried over. A failed run counts as NaN (left "
+        "out of the median).",
         "",
     ]
 
@@ -227,8 +332,8 @@ def sweep(records, native: bool) -> tuple[list[str], int]:
                         if key not in done:
                             y_c = contaminate(est.y, level, seed)
                             try:
-                                s, theta, native = run_identify(est.u, y_c, n, d, seed, native)
-                                done[key] = (score(s, theta, val.u, val.y), None)
+                                model, native = run_identify(est.u, y_c, n, d, seed, native)
+                                done[key] = (score(model, val.u, val.y), None)
                             except Exception:
                                 last = traceback.format_exc().strip().splitlines()[-1]
                                 done[key] = (None, last)
@@ -284,6 +389,8 @@ def sweep(records, native: bool) -> tuple[list[str], int]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweep", action="store_true", help="orders × delays × levels × seeds")
+    parser.add_argument("--corpus", action="store_true",
+                        help="the further shared records (ballbeam, CD arm, thermic wall)")
     parser.add_argument("--out", type=Path, help="also write the table (markdown) here")
     parser.add_argument("--data", type=Path, default=DATA, help=f"DaISy files (default {DATA})")
     args = parser.parse_args(argv)
@@ -295,11 +402,15 @@ def main(argv=None) -> int:
         )
         return 0
     print(f"robustid imported from {Path(robustid.__file__).parent}", file=sys.stderr)
-    records = load(args.data)
-    native = identify_supports_delay()
     t0 = time.perf_counter()
-    lines, errors = sweep(records, native) if args.sweep else table(records, native)
-    text = "\n".join(header(records, native) + lines) + "\n"
+    if args.corpus:
+        head, (lines, errors) = corpus_header(), corpus(args.data)
+    else:
+        records = load(args.data)
+        native = identify_supports_delay()
+        lines, errors = sweep(records, native) if args.sweep else table(records, native)
+        head = header(records, native)
+    text = "\n".join(head + lines) + "\n"
     print(text, end="")
     print(f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     if args.out is not None:
