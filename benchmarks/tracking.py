@@ -12,9 +12,9 @@ from ``N(0, r)`` with a velocity from ``N(0, 1)`` per axis; every filter starts 
 Filters, all on the same measurements:
 
 * filterpy's ``KalmanFilter``;
-* :class:`robustid.RobustKalmanFilter` with Huber's ψ, Hampel's (with the rejection
-  guard, on by default for a redescending ψ) and the IMQ ψ, default tuning
-  (``b = 1.4``, ``r = 4, k = 5``, ``c = 1.4``);
+* :class:`robustid.RobustKalmanFilter` with no ψ argument (its default, Hampel's ψ),
+  with Huber's ψ, Hampel's and the IMQ ψ, default tuning (``b = 1.4``, ``r = 4, k = 5``,
+  ``c = 1.4``), all with the rejection guard (on by default for every ψ);
 * WoLF-IMQ (Duran-Martin et al., ICML 2024, "Outlier-robust Kalman filtering through
   generalised Bayes"), implemented here from the paper in plain numpy: the weighted
   likelihood filter whose update is the Kalman update with ``R / w²``,
@@ -25,15 +25,20 @@ Filters, all on the same measurements:
   first seeds, by RMSE) is reported too.
 
 Printed: the RMSE of the position (pooled over seeds and steps, and the worst seed's)
-of each filter next to filterpy's, the cost per predict+update step relative to
-filterpy's ``KalmanFilter`` (medians of interleaved repetitions of one 500-step pass,
-measured in the same run, :func:`_timing.median_times`) and the number of
+of each filter next to filterpy's and the tuned WoLF-IMQ's, the cost per
+predict+update step relative to filterpy's ``KalmanFilter`` (medians of interleaved
+repetitions of one 500-step pass, measured in the same run,
+:func:`_timing.median_times`) and the number of
 re-acquisitions by the rejection guard over all seeds (false alarms: nothing here loses
 the track).
 
 Run from the repository root::
 
     python benchmarks/tracking.py [--seeds 100] [--steps 500] [--repeats 15]
+
+``--epsilon`` and ``--outliers LOW HIGH`` change the contamination for a check on other
+scenarios (``--epsilon 0``: Gaussian noise only; ``--outliers 0 158.1``: outliers
+uniform in ±500 m).
 """
 
 from __future__ import annotations
@@ -66,8 +71,14 @@ R = R_VAR * np.eye(2)
 P0 = np.diag([R_VAR, 1.0, R_VAR, 1.0])
 
 
-def simulate(seed: int, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """True states (steps, 4), measurements (steps, 2, 1) and the outlier mask (steps,)."""
+def simulate(
+    seed: int, steps: int, epsilon: float = EPSILON, outliers: tuple = OUTLIER_RANGE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """True states (steps, 4), measurements (steps, 2, 1) and the outlier mask (steps,).
+
+    ``epsilon`` is the outlier probability, ``outliers`` the range of ``u`` (in noise
+    standard deviations); ``(0, 500 / sqrt(r))`` gives outliers uniform in ±500 m.
+    """
     rng = np.random.default_rng(seed)
     x = rng.multivariate_normal(np.zeros(4), P0)
     # filterpy's Q_discrete_white_noise(2, dt, var) is G Gᵀ var, G = [dt²/2, dt]ᵀ: a
@@ -78,9 +89,9 @@ def simulate(seed: int, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         x = F @ x + G @ rng.normal(0.0, np.sqrt(Q_VAR), 2)
         truth[k] = x
     zs = truth @ H.T + rng.normal(0.0, np.sqrt(R_VAR), (steps, 2))
-    bad = rng.random(steps) < EPSILON
+    bad = rng.random(steps) < epsilon
     n_bad = int(bad.sum())
-    size = rng.uniform(*OUTLIER_RANGE, (n_bad, 2)) * rng.choice([-1.0, 1.0], (n_bad, 2))
+    size = rng.uniform(*outliers, (n_bad, 2)) * rng.choice([-1.0, 1.0], (n_bad, 2))
     zs[bad] = truth[bad] @ H.T + size * np.sqrt(R_VAR)
     return truth, zs[:, :, None], bad
 
@@ -120,6 +131,8 @@ def make(kind: str, c: float = C):
         return WoLFIMQ(c)
     if kind == "filterpy":
         kf = KalmanFilter(dim_x=4, dim_z=2)
+    elif kind == "default":
+        kf = RobustKalmanFilter(dim_x=4, dim_z=2)
     else:
         kf = RobustKalmanFilter(dim_x=4, dim_z=2, psi=kind)
     kf.F, kf.H, kf.Q, kf.R = F.copy(), H.copy(), Q.copy(), R.copy()
@@ -158,16 +171,27 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=15, help="timing repetitions")
     parser.add_argument("--tune-seeds", type=int, default=10, help="seeds for WoLF's c grid")
+    parser.add_argument("--epsilon", type=float, default=EPSILON, help="outlier probability")
+    parser.add_argument(
+        "--outliers",
+        type=float,
+        nargs=2,
+        default=OUTLIER_RANGE,
+        metavar=("LOW", "HIGH"),
+        help="outlier size range, in noise standard deviations sqrt(r) per axis",
+    )
     args = parser.parse_args(argv)
     print(describe_setup())
     t0 = time.perf_counter()
-    data = [simulate(seed, args.steps) for seed in range(args.seeds)]
+    outliers = tuple(args.outliers)
+    data = [simulate(seed, args.steps, args.epsilon, outliers) for seed in range(args.seeds)]
     c_same = C * np.sqrt(R_VAR)
     grid = c_same * np.array([0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0])
     tune = data[: args.tune_seeds]
     c_tuned = min(grid, key=lambda c: squared_errors("wolf", tune, c)[0].mean())
     filters = {
         "filterpy KalmanFilter": ("filterpy", C),
+        "RobustKalmanFilter default (hampel)": ("default", C),
         "RobustKalmanFilter huber": ("huber", C),
         "RobustKalmanFilter hampel (guard)": ("hampel", C),
         "RobustKalmanFilter imq": ("imq", C),
@@ -183,21 +207,23 @@ def main(argv=None) -> None:
             fn()
         times = median_times(fns, args.repeats)
     base_rmse = np.sqrt(results["filterpy KalmanFilter"][0].mean())
+    wolf_rmse = np.sqrt(results[list(filters)[-1]][0].mean())  # the tuned WoLF-IMQ
     base_time = times["filterpy KalmanFilter"]
     print(
         f"{args.seeds} seeds x {args.steps} steps, dt = {DT}, q = {Q_VAR}, r = {R_VAR}, "
-        f"{EPSILON:.0%} outliers of {OUTLIER_RANGE[0]:g}-{OUTLIER_RANGE[1]:g} sqrt(r)"
+        f"{args.epsilon:.0%} outliers of {outliers[0]:g}-{outliers[1]:g} sqrt(r)"
     )
     print(
-        f"{'filter':<36} {'RMSE (m)':>9} {'/filterpy':>10} {'worst seed':>11} "
-        f"{'cost/step':>10} {'resets':>7}"
+        f"{'filter':<36} {'RMSE (m)':>9} {'/filterpy':>10} {'/WoLF tuned':>12} "
+        f"{'worst seed':>11} {'cost/step':>10} {'resets':>7}"
     )
     for name, (sq, resets) in results.items():
         rmse = np.sqrt(sq.mean())
         worst = np.sqrt(sq.mean(axis=1)).max()
         ratio = times[name] / base_time
         print(
-            f"{name:<36} {rmse:9.3f} {rmse / base_rmse:10.3f} {worst:11.3f} "
+            f"{name:<36} {rmse:9.3f} {rmse / base_rmse:10.3f} {rmse / wolf_rmse:12.3f} "
+            f"{worst:11.3f} "
             f"{ratio:9.2f}x {resets:7d}"
         )
     print(

@@ -1,5 +1,6 @@
 """RobustKalmanFilter: bit-identical to filterpy without ψ, robust to outliers with one."""
 
+import functools
 import importlib.util
 import json
 import os
@@ -14,7 +15,7 @@ from filterpy.kalman import KalmanFilter
 from statsmodels.robust.norms import TukeyBiweight
 
 from robustid import DivergenceWarning, RobustKalmanFilter
-from robustid.psi import Huber
+from robustid.psi import HampelTanh, Huber
 
 DT = 0.5
 
@@ -44,7 +45,7 @@ def _track(n, dim, rng, outliers=0.0):
 def test_no_psi_is_bit_identical_to_filterpy(dim):
     rng = np.random.default_rng(dim)
     _, zs, _ = _track(200, dim, rng)
-    ours = _setup(RobustKalmanFilter(2 * dim, dim), dim)
+    ours = _setup(RobustKalmanFilter(2 * dim, dim, psi=None), dim)
     ref = _setup(KalmanFilter(2 * dim, dim), dim)
     for z in zs:
         for kf in (ours, ref):
@@ -63,7 +64,7 @@ def test_no_psi_is_bit_identical_to_filterpy(dim):
 def test_no_psi_batch_filter_and_smoother_bit_identical(dim):
     rng = np.random.default_rng(10 + dim)
     _, zs, _ = _track(150, dim, rng)
-    ours = _setup(RobustKalmanFilter(2 * dim, dim), dim)
+    ours = _setup(RobustKalmanFilter(2 * dim, dim, psi=None), dim)
     ref = _setup(KalmanFilter(2 * dim, dim), dim)
     saver = Saver(ours)
     out_ours = ours.batch_filter(zs, saver=saver)
@@ -193,6 +194,8 @@ def test_rejected_measurement_leaves_the_prior_and_scalar_update_matches_spec_4(
 
 
 # --- filterpy's own tests, with KalmanFilter replaced by RobustKalmanFilter(psi=None) ---
+# (psi=None passed explicitly: the default is a robust ψ, filterpy's tests check
+# filterpy's arithmetic)
 
 
 def _filterpy_test_kf():
@@ -224,8 +227,9 @@ def _passes(test) -> bool:
 @pytest.mark.skipif(FILTERPY_TEST_KF is None, reason="filterpy's test_kf.py is not available")
 def test_filterpy_own_test_kf_passes_with_robust_kalman_filter(monkeypatch):
     """Every test of filterpy's test_kf.py that passes with filterpy's KalmanFilter passes
-    with RobustKalmanFilter substituted (with scipy >= 1.15, ``test_noisy_1d`` fails with
-    filterpy itself: it hands a 2-D innovation to ``scipy.spatial.distance.mahalanobis``)."""
+    with ``RobustKalmanFilter(..., psi=None)`` substituted (with scipy >= 1.15,
+    ``test_noisy_1d`` fails with filterpy itself: it hands a 2-D innovation to
+    ``scipy.spatial.distance.mahalanobis``)."""
     spec = importlib.util.spec_from_file_location("filterpy_test_kf", FILTERPY_TEST_KF)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -236,11 +240,12 @@ def test_filterpy_own_test_kf_passes_with_robust_kalman_filter(monkeypatch):
         warnings.simplefilter("ignore")
         upstream = [name for name in names if _passes(getattr(module, name))]
     assert len(upstream) >= len(names) - 2
-    monkeypatch.setattr(module, "KalmanFilter", RobustKalmanFilter)
+    monkeypatch.setattr(module, "KalmanFilter", functools.partial(RobustKalmanFilter, psi=None))
     for name in upstream:
         np.random.seed(0)  # noqa: NPY002
         getattr(module, name)()
-    assert isinstance(module.const_vel_filter(1.0), RobustKalmanFilter)
+    made = module.const_vel_filter(1.0)
+    assert isinstance(made, RobustKalmanFilter) and made.norm is None
 
 
 # --- the rejection guard: bad start and manoeuvre on the tracker of benchmarks/tracking.py ---
@@ -345,7 +350,8 @@ def test_guard_events_are_recorded_and_missing_samples_do_not_count():
 
 
 def test_max_rejections_defaults_and_validation():
-    assert RobustKalmanFilter(2, 1).max_rejections is None
+    assert RobustKalmanFilter(2, 1, psi=None).max_rejections is None
+    assert RobustKalmanFilter(2, 1).max_rejections == 6
     for psi in ("huber", "hampel", "reject", "imq"):
         assert RobustKalmanFilter(2, 1, psi=psi).max_rejections == 6
     assert RobustKalmanFilter(2, 1, psi="huber", max_rejections=None).max_rejections is None
@@ -440,3 +446,55 @@ def test_an_indefinite_innovation_covariance_is_a_clear_error():
         for k in range(20):
             kf.predict()
             kf.update([k + 0.1, k - 0.1])
+
+
+# --- robust by default: the tracker of benchmarks/tracking.py, and filterpy's Saver ---
+
+
+def _tracking_benchmark():
+    """benchmarks/tracking.py as a module (its scenario, WoLF-IMQ and filter factory)."""
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "tracking.py"
+    spec = importlib.util.spec_from_file_location("tracking_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_default_psi_is_within_5_percent_of_the_best_tuned_wolf():
+    """``RobustKalmanFilter(4, 2)`` with no ψ argument on the benchmark's scenario (5 %
+    outliers of 50-100 σ): its RMSE at most 1.05 x that of WoLF-IMQ with the ``c`` of the
+    benchmark's grid that is best on these very seeds (filterpy's is about 15 x)."""
+    bench = _tracking_benchmark()
+    data = [bench.simulate(seed, 300) for seed in range(6)]
+    rmse = lambda kind, c=bench.C: float(np.sqrt(bench.squared_errors(kind, data, c)[0].mean()))  # noqa: E731
+    grid = bench.C * np.sqrt(bench.R_VAR) * np.array([1.0, 2.0, 3.0, 4.0, 6.0, 8.0])
+    best_wolf = min(rmse("wolf", c) for c in grid)
+    default = rmse("default")
+    assert isinstance(RobustKalmanFilter(4, 2).norm, HampelTanh)
+    assert default <= 1.05 * best_wolf
+    assert rmse("filterpy") > 5.0 * default
+
+
+@pytest.mark.parametrize("psi", ["default", None, "huber", "hampel", "reject", "imq", "tukey"])
+def test_filterpy_saver_to_array_works_with_every_psi(psi):
+    """Saver records every ``__dict__`` entry and property; through a missing sample, a
+    run of rejections and a re-acquisition, ``to_array`` stacks them all."""
+    if psi == "default":
+        kf = RobustKalmanFilter(2, 1)
+    else:
+        kf = RobustKalmanFilter(2, 1, psi=TukeyBiweight() if psi == "tukey" else psi)
+    kf.F = np.array([[1.0, 1.0], [0.0, 1.0]])
+    kf.H = np.array([[1.0, 0.0]])
+    kf.Q *= 1e-3
+    kf.x = np.array([[100.0], [0.0]])  # far off: the robust ψ reject, then re-acquire
+    saver = Saver(kf)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DivergenceWarning)
+        for z in [0.0, 0.1, np.nan, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 1e3, 0.8, 0.9]:
+            kf.predict()
+            kf.update(z)
+            saver.save()
+    saver.to_array()
+    assert saver.x.shape == (12, 2, 1) and saver.weights.shape == (12, 1)
+    assert np.array_equal(saver.n_resets[-1:], [kf.n_resets])
+    assert kf.n_resets == (0 if psi is None else 1)

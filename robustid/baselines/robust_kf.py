@@ -53,6 +53,9 @@ from ..psi import as_kernel_spec, as_norm, psi_weight
 
 __all__ = ["RobustKalmanFilter"]
 
+#: The ψ of ``RobustKalmanFilter(dim_x, dim_z)``: Hampel's tanh ψ, ``r = 4, k = 5``
+#: (class docstring, "Choice of the default ψ"); ``psi=None`` is filterpy's update.
+DEFAULT_PSI = "hampel"
 #: ``max_rejections`` of every ψ when left at ``"auto"`` (None for ``psi=None``).
 DEFAULT_MAX_REJECTIONS = 6
 #: A measurement counts as rejected when one of its component weights is below this.
@@ -80,8 +83,8 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     ``residual_of``, ``log_likelihood``, ``likelihood``, ``mahalanobis``,
     ``test_matrix_dimensions``, ``x_prior`` / ``x_post``, :class:`filterpy.common.Saver`
     …). Only :meth:`update` and :meth:`get_update` change: with ``psi=None`` they are
-    filterpy's own (bit-identical results), with a ψ they apply the Masreliez–Martin
-    update of the module docstring,
+    filterpy's own (bit-identical results), with a ψ — by default Hampel's tanh ψ
+    (Notes) — they apply the Masreliez–Martin update of the module docstring,
 
     .. math::
 
@@ -98,10 +101,13 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     ----------
     dim_x, dim_z, dim_u : int
         As for filterpy's ``KalmanFilter``.
-    psi : None, str or statsmodels RobustNorm, optional
+    psi : str, None or statsmodels RobustNorm, optional
         Influence function, as for :class:`~robustid.RobustPLID` (``"huber"``,
-        ``"hampel"``, ``"reject"``, ``"imq"``, any RobustNorm); None: the ordinary
-        Kalman filter.
+        ``"hampel"``, ``"reject"``, ``"imq"``, any RobustNorm). Default ``"hampel"``
+        (``DEFAULT_PSI``): :class:`~robustid.HampelTanh` with ``r = 4, k = 5``, chosen in
+        the Notes. ``None``, passed explicitly: filterpy's ordinary Kalman filter,
+        bit-identical (CI runs filterpy's own ``test_kf.py`` against
+        ``RobustKalmanFilter(..., psi=None)``).
     max_rejections : int, None or "auto", optional
         Rejection guard (module docstring): re-acquire after this many consecutive
         non-missing measurements with a component weight below ``REJECTION_WEIGHT``
@@ -147,6 +153,27 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
 
     Notes
     -----
+    The default ψ. The innovation is whitened by the model's own ``S``, so its scale is
+    known, not estimated from the data: gross errors cannot inflate it, and the
+    conservative constants of location estimation with an estimated scale are not
+    needed. What decides is the asymptotic variance of the ψ at a Gaussian with a
+    fraction ``ε`` of gross errors (far beyond any rejection point),
+    ``V = [(1 − ε) E_Φ ψ² + ε ψ(∞)²] / [(1 − ε) E_Φ ψ']²``: a filter that uses ψ is,
+    in steady state, a Kalman filter with ``R`` scaled by ``V``, and on a
+    constant-velocity tracker its position RMSE scales as ``V^(3/8)``. A monotone ψ
+    gives every gross error its bound ``ψ(∞)`` as pull; Huber's ψ minimises ``V`` among
+    ψ with a given bound, and its best ``b`` (about 1.4, Huber's minimax constant for
+    ``ε = 5 %``) still gives ``V = 1.256`` at ``ε = 5 %`` (2.18 at 20 %), against
+    ``1 / (1 − ε) = 1.053`` (1.25) for a ψ that gives gross errors no influence: about
+    7 % more RMSE (26 % at 20 %), whatever the tuning (the IMQ ψ does no better). So the
+    default redescends: Hampel's tanh ψ is, among ψ that reject beyond ``r``, the one of
+    least variance at the Gaussian for a bounded change-of-variance sensitivity ``k``
+    (Hampel, Rousseeuw & Ronchetti 1981); ``r = 4`` (the thesis' tuning) rejects a good
+    whitened component with probability ``6e-5`` and gives an efficiency of 96.9 % at
+    the Gaussian (Huber's ``b = 1.4``: 95.5 %), about 1 % of RMSE on clean data. The
+    price of redescending is the breakdown of a filter, a lost track: a prediction far
+    off rejects the good measurements too, hence the rejection guard, on by default.
+
     Checkpoints (:meth:`to_dict` / :meth:`from_dict`, pickle) keep the model matrices
     ``F, H, Q, R, B, M``, ``alpha``, the state, the guard's setting and run, and the
     diagnostics; the ``inv`` function is filterpy's default after :meth:`from_dict`.
@@ -175,6 +202,8 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     ...     kf.update(z)
     >>> bool(kf.weights[0] < 0.01), round(float(kf.x[0, 0]), 1)  # filterpy's: 565.5
     (True, 5.2)
+    >>> RobustKalmanFilter(dim_x=2, dim_z=1).norm  # the default ψ
+    HampelTanh(r=4.0, k=5.0)
 
     A redescending ψ with the guard: started 50 away with a small ``P``, it rejects
     everything, then re-acquires (with ``max_rejections=None`` it ends 40 away).
@@ -197,6 +226,11 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     True
     """
 
+    # guard internals and the event list live in slots, not in ``__dict__``: filterpy's
+    # Saver records every ``__dict__`` entry and property, and ``to_array`` cannot stack
+    # tuples, lists of varying length or ``None``-or-tuple values
+    __slots__ = ("_spec", "_n_rejected", "_run_start", "_run", "divergence_events")
+
     _checkpoint_config = {
         "dim_x": "dim_x",
         "dim_z": "dim_z",
@@ -212,7 +246,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     )
 
     def __init__(
-        self, dim_x: int, dim_z: int, dim_u: int = 0, *, psi=None, max_rejections="auto"
+        self, dim_x: int, dim_z: int, dim_u: int = 0, *, psi=DEFAULT_PSI, max_rejections="auto"
     ):
         dim_x = check_order(dim_x, "dim_x", maximum=MAX_ORDER)
         dim_z = check_order(dim_z, "dim_z", maximum=MAX_ORDER)
