@@ -498,3 +498,19 @@ def test_filterpy_saver_to_array_works_with_every_psi(psi):
     assert saver.x.shape == (12, 2, 1) and saver.weights.shape == (12, 1)
     assert np.array_equal(saver.n_resets[-1:], [kf.n_resets])
     assert kf.n_resets == (0 if psi is None else 1)
+
+
+def test_independent_outliers_in_a_row_are_no_lost_track():
+    """20 % outliers of 50-100 σ: six in a row happen (seed 3, samples 295-300). The
+    replay of such a run still rejects most of it, so the guard keeps the track (before,
+    it re-acquired on the outliers, 350 m off, and re-acquired four more times)."""
+    bench = _tracking_benchmark()
+    truth, zs, _ = bench.simulate(3, 500, epsilon=0.2)
+    guarded, unguarded = bench.make("default"), bench.make("default")
+    unguarded.max_rejections = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DivergenceWarning)
+        errors = [bench.run(kf, zs) - truth[:, [0, 2]] for kf in (guarded, unguarded)]
+    assert guarded.n_resets == 0 and guarded.divergence_events == []
+    np.testing.assert_array_equal(errors[0], errors[1])
+    assert np.sqrt((errors[0] ** 2).sum(axis=1).mean()) < 2.0

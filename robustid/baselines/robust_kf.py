@@ -28,9 +28,11 @@ lasts, at most ``max_rejections`` updates). The inflated start accepts the measu
 unmeasured part (a velocity) is re-learnt from the run instead of from the measurements
 still to come; outliers inside the run are still down-weighted. The correlations of
 ``P₁`` are dropped: kept, the position-velocity correlation of a tracker would read the
-offset of the lost track as a velocity error. Each event is warned about
-(:class:`robustid.DivergenceWarning`), counted in ``n_resets`` and recorded in
-``divergence_events``.
+offset of the lost track as a velocity error. A replay that still rejects more than
+half of the run's measurements is a false alarm (independent outliers in a row are no
+track either): the filter keeps its state and starts a new run. Each re-acquisition is
+warned about (:class:`robustid.DivergenceWarning`), counted in ``n_resets`` and recorded
+in ``divergence_events``.
 """
 
 from __future__ import annotations
@@ -116,12 +118,13 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         after a manoeuvre their bounded ψ follows at a bounded rate (on the tracker of
         ``benchmarks/tracking.py``, a 10 m/s step in velocity left Huber 20 m behind
         100 steps later). None switches the guard off. The price: a burst of outliers
-        longer than ``max_rejections`` is taken for a lost track and followed. With 5 %
-        independent outliers a false alarm needs six discounted measurements in a row:
-        about ``5e-8`` per step for Huber's ψ on a 2-D measurement, but ``1e-3`` for hard
-        rejection at ``b = 1.4``, which rejects 16 % of the good components (raise its
-        ``b`` to 2.5–3.5, or ``max_rejections``). A false alarm costs little: the run is
-        replayed with a larger ``P``.
+        longer than ``max_rejections`` that is consistent with a track is taken for one
+        and followed. Independent outliers in a row (6 in a row: ``6e-5`` per step at
+        20 % outliers) are not: their replay still rejects most of them and the track
+        is kept. Good data discounted six times in a row, about ``5e-8`` per step for
+        Huber's ψ on a 2-D measurement but ``1e-3`` for hard rejection at ``b = 1.4``
+        (which rejects 16 % of the good components: raise its ``b`` to 2.5–3.5, or
+        ``max_rejections``), cost little: the run is replayed with a larger ``P``.
 
     Attributes
     ----------
@@ -367,7 +370,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
                 self._run.append(("update", np.array(z, dtype=float), R, H))  # z may be reused
                 self._n_rejected += 1
                 if self._n_rejected >= self.max_rejections:
-                    step = self._reacquire(step[2], H)
+                    step = self._reacquire(step, H)
             elif self._n_rejected:
                 self._n_rejected, self._run_start, self._run = 0, None, []
         self._log_likelihood = self._likelihood = self._mahalanobis = None
@@ -422,12 +425,17 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
             return None
         return self._robust_step(z, R, H, P, x)
 
-    def _reacquire(self, y, H):
+    def _reacquire(self, current, H):
         """Rejection guard: replay the run from its first prior, with ``P = γ diag(P)``.
 
-        Returns the update tuple of the current measurement (see :meth:`_robust_step`).
+        ``current`` is the robust update tuple of the current measurement (see
+        :meth:`_robust_step`). Returns the replay's update tuple of it; or ``current``
+        itself when the replay still rejects most of the run (a false alarm: the run's
+        measurements are no track either, e.g. independent outliers), and the run starts
+        afresh.
         """
         H = self.H if H is None else H
+        y = current[2]
         x, P = self._run_start
         hph = np.einsum("ij,jk,ik->i", H, P, H)  # diag(H P Hᵀ) at the start of the run
         y2 = y.reshape(self.dim_z) ** 2  # the current innovation: the offset to re-acquire
@@ -438,7 +446,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         P = np.diag(np.diag(P) * gamma)
         if not ok.any():  # P blind to the measurement
             P += np.eye(self.dim_x) * float(y2.sum())
-        step = None
+        step, updates, accepted = None, 0, 0
         for entry in self._run:
             if entry[0] == "predict":
                 _, F, Q, B, u, alpha_sq = entry
@@ -448,9 +456,13 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
                 step = self._step(entry[1], entry[2], entry[3], P=P, x=x)
                 if step is not None:
                     x, P = step[0], step[1]
+                    updates += 1
+                    accepted += bool(step[7].min() >= REJECTION_WEIGHT)
+        self._n_rejected, self._run_start, self._run = 0, None, []
+        if 2 * accepted < updates:
+            return current
         k = self.n_samples - 1
         self.n_resets += 1
-        self._n_rejected, self._run_start, self._run = 0, None, []
         self.divergence_events.append((k, REASONS[REJECTING]))
         warnings.warn(
             f"{type(self).__name__} lost the track: {self.max_rejections} consecutive "
