@@ -502,8 +502,8 @@ def test_filterpy_saver_to_array_works_with_every_psi(psi):
 
 def test_independent_outliers_in_a_row_are_no_lost_track():
     """20 % outliers of 50-100 σ: six in a row happen (seed 3, samples 295-300). The
-    replay of such a run still rejects most of it, so the guard keeps the track (before,
-    it re-acquired on the outliers, 350 m off, and re-acquired four more times)."""
+    replay of such a run still rejects half of it or more, so the guard keeps the track
+    (before, it re-acquired on the outliers, 350 m off, and re-acquired four more times)."""
     bench = _tracking_benchmark()
     truth, zs, _ = bench.simulate(3, 500, epsilon=0.2)
     guarded, unguarded = bench.make("default"), bench.make("default")

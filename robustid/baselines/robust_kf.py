@@ -28,9 +28,10 @@ lasts, at most ``max_rejections`` updates). The inflated start accepts the measu
 unmeasured part (a velocity) is re-learnt from the run instead of from the measurements
 still to come; outliers inside the run are still down-weighted. The correlations of
 ``P₁`` are dropped: kept, the position-velocity correlation of a tracker would read the
-offset of the lost track as a velocity error. A replay that still rejects more than
-half of the run's measurements is a false alarm (independent outliers in a row are no
-track either): the filter keeps its state and starts a new run. Each re-acquisition is
+offset of the lost track as a velocity error. A replay that accepts (every component
+weight at least 1/2) no more than half of the run's measurements is a false alarm
+(independent outliers in a row are no track either): the filter keeps its state and
+starts a new run. Each re-acquisition is
 warned about (:class:`robustid.DivergenceWarning`), counted in ``n_resets`` and recorded
 in ``divergence_events``.
 """
@@ -120,8 +121,8 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         100 steps later). None switches the guard off. The price: a burst of outliers
         longer than ``max_rejections`` that is consistent with a track is taken for one
         and followed. Independent outliers in a row (6 in a row: ``6e-5`` per step at
-        20 % outliers) are not: their replay still rejects most of them and the track
-        is kept. Good data discounted six times in a row, about ``5e-8`` per step for
+        20 % outliers) are not: their replay still rejects at least half of them and
+        the track is kept. Good data discounted six times in a row, about ``5e-8`` per step for
         Huber's ψ on a 2-D measurement but ``1e-3`` for hard rejection at ``b = 1.4``
         (which rejects 16 % of the good components: raise its ``b`` to 2.5–3.5, or
         ``max_rejections``), cost little: the run is replayed with a larger ``P``.
@@ -430,9 +431,9 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
 
         ``current`` is the robust update tuple of the current measurement (see
         :meth:`_robust_step`). Returns the replay's update tuple of it; or ``current``
-        itself when the replay still rejects most of the run (a false alarm: the run's
-        measurements are no track either, e.g. independent outliers), and the run starts
-        afresh.
+        itself when the replay accepts no more than half of the run (a false alarm: the
+        run's measurements are no track either, e.g. independent outliers), and the run
+        starts afresh.
         """
         H = self.H if H is None else H
         y = current[2]
@@ -459,7 +460,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
                     updates += 1
                     accepted += bool(step[7].min() >= REJECTION_WEIGHT)
         self._n_rejected, self._run_start, self._run = 0, None, []
-        if 2 * accepted < updates:
+        if 2 * accepted <= updates:
             return current
         k = self.n_samples - 1
         self.n_resets += 1
