@@ -514,3 +514,32 @@ def test_independent_outliers_in_a_row_are_no_lost_track():
     assert guarded.n_resets == 0 and guarded.divergence_events == []
     np.testing.assert_array_equal(errors[0], errors[1])
     assert np.sqrt((errors[0] ** 2).sum(axis=1).mean()) < 2.0
+
+
+def test_the_figures_behind_the_choice_of_the_default_psi():
+    """The class docstring's argument: with gross errors at a rate ε, Huber's ψ at its
+    best b has V = 1.256 (5 %) against 1 / (1 − ε) for rejection, i.e. 7 % more RMSE on
+    the tracker, whose position RMSE scales as V^(3/8); Hampel's ψ: 96.9 % efficiency."""
+    from scipy.linalg import solve_discrete_are
+    from scipy.optimize import minimize_scalar
+    from scipy.stats import norm
+
+    def huber_variance(b, eps):
+        e_dpsi = 2.0 * norm.cdf(b) - 1.0
+        e_psi2 = e_dpsi - 2.0 * b * norm.pdf(b) + 2.0 * b * b * norm.sf(b)
+        return ((1.0 - eps) * e_psi2 + eps * b * b) / ((1.0 - eps) * e_dpsi) ** 2
+
+    def position_rmse(r):  # steady state of one axis of the tracker
+        F, H = TF[:2, :2], TH[:1, :2]
+        P = solve_discrete_are(F.T, H.T, TQM[:2, :2], np.array([[r]]))
+        return float(np.sqrt(P[0, 0] - P[0, 0] ** 2 / (P[0, 0] + r)))
+
+    for eps, best_b, best_v, rmse_ratio in [(0.05, 1.40, 1.256, 1.07), (0.2, 0.86, 2.05, 1.20)]:
+        best = minimize_scalar(huber_variance, bounds=(0.1, 3.0), args=(eps,), method="bounded")
+        assert best.x == pytest.approx(best_b, abs=0.01)
+        assert best.fun == pytest.approx(best_v, abs=0.005)
+        ratio = position_rmse(TR * best.fun) / position_rmse(TR / (1.0 - eps))
+        assert ratio == pytest.approx(rmse_ratio, abs=0.005)
+        assert ratio == pytest.approx((best.fun * (1.0 - eps)) ** 0.375, rel=0.01)
+    assert round(HampelTanh(4.0, 5.0).efficiency, 3) == 0.969
+    assert round(2.0 * norm.sf(4.0), 5) == 6e-5

@@ -166,10 +166,10 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     in steady state, a Kalman filter with ``R`` scaled by ``V``, and on a
     constant-velocity tracker its position RMSE scales as ``V^(3/8)``. A monotone ψ
     gives every gross error its bound ``ψ(∞)`` as pull; Huber's ψ minimises ``V`` among
-    ψ with a given bound, and its best ``b`` (about 1.4, Huber's minimax constant for
-    ``ε = 5 %``) still gives ``V = 1.256`` at ``ε = 5 %`` (2.18 at 20 %), against
+    ψ with a given bound, and its best ``b`` (1.40 at ``ε = 5 %``, Huber's minimax
+    constant; 0.86 at 20 %) still gives ``V = 1.256`` (2.05 at 20 %), against
     ``1 / (1 − ε) = 1.053`` (1.25) for a ψ that gives gross errors no influence: about
-    7 % more RMSE (26 % at 20 %), whatever the tuning (the IMQ ψ does no better). So the
+    7 % more RMSE (20 % at 20 %), whatever the tuning (the IMQ ψ does no better). So the
     default redescends: Hampel's tanh ψ is, among ψ that reject beyond ``r``, the one of
     least variance at the Gaussian for a bounded change-of-variance sensitivity ``k``
     (Hampel, Rousseeuw & Ronchetti 1981); ``r = 4`` (the thesis' tuning) rejects a good
