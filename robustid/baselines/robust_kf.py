@@ -31,9 +31,9 @@ still to come; outliers inside the run are still down-weighted. The correlations
 offset of the lost track as a velocity error. A replay that accepts (every component
 weight at least 1/2) no more than half of the run's measurements is a false alarm
 (independent outliers in a row are no track either): the filter keeps its state and
-starts a new run. Each re-acquisition is
-warned about (:class:`robustid.DivergenceWarning`), counted in ``n_resets`` and recorded
-in ``divergence_events``.
+starts a new run. Each re-acquisition is warned about
+(:class:`robustid.DivergenceWarning`), counted in ``n_resets`` and recorded in
+``divergence_events``.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ from ..psi import as_kernel_spec, as_norm, psi_weight
 __all__ = ["RobustKalmanFilter"]
 
 #: The ψ of ``RobustKalmanFilter(dim_x, dim_z)``: Hampel's tanh ψ, ``r = 4, k = 5``
-#: (class docstring, "Choice of the default ψ"); ``psi=None`` is filterpy's update.
+#: (why: the class docstring's Notes); ``psi=None`` is filterpy's update.
 DEFAULT_PSI = "hampel"
 #: ``max_rejections`` of every ψ when left at ``"auto"`` (None for ``psi=None``).
 DEFAULT_MAX_REJECTIONS = 6
@@ -122,10 +122,11 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         longer than ``max_rejections`` that is consistent with a track is taken for one
         and followed. Independent outliers in a row (6 in a row: ``6e-5`` per step at
         20 % outliers) are not: their replay still rejects at least half of them and
-        the track is kept. Good data discounted six times in a row, about ``5e-8`` per step for
-        Huber's ψ on a 2-D measurement but ``1e-3`` for hard rejection at ``b = 1.4``
-        (which rejects 16 % of the good components: raise its ``b`` to 2.5–3.5, or
-        ``max_rejections``), cost little: the run is replayed with a larger ``P``.
+        the track is kept. False alarms on good data (six discounted measurements in a
+        row: about ``5e-8`` per step for Huber's ψ on a 2-D measurement, but ``1e-3``
+        for hard rejection at ``b = 1.4``, which rejects 16 % of the good components:
+        raise its ``b`` to 2.5–3.5, or ``max_rejections``) cost little: the run is
+        replayed with a larger ``P``.
 
     Attributes
     ----------
@@ -163,13 +164,14 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     needed. What decides is the asymptotic variance of the ψ at a Gaussian with a
     fraction ``ε`` of gross errors (far beyond any rejection point),
     ``V = [(1 − ε) E_Φ ψ² + ε ψ(∞)²] / [(1 − ε) E_Φ ψ']²``: a filter that uses ψ is,
-    in steady state, a Kalman filter with ``R`` scaled by ``V``, and on a
-    constant-velocity tracker its position RMSE scales as ``V^(3/8)``. A monotone ψ
+    in steady state and roughly, a Kalman filter with ``R`` scaled by ``V``, and on a
+    constant-velocity tracker the position RMSE scales as ``V^(3/8)``. A monotone ψ
     gives every gross error its bound ``ψ(∞)`` as pull; Huber's ψ minimises ``V`` among
-    ψ with a given bound, and its best ``b`` (1.40 at ``ε = 5 %``, Huber's minimax
+    monotone ψ with a given bound, and its best ``b`` (1.40 at ``ε = 5 %``, Huber's minimax
     constant; 0.86 at 20 %) still gives ``V = 1.256`` (2.05 at 20 %), against
     ``1 / (1 − ε) = 1.053`` (1.25) for a ψ that gives gross errors no influence: about
-    7 % more RMSE (20 % at 20 %), whatever the tuning (the IMQ ψ does no better). So the
+    7 % more RMSE (20 % at 20 %), whatever the tuning (the IMQ ψ does no better; on
+    ``benchmarks/tracking.py`` Huber's ψ is 7 % behind Hampel's at 5 %). So the
     default redescends: Hampel's tanh ψ is, among ψ that reject beyond ``r``, the one of
     least variance at the Gaussian for a bounded change-of-variance sensitivity ``k``
     (Hampel, Rousseeuw & Ronchetti 1981); ``r = 4`` (the thesis' tuning) rejects a good
