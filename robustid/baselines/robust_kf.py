@@ -28,7 +28,10 @@ lasts, at most ``max_rejections`` updates). The inflated start accepts the measu
 unmeasured part (a velocity) is re-learnt from the run instead of from the measurements
 still to come; outliers inside the run are still down-weighted. The correlations of
 ``P₁`` are dropped: kept, the position-velocity correlation of a tracker would read the
-offset of the lost track as a velocity error. Each event is warned about
+offset of the lost track as a velocity error. A replay that accepts (every component
+weight at least 1/2) no more than half of the run's measurements is a false alarm
+(independent outliers in a row are no track either): the filter keeps its state and
+starts a new run. Each re-acquisition is warned about
 (:class:`robustid.DivergenceWarning`), counted in ``n_resets`` and recorded in
 ``divergence_events``.
 """
@@ -53,6 +56,9 @@ from ..psi import as_kernel_spec, as_norm, psi_weight
 
 __all__ = ["RobustKalmanFilter"]
 
+#: The ψ of ``RobustKalmanFilter(dim_x, dim_z)``: Hampel's tanh ψ, ``r = 4, k = 5``
+#: (why: the class docstring's Notes); ``psi=None`` is filterpy's update.
+DEFAULT_PSI = "hampel"
 #: ``max_rejections`` of every ψ when left at ``"auto"`` (None for ``psi=None``).
 DEFAULT_MAX_REJECTIONS = 6
 #: A measurement counts as rejected when one of its component weights is below this.
@@ -80,8 +86,8 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     ``residual_of``, ``log_likelihood``, ``likelihood``, ``mahalanobis``,
     ``test_matrix_dimensions``, ``x_prior`` / ``x_post``, :class:`filterpy.common.Saver`
     …). Only :meth:`update` and :meth:`get_update` change: with ``psi=None`` they are
-    filterpy's own (bit-identical results), with a ψ they apply the Masreliez–Martin
-    update of the module docstring,
+    filterpy's own (bit-identical results), with a ψ — by default Hampel's tanh ψ
+    (Notes) — they apply the Masreliez–Martin update of the module docstring,
 
     .. math::
 
@@ -98,10 +104,13 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     ----------
     dim_x, dim_z, dim_u : int
         As for filterpy's ``KalmanFilter``.
-    psi : None, str or statsmodels RobustNorm, optional
+    psi : str, None or statsmodels RobustNorm, optional
         Influence function, as for :class:`~robustid.RobustPLID` (``"huber"``,
-        ``"hampel"``, ``"reject"``, ``"imq"``, any RobustNorm); None: the ordinary
-        Kalman filter.
+        ``"hampel"``, ``"reject"``, ``"imq"``, any RobustNorm). Default ``"hampel"``
+        (``DEFAULT_PSI``): :class:`~robustid.HampelTanh` with ``r = 4, k = 5``, chosen in
+        the Notes. ``None``, passed explicitly: filterpy's ordinary Kalman filter,
+        bit-identical (CI runs filterpy's own ``test_kf.py`` against
+        ``RobustKalmanFilter(..., psi=None)``).
     max_rejections : int, None or "auto", optional
         Rejection guard (module docstring): re-acquire after this many consecutive
         non-missing measurements with a component weight below ``REJECTION_WEIGHT``
@@ -110,11 +119,13 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         after a manoeuvre their bounded ψ follows at a bounded rate (on the tracker of
         ``benchmarks/tracking.py``, a 10 m/s step in velocity left Huber 20 m behind
         100 steps later). None switches the guard off. The price: a burst of outliers
-        longer than ``max_rejections`` is taken for a lost track and followed. With 5 %
-        independent outliers a false alarm needs six discounted measurements in a row:
-        about ``5e-8`` per step for Huber's ψ on a 2-D measurement, but ``1e-3`` for hard
-        rejection at ``b = 1.4``, which rejects 16 % of the good components (raise its
-        ``b`` to 2.5–3.5, or ``max_rejections``). A false alarm costs little: the run is
+        longer than ``max_rejections`` that is consistent with a track is taken for one
+        and followed. Independent outliers in a row (6 in a row: ``6e-5`` per step at
+        20 % outliers) are not: their replay still rejects at least half of them and
+        the track is kept. False alarms on good data (six discounted measurements in a
+        row: about ``5e-8`` per step for Huber's ψ on a 2-D measurement, but ``1e-3``
+        for hard rejection at ``b = 1.4``, which rejects 16 % of the good components:
+        raise its ``b`` to 2.5–3.5, or ``max_rejections``) cost little: the run is
         replayed with a larger ``P``.
 
     Attributes
@@ -147,6 +158,28 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
 
     Notes
     -----
+    The default ψ. The innovation is whitened by the model's own ``S``, so its scale is
+    known, not estimated from the data: gross errors cannot inflate it, and the
+    conservative constants of location estimation with an estimated scale are not
+    needed. What decides is the asymptotic variance of the ψ at a Gaussian with a
+    fraction ``ε`` of gross errors (far beyond any rejection point),
+    ``V = [(1 − ε) E_Φ ψ² + ε ψ(∞)²] / [(1 − ε) E_Φ ψ']²``: a filter that uses ψ is,
+    in steady state and roughly, a Kalman filter with ``R`` scaled by ``V``, and on a
+    constant-velocity tracker the position RMSE scales as ``V^(3/8)``. A monotone ψ
+    gives every gross error its bound ``ψ(∞)`` as pull; Huber's ψ minimises ``V`` among
+    monotone ψ with a given bound, and its best ``b`` (1.40 at ``ε = 5 %``, Huber's minimax
+    constant; 0.86 at 20 %) still gives ``V = 1.256`` (2.05 at 20 %), against
+    ``1 / (1 − ε) = 1.053`` (1.25) for a ψ that gives gross errors no influence: about
+    7 % more RMSE (20 % at 20 %), whatever the tuning (the IMQ ψ does no better; on
+    ``benchmarks/tracking.py`` Huber's ψ is 7 % behind Hampel's at 5 %). So the
+    default redescends: Hampel's tanh ψ is, among ψ that reject beyond ``r``, the one of
+    least variance at the Gaussian for a bounded change-of-variance sensitivity ``k``
+    (Hampel, Rousseeuw & Ronchetti 1981); ``r = 4`` (the thesis' tuning) rejects a good
+    whitened component with probability ``6e-5`` and gives an efficiency of 96.9 % at
+    the Gaussian (Huber's ``b = 1.4``: 95.5 %), about 1 % of RMSE on clean data. The
+    price of redescending is the breakdown of a filter, a lost track: a prediction far
+    off rejects the good measurements too, hence the rejection guard, on by default.
+
     Checkpoints (:meth:`to_dict` / :meth:`from_dict`, pickle) keep the model matrices
     ``F, H, Q, R, B, M``, ``alpha``, the state, the guard's setting and run, and the
     diagnostics; the ``inv`` function is filterpy's default after :meth:`from_dict`.
@@ -175,6 +208,8 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     ...     kf.update(z)
     >>> bool(kf.weights[0] < 0.01), round(float(kf.x[0, 0]), 1)  # filterpy's: 565.5
     (True, 5.2)
+    >>> RobustKalmanFilter(dim_x=2, dim_z=1).norm  # the default ψ
+    HampelTanh(r=4.0, k=5.0)
 
     A redescending ψ with the guard: started 50 away with a small ``P``, it rejects
     everything, then re-acquires (with ``max_rejections=None`` it ends 40 away).
@@ -197,6 +232,11 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     True
     """
 
+    # guard internals and the event list live in slots, not in ``__dict__``: filterpy's
+    # Saver records every ``__dict__`` entry and property, and ``to_array`` cannot stack
+    # tuples, lists of varying length or ``None``-or-tuple values
+    __slots__ = ("_spec", "_n_rejected", "_run_start", "_run", "divergence_events")
+
     _checkpoint_config = {
         "dim_x": "dim_x",
         "dim_z": "dim_z",
@@ -212,7 +252,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     )
 
     def __init__(
-        self, dim_x: int, dim_z: int, dim_u: int = 0, *, psi=None, max_rejections="auto"
+        self, dim_x: int, dim_z: int, dim_u: int = 0, *, psi=DEFAULT_PSI, max_rejections="auto"
     ):
         dim_x = check_order(dim_x, "dim_x", maximum=MAX_ORDER)
         dim_z = check_order(dim_z, "dim_z", maximum=MAX_ORDER)
@@ -333,7 +373,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
                 self._run.append(("update", np.array(z, dtype=float), R, H))  # z may be reused
                 self._n_rejected += 1
                 if self._n_rejected >= self.max_rejections:
-                    step = self._reacquire(step[2], H)
+                    step = self._reacquire(step, H)
             elif self._n_rejected:
                 self._n_rejected, self._run_start, self._run = 0, None, []
         self._log_likelihood = self._likelihood = self._mahalanobis = None
@@ -388,12 +428,17 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
             return None
         return self._robust_step(z, R, H, P, x)
 
-    def _reacquire(self, y, H):
+    def _reacquire(self, current, H):
         """Rejection guard: replay the run from its first prior, with ``P = γ diag(P)``.
 
-        Returns the update tuple of the current measurement (see :meth:`_robust_step`).
+        ``current`` is the robust update tuple of the current measurement (see
+        :meth:`_robust_step`). Returns the replay's update tuple of it; or ``current``
+        itself when the replay accepts no more than half of the run (a false alarm: the
+        run's measurements are no track either, e.g. independent outliers), and the run
+        starts afresh.
         """
         H = self.H if H is None else H
+        y = current[2]
         x, P = self._run_start
         hph = np.einsum("ij,jk,ik->i", H, P, H)  # diag(H P Hᵀ) at the start of the run
         y2 = y.reshape(self.dim_z) ** 2  # the current innovation: the offset to re-acquire
@@ -404,7 +449,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         P = np.diag(np.diag(P) * gamma)
         if not ok.any():  # P blind to the measurement
             P += np.eye(self.dim_x) * float(y2.sum())
-        step = None
+        step, updates, accepted = None, 0, 0
         for entry in self._run:
             if entry[0] == "predict":
                 _, F, Q, B, u, alpha_sq = entry
@@ -414,9 +459,13 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
                 step = self._step(entry[1], entry[2], entry[3], P=P, x=x)
                 if step is not None:
                     x, P = step[0], step[1]
+                    updates += 1
+                    accepted += bool(step[7].min() >= REJECTION_WEIGHT)
+        self._n_rejected, self._run_start, self._run = 0, None, []
+        if 2 * accepted <= updates:
+            return current
         k = self.n_samples - 1
         self.n_resets += 1
-        self._n_rejected, self._run_start, self._run = 0, None, []
         self.divergence_events.append((k, REASONS[REJECTING]))
         warnings.warn(
             f"{type(self).__name__} lost the track: {self.max_rejections} consecutive "
