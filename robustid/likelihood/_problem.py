@@ -164,10 +164,16 @@ class _Problem:
         self.R = 1.0 if self.concentrated else float(R)
         N = y.size
         self.nobs = int(np.count_nonzero(obs))
+        # the output-error model (Q = 0: P stays exactly 0, K = 0) runs the kernel of the
+        # innovations form with K = 0, which skips the P recursion: the same ν, s and
+        # derivatives, the K columns dropped (half the time of the state-noise kernel)
+        self._oe = not innov and not np.any(self.Q)
+        width = self.npar + (self.n if self._oe else 0)
+        self._cols = np.r_[: self.nt, self.nt + self.n : width] if self._oe else slice(None)
         self._nu = np.empty(N)
         self._s = np.empty(N)
-        self._dnu = np.empty((N, self.npar))
-        self._ds = np.empty((N, self.npar))
+        self._dnu = np.empty((N, width))
+        self._ds = np.empty((N, width))
         self._zeroK = np.zeros(self.n)
         self._cache = {}
         self.nfev = 0
@@ -192,14 +198,15 @@ class _Problem:
         theta, K, x0 = self.split(np.ascontiguousarray(phi))
         status = filter_pass(
             np.ascontiguousarray(theta), self.n, self.m, np.ascontiguousarray(K),
-            np.ascontiguousarray(x0), self.Q, self.R, self.innov, self.ur[self.lead :],
+            np.ascontiguousarray(x0), self.Q, self.R, self.innov or self._oe, self.ur[self.lead :],
             self.y[self.lead :], self.obs[self.lead :], jac, self._nu, self._s, self._dnu,
             self._ds, x0_only,
         )
         c = self.nobs  # the kernel writes the used samples' rows first, in order
         nu, s = self._nu[:c].copy(), self._s[:c].copy()
-        if jac:  # views of the buffers: valid until the next run
-            return status == 0, nu, s, self._dnu[:c], self._ds[:c]
+        if jac:  # views of the buffers (copies for the output-error model): valid until
+            # the next run
+            return status == 0, nu, s, self._dnu[:c, self._cols], self._ds[:c, self._cols]
         return status == 0, nu, s, None, None
 
     # ---- innovations form: e_k = ν_k √(s̄ / s_k) ----
