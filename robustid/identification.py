@@ -450,6 +450,8 @@ def identify(
     u_arg = u_held[:, 0] if structure.dim_u == 1 else u_held
     x0 = plid_options.pop("x0", None)
     P0 = plid_options.pop("P0", None)
+    # the gross screen depends on z only: shared by the start and the model screens
+    gross = gross_screen(z, min(51, max(3, z.size // 5)))
     if init is None:
         guess = None
         theta0 = np.zeros(structure.n_theta)
@@ -459,7 +461,7 @@ def identify(
         guess = initial_guess(
             uu[:, 0] if structure.dim_u == 1 else uu, z, n, init,
             delay=structure.delay, offset=offset, window=window, random_state=random_state,
-            instruments=instruments, Q=Q, dt=dt,
+            instruments=instruments, Q=Q, dt=dt, gross=None if window else gross,
         )
         theta0 = guess.x0[n:]
         P_theta = guess.P0[n:, n:]
@@ -496,7 +498,6 @@ def identify(
     events = {"robust": list(robust.divergence_events)}
     usable = np.isfinite(z1)
     suspect = screened | (usable & _flag(np.where(usable, h1.innovation, np.nan)))
-    gross = gross_screen(z, min(51, max(3, z.size // 5)))  # shared by the model screens
     if guess is not None and not guess.screened:  # step responses withdrawn from its flags
         gross[: guess.start] = guess.gross_outliers
 

@@ -307,7 +307,10 @@ def _iv_fit(Z, phi, target, keep):
             break
         fitted = step
         r = target - phi @ step[0]
-        keep = np.abs(r - np.median(r)) <= IV_CUTOFF * _robust_scale(step[2])
+        new = np.abs(r - np.median(r)) <= IV_CUTOFF * _robust_scale(step[2])
+        if np.array_equal(new, keep):  # the same rows again: the same fit
+            break
+        keep = new
     return None if fitted is None else fitted[:3]
 
 
@@ -486,6 +489,7 @@ def initial_guess(
     Q: float | None = None,
     screen_window: int = 51,
     dt: float = 1.0,
+    gross=None,
     **fit_options,
 ) -> InitialGuess:
     r"""Robust start ``(x0, P0, R)`` of the robust PLID from a first window (:ref:`theory-start`,
@@ -525,6 +529,10 @@ def initial_guess(
         Local window of the gross pre-screen.
     dt : float
         Sample time of :attr:`InitialGuess.tf`.
+    gross : array_like of bool, shape (window,), optional
+        The gross pre-screen at its first threshold, ``gross_screen(y[:window],
+        min(screen_window, max(3, window // 5)))``, when already computed
+        (:func:`~robustid.identify` shares it with its model screens).
     **fit_options
         Passed to :func:`fit_robust` for ``method`` (e.g. ``n_starts``).
 
@@ -595,11 +603,21 @@ def initial_guess(
         raise ValueError("y is all NaN")
     check_excitation(u, n, offset=structure.offset)
     screen_window = min(screen_window, max(3, size // 5))
+    shared = None if gross is None else np.asarray(gross)
+    if shared is not None and (shared.shape != (size,) or shared.dtype != bool):
+        raise ValueError(
+            f"gross must be a boolean mask of shape ({size},), got {shared.dtype} {shared.shape}"
+        )
+
+    def gross_flags(threshold: float) -> np.ndarray:
+        if shared is not None and threshold == GROSS_THRESHOLDS[0]:
+            return shared.copy()
+        return gross_screen(y, screen_window, threshold)
 
     # 1. gross pre-screen, relaxed while too few usable rows remain
     why: list[str] = []
     phi, target, rows, gross, threshold, mode = _screened_rows(
-        u, y, n, nk, structure.offset, lambda t: gross_screen(y, screen_window, t)
+        u, y, n, nk, structure.offset, gross_flags
     )
     if threshold != GROSS_THRESHOLDS[0] or mode not in ("strict", "responses"):
         what = "fitting all rows" if threshold is None else f"screen at {threshold} sd"
