@@ -312,18 +312,32 @@ def refine(
 
 def _auto(u, y, st, theta0, *, outliers, Q, R, K0, **options) -> MLResult:
     """Both noise forms (state noise: ``Q`` relative to an estimated ``R``, default
-    ``Q = R``); the one with the smaller BIC, ``candidates`` holding both BICs."""
+    ``Q = R``); the one with the smaller BIC, ``candidates`` holding both BICs.
+
+    The state-noise form is fitted first; its steady-state predictor (``θ`` and the
+    Kalman gain) starts the innovations form, which nearly nests it: that fit then needs
+    fewer evaluations and no search of the start of ``K``, and ends within the
+    optimiser's tolerance of the fit from ``theta0``."""
     if R is not None:
         raise ValueError("R must be None with noise='auto' (it is estimated)")
+    from .._stages import _kalman_gain
+
     fits = {}
     caught_all = []
-    for form in ("innovations", "state"):
+    for form in ("state", "innovations"):
+        start = theta0
         extra = {"K0": K0} if form == "innovations" else {"Q": 1.0 if Q is None else Q}
+        if form == "innovations" and K0 is None and fits["state"].converged:
+            state = fits["state"]
+            gain = _kalman_gain(st, state.params, state.Q, state.R)
+            if gain is not None:
+                start, extra = state.params, {"K0": gain}
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", ConvergenceWarning)
-            fits[form] = refine(u, y, st, theta0, outliers=outliers, noise=form, **extra,
+            fits[form] = refine(u, y, st, start, outliers=outliers, noise=form, **extra,
                                 **options)
         caught_all += [(form, w) for w in caught]
+    fits = {form: fits[form] for form in ("innovations", "state")}  # ties: innovations
     usable = {k: f for k, f in fits.items() if f.converged} or fits
     best = min(usable.values(), key=lambda f: f.bic)
     for form, w in caught_all:
