@@ -7,6 +7,8 @@ is measured in this run:
     1000, then clean; robust start included) against one filterpy ``KalmanFilter`` pass
     over the same 2000 samples (``dim_x = 9``, ``dim_z = 1``, predict + update),
     CPU-time and wall-time medians of interleaved rounds and their ratios (target < 1);
+    then identify's own cost split into its stages (start, robust pass, screens,
+    refinement and, within it, the likelihood fits), CPU time per call;
 (b) ``identify_many`` over S seeds × 2000 samples with the default executor (a process
     pool over all cores, start-up included) and serially (target: S = 1000 in <= 20 s on
     2 cores);
@@ -20,13 +22,17 @@ is measured in this run:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import time
+from collections import defaultdict
 
 import numpy as np
 from _timing import describe_setup, filterpy_pass, fresh_process_runs, median_times
 
+import robustid.identification as identification
+import robustid.likelihood as likelihood
 from robustid import RLS, identify, identify_many
 from robustid._parallel import default_workers
 from robustid.online import OnlineIdentifier
@@ -52,6 +58,63 @@ def median_cpu_wall(fns: dict, repeats: int) -> tuple[dict, dict]:
         {name: statistics.median(t) for name, t in wall.items()},
     )
 EPSILON, MAGNITUDE = 0.15, 1000.0
+#: The stages of identify: (label, module or class, attribute) of the function timed.
+STAGES = (
+    ("start (initial_guess)", identification, "initial_guess"),
+    ("robust pass (RobustPLID.run)", identification.RobustPLID, "run"),
+    ("screens (gross + model)", identification, "gross_screen"),
+    ("screens (gross + model)", identification, "model_screen"),
+    ("refinement (_refine)", identification, "_refine"),
+    ("  of which likelihood fits", likelihood, "refine"),
+)
+
+
+@contextlib.contextmanager
+def stage_timers():
+    """CPU seconds and calls of each stage while the block runs (the stage functions
+    wrapped in timers; a nested call of the same stage is counted once)."""
+    cpu, calls, active = defaultdict(float), defaultdict(int), set()
+    saved = []
+
+    def timed(label, function):
+        def wrapper(*args, **kwargs):
+            if label in active:
+                return function(*args, **kwargs)
+            active.add(label)
+            t0 = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                cpu[label] += time.process_time() - t0
+                calls[label] += 1
+                active.discard(label)
+
+        return wrapper
+
+    for label, owner, name in STAGES:
+        saved.append((owner, name, getattr(owner, name)))
+        setattr(owner, name, timed(label, getattr(owner, name)))
+    try:
+        yield cpu, calls
+    finally:
+        for owner, name, function in reversed(saved):
+            setattr(owner, name, function)
+
+
+def stage_split(data, repeats: int) -> None:
+    """identify's CPU time per stage, over ``repeats`` calls on ``data``."""
+    with stage_timers() as (cpu, calls):
+        t0 = time.process_time()
+        for _ in range(repeats):
+            identify(data.u, data.z, 3, random_state=0)
+        total = (time.process_time() - t0) / repeats
+    print(f"  stage split (CPU per identify, {repeats} calls):")
+    for label in dict.fromkeys(label for label, _, _ in STAGES):
+        t = cpu[label] / repeats
+        print(f"  {label:32s} {1e3 * t:5.1f} ms {100 * t / total:4.0f} %  "
+              f"({calls[label] / repeats:.1f} calls)")
+    rest = total - sum(cpu[label] for label in cpu if not label.startswith(" ")) / repeats
+    print(f"  {'other':32s} {1e3 * rest:5.1f} ms {100 * rest / total:4.0f} %")
 
 
 def single(repeats: int) -> None:
@@ -77,6 +140,7 @@ def single(repeats: int) -> None:
             f"{'ratio identify / filterpy pass':42s} {cpu['identify'] / cpu['filterpy']:8.2f} "
             f"{wall['identify'] / wall['filterpy']:8.2f}"
         )
+        stage_split(data, repeats)
 
 
 def many(seeds: int) -> None:
