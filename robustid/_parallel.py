@@ -56,7 +56,7 @@ def map_ordered(
     executor: concurrent.futures.Executor | str | None = None,
     progress: bool = False,
     desc: str | None = None,
-    chunks_per_worker: int = 4,
+    chunks_per_worker: int = 16,
     min_parallel: int = 32,
 ) -> list[Any]:
     """``[fn(item) for item in items]``, optionally on an executor, with a progress bar.
@@ -76,7 +76,9 @@ def map_ordered(
     desc : str, optional
         Label of the progress bar.
     chunks_per_worker : int
-        Items are sent in about ``chunks_per_worker * workers`` chunks.
+        Items are sent in about ``chunks_per_worker * workers`` chunks: enough that the
+        workers finish together (1000 items on 2 workers: 32 chunks of 32 items),
+        few enough that their scheduling is negligible.
     min_parallel : int
         Fewest items for which ``executor=None`` starts a process pool.
 
