@@ -28,6 +28,7 @@ _LAZY = {
     "identify_many": "streams",
     "Identification": "identification",
     "OutlierWarning": "identification",
+    "ExcitationWarning": "offline",
     "Model": "results",
     "FrequencyResponse": "results",
     "select_structure": "selection",

@@ -47,7 +47,7 @@ from ._stages import _flag, _kalman_gain, _refine, _rest_state
 from ._validation import check_nonnegative, check_order, check_positive
 from .divergence import DivergenceWarning
 from .offline import METHODS
-from .offline.arx import gross_screen
+from .offline.arx import ExcitationWarning, check_excitation, gross_screen
 from .offline.screen import model_screen
 from .offline.start import initial_guess
 from .plid import RobustPLID
@@ -380,12 +380,16 @@ def identify(
     Raises
     ------
     ValueError
-        Mismatched lengths (both shapes named), too few samples for the structure, a
-        non-exciting input, all-NaN data, a bad ``order``/``delay``/``refine``,
-        ``init=None`` without ``R``.
+        Mismatched lengths (both shapes named), too few samples for the structure, an
+        input without a finite sample or a constant one, all-NaN data, a bad
+        ``order``/``delay``/``refine``, ``init=None`` without ``R``.
 
     Warns
     -----
+    ExcitationWarning
+        The input is not persistently exciting of order ``2n`` (a periodic input with
+        few lines, a staircase): the model is fitted, the rank found and the order it
+        supports are named, and the unidentified directions get NaN standard errors.
     OutlierWarning
         More than 20 % of the samples flagged (likely a wrong offset setting, order,
         delay or column).
@@ -446,6 +450,8 @@ def identify(
         raise ValueError("y is constant (a dead sensor, or the wrong column?): it carries "
                          "nothing to identify")
     z = np.where(missing, np.nan, yy)
+    # a thin input is fitted, with one warning (identify, its BLAS-thread wrapper: caller)
+    check_excitation(uu, n, offset=offset, stacklevel=4)
     u_held = hold_inputs(uu)
     u_arg = u_held[:, 0] if structure.dim_u == 1 else u_held
     x0 = plid_options.pop("x0", None)
@@ -456,11 +462,13 @@ def identify(
         P_theta = THESIS_P0 * np.eye(structure.n_theta)
         screened = np.zeros(z.size, bool)
     else:
-        guess = initial_guess(
-            uu[:, 0] if structure.dim_u == 1 else uu, z, n, init,
-            delay=structure.delay, offset=offset, window=window, random_state=random_state,
-            instruments=instruments, Q=Q, dt=dt,
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExcitationWarning)  # warned above
+            guess = initial_guess(
+                uu[:, 0] if structure.dim_u == 1 else uu, z, n, init,
+                delay=structure.delay, offset=offset, window=window,
+                random_state=random_state, instruments=instruments, Q=Q, dt=dt,
+            )
         theta0 = guess.x0[n:]
         P_theta = guess.P0[n:, n:]
         R = guess.R if R is None else R
@@ -516,7 +524,7 @@ def identify(
         if not np.array_equal(new, flagged):
             flagged = new
             ml, _ = _refine(structure, uu, u_held, z, ml.params, flagged, noise, focus, form)
-        theta, cov, R_out = ml.params, ml.cov_params(), ml.R
+        theta, cov, R_out = ml.params, ml.cov_params(mask=False), ml.R
         K = ml.K if ml.K is not None else _kalman_gain(structure, theta, ml.Q, ml.R)
     else:
         P_final = CLOSE_P0 * np.eye(structure.n_theta) if init is None else P_theta
@@ -538,7 +546,8 @@ def identify(
     u0 = np.nanmean(uu[~missing], axis=0) if (~missing).any() else np.zeros(structure.dim_u)
     model_args = (
         structure, theta, dt,
-        dict(K=K, cov=cov, R=R_out, u_names=rec.u_names, y_name=rec.y_name, u0=u0),
+        dict(K=K, cov=cov, R=R_out, u_names=rec.u_names, y_name=rec.y_name, u0=u0,
+             unidentified=None if ml is None else ml.unidentified),
     )
     return Identification(
         model_args, history=history, outliers=flagged, missing=missing, initial=guess,

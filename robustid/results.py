@@ -24,7 +24,8 @@ import numbers
 import numpy as np
 
 from . import esr
-from ._validation import as_signal, as_square, as_vector, check_order, check_positive
+from ._identifiability import RESPONSE_SHARE, masked_covariance, unidentified_share
+from ._validation import as_real_array, as_signal, as_square, as_vector, check_order, check_positive
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
 
@@ -87,6 +88,20 @@ def _as_variance(value, name: str) -> float:
     return float(value)
 
 
+def _as_basis(value, n_theta: int) -> np.ndarray | None:
+    """The ``(n_theta, d)`` basis of unidentified directions (None: none)."""
+    if value is None:
+        return None
+    basis = np.array(as_real_array(value, "unidentified"), dtype=float)
+    if basis.size == 0:
+        return None
+    if basis.ndim != 2 or basis.shape[0] != n_theta or not np.all(np.isfinite(basis)):
+        raise ValueError(
+            f"unidentified must be a finite ({n_theta}, d) basis, got shape {basis.shape}"
+        )
+    return basis if basis.shape[1] else None
+
+
 def _check_alpha(alpha) -> float:
     """A significance level in (0, 1), or a ValueError / TypeError naming ``alpha``."""
     if isinstance(alpha, bool) or not isinstance(alpha, numbers.Real):
@@ -109,7 +124,13 @@ class Model:
     K : array_like (n,), optional
         Innovations-form predictor gain (None: the equation-error predictor).
     cov : array_like (n_theta, n_theta), optional
-        Covariance of ``theta``.
+        Covariance of ``theta`` (with ``unidentified``: the pseudo-inverse of the
+        information on the identified directions).
+    unidentified : array_like (n_theta, d), optional
+        Orthonormal basis of the directions of ``theta`` that the data leave unidentified
+        (a thin input, :attr:`robustid.MLResult.unidentified`): the parameters they move
+        get NaN standard errors, the frequency response a NaN band where it depends on
+        them.
     R : float, optional
         Variance of the one-step prediction errors (innovations).
     u_names : sequence of str, optional
@@ -128,7 +149,7 @@ class Model:
     """
 
     def __init__(self, structure, theta, dt=1.0, *, K=None, cov=None, R=None, Q=None,
-                 u_names=None, y_name="y", u0=None):
+                 u_names=None, y_name="y", u0=None, unidentified=None):
         if not isinstance(structure, esr.Structure):
             raise TypeError(f"structure must be an esr.Structure, got {type(structure).__name__}")
         self.structure = structure
@@ -136,6 +157,7 @@ class Model:
         self.dt = check_positive(dt, "dt")
         self.K = None if K is None else as_vector(K, structure.order, "K")
         self.cov = None if cov is None else as_square(cov, structure.n_theta, "cov")
+        self.unidentified = _as_basis(unidentified, structure.n_theta)
         self.R = None if R is None else _as_variance(R, "R")
         self.Q = Q
         m = structure.dim_u
@@ -299,8 +321,10 @@ class Model:
         )
 
     # --------------------------------------------------------------- statistics
-    def cov_params(self) -> np.ndarray:
-        """Covariance of :attr:`theta` (observed information of the refinement).
+    def cov_params(self, mask: bool = True) -> np.ndarray:
+        """Covariance of :attr:`theta` (observed information of the refinement); with
+        ``mask``, NaN in the rows and columns of the parameters that the
+        :attr:`unidentified` directions move.
 
         Raises
         ------
@@ -311,11 +335,11 @@ class Model:
             raise ValueError(
                 "this model has no parameter covariance (identify with refine='ml')"
             )
-        return self.cov
+        return masked_covariance(self.cov, self.unidentified) if mask else self.cov
 
     @property
     def bse(self) -> np.ndarray:
-        """Standard errors of :attr:`theta`."""
+        """Standard errors of :attr:`theta` (NaN where not identified)."""
         return np.sqrt(np.clip(np.diag(self.cov_params()), 0.0, None))
 
     def conf_int(self, alpha: float = 0.05) -> np.ndarray:
@@ -373,6 +397,11 @@ class Model:
         g_ph = np.imag(jac / np.where(G != 0, G, 1.0)[:, None, :])
         sd_mag = np.sqrt(np.einsum("jpw,pq,jqw->jw", g_mag, self.cov, g_mag).clip(0.0))
         sd_ph = np.sqrt(np.einsum("jpw,pq,jqw->jw", g_ph, self.cov, g_ph).clip(0.0))
+        # no band where the response depends on directions the data do not identify
+        sd_mag[unidentified_share(np.moveaxis(g_mag, 1, -1), self.unidentified)
+               > RESPONSE_SHARE] = np.nan
+        sd_ph[unidentified_share(np.moveaxis(g_ph, 1, -1), self.unidentified)
+              > RESPONSE_SHARE] = np.nan
         phase = np.unwrap(np.angle(G), axis=-1)
         mb = np.stack([np.clip(mag - zq * sd_mag, 0.0, None), mag + zq * sd_mag])
         pb = np.stack([phase - zq * sd_ph, phase + zq * sd_ph])
@@ -431,6 +460,7 @@ class Model:
             "K": None if self.K is None else self.K.tolist(),
             "R": self.R,
             "cov": None if self.cov is None else self.cov.tolist(),
+            "unidentified": None if self.unidentified is None else self.unidentified.tolist(),
             "u_names": list(self.u_names),
             "y_name": self.y_name,
         }
@@ -472,6 +502,7 @@ class Model:
             model = Model(
                 structure, d["theta"], d["dt"], K=d.get("K"), cov=d.get("cov"), R=d.get("R"),
                 u_names=d.get("u_names"), y_name=d.get("y_name", "y"), u0=d.get("u0"),
+                unidentified=d.get("unidentified"),
             )
         except (TypeError, ValueError) as e:
             raise ValueError(f"the model JSON does not describe a model: {e}") from None

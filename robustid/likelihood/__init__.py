@@ -78,6 +78,7 @@ import warnings
 import numpy as np
 
 from .._blas import one_blas_thread
+from ..offline.arx import unidentified_count
 from ._problem import (
     _best_gain,
     _data,
@@ -265,6 +266,7 @@ def refine(
             f"{n_params + n + 1} are needed for {n_params} parameters and the initial state"
         )
     problem = _Problem(st, ur, y_used, obs, innov, Qm, Rv)
+    problem.unidentified = unidentified_count(ur, n, offset=st.offset)
 
     parts = [theta_esr0] + ([K_start] if innov else [])
     x_start = np.zeros(n) if x0 is None else _vector(x0, "x0", n)

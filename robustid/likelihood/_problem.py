@@ -171,6 +171,8 @@ class _Problem:
         self._zeroK = np.zeros(self.n)
         self._cache = {}
         self.nfev = 0
+        #: directions of θ the input leaves unidentified (set by refine)
+        self.unidentified = 0
 
     def split(self, phi):
         nt, nk = self.nt, self.nk

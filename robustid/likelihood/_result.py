@@ -12,6 +12,7 @@ import math
 import numpy as np
 from scipy import stats
 
+from .._identifiability import masked_covariance, pseudo_covariance
 from ._problem import _huber_factor, _mad, _Problem, _robust_scale, _safe_inv
 
 
@@ -62,6 +63,12 @@ class MLResult:
         ``"innovations"`` or ``"state"``.
     candidates : dict, only with ``noise="auto"``
         BIC of each noise form fitted.
+    unidentified : ndarray (n_theta, d)
+        Orthonormal basis of the directions of ``params`` the input leaves unidentified
+        (``d`` of :func:`~robustid.offline.arx.unidentified_count`: 0 columns for a
+        persistently exciting input). The covariance is the pseudo-inverse of the
+        information on the other directions; the parameters these directions move have
+        NaN standard errors (and NaN rows of :meth:`cov_params`).
 
     Examples
     --------
@@ -101,14 +108,16 @@ class MLResult:
         """The plant as a ``control.TransferFunction`` (sample time ``dt``)."""
         return self.structure.tf(self.a, self.b, dt=self.dt)
 
-    def cov_params(self) -> np.ndarray:
-        """Covariance matrix of ``params`` (public order)."""
-        return self._cov.copy()
+    def cov_params(self, mask: bool = True) -> np.ndarray:
+        """Covariance matrix of ``params`` (public order): with ``mask``, NaN in the rows
+        and columns of the parameters that the :attr:`unidentified` directions move;
+        without, the pseudo-inverse itself (valid for identified functions of ``θ``)."""
+        return masked_covariance(self._cov, self.unidentified) if mask else self._cov.copy()
 
     @property
     def bse(self) -> np.ndarray:
-        """Standard errors of ``params``."""
-        return np.sqrt(np.clip(np.diag(self._cov), 0.0, None))
+        """Standard errors of ``params`` (NaN where not identified)."""
+        return np.sqrt(np.clip(np.diag(self.cov_params()), 0.0, None))
 
     @property
     def zvalues(self) -> np.ndarray:
@@ -188,6 +197,7 @@ def _fallback(problem: _Problem, phi: np.ndarray) -> dict:
     return {
         "params": problem.st.public(theta),
         "_cov": np.full((nt, nt), np.nan),
+        "unidentified": np.empty((nt, 0)),
         "K": K.copy() if problem.innov else None,
         "R": math.nan if problem.innov else problem.R,
         "Q": None if problem.innov else problem.Q.copy(),
@@ -224,7 +234,7 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
         else:  # least squares, or a perfect fit (nothing for a Huber bound to do)
             sigma_e, factor = math.sqrt(float(np.mean(e * e))), 1.0
         R_out = R_ml if huber is None else sigma_e**2 / gbar
-        cov = sigma_e**2 * factor * _safe_inv(J.T @ J)
+        information, scale = J.T @ J, sigma_e**2 * factor
         S = R_out * s
     else:
         out = problem.objective(phi, None)
@@ -234,10 +244,10 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
         nobs = nu.size
         loglike = -0.5 * (f + nobs * math.log(2.0 * math.pi))
         factor = 1.0 if huber is None else _huber_factor(nu / np.sqrt(s), huber)
-        cov = factor * _safe_inv(0.5 * hess)
+        information, scale = 0.5 * hess, factor
         R_out = problem.R
         S = s
-    cov_theta = T @ cov[:nt, :nt] @ T.T
+    cov_theta, basis = _theta_covariance(information, scale, nt, T, problem.unidentified)
     params = st.public(theta)
     if not (np.all(np.isfinite(params)) and math.isfinite(loglike)):
         return None
@@ -248,6 +258,7 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
     return {
         "params": params,
         "_cov": 0.5 * (cov_theta + cov_theta.T),
+        "unidentified": basis,
         "K": K.copy() if problem.innov else None,
         "R": float(R_out),
         "Q": None if problem.innov else problem.Q * (R_out if problem.concentrated else 1.0),
@@ -258,3 +269,17 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
         "scale": _mad(nu / np.sqrt(S)),
     }
 
+
+
+def _theta_covariance(information, scale, nt: int, T, d: int):
+    """Covariance of ``θ`` in public order (``scale × F⁻¹``, the ``θ`` block) and the basis
+    of its ``d`` unidentified directions. With ``d > 0`` the noise parameters and the
+    initial state are profiled out (the Schur complement of their block) and the
+    pseudo-inverse of :func:`~robustid._identifiability.pseudo_covariance` taken."""
+    if not d:
+        cov = scale * _safe_inv(information)
+        return T @ cov[:nt, :nt] @ T.T, np.empty((nt, 0))
+    F_tt, F_tr, F_rr = information[:nt, :nt], information[:nt, nt:], information[nt:, nt:]
+    profiled = F_tt - F_tr @ np.linalg.pinv(F_rr) @ F_tr.T
+    T_inv = np.linalg.inv(T)
+    return pseudo_covariance(T_inv.T @ profiled @ T_inv / scale, d)

@@ -8,7 +8,7 @@ MM-estimator :func:`fit_mm`, the Huber M-estimator :func:`fit_huber`, the dispat
 """
 
 from ._results import OUTLIER_CUTOFF, RobustRegressionResults
-from .arx import arx_regressors, screen_outliers
+from .arx import ExcitationWarning, arx_regressors, screen_outliers
 from .lms import LMS
 from .lts import LTS, ltscnp2, ltscnp2_rew
 from .mm import METHODS, fit_huber, fit_mm, fit_robust
@@ -28,6 +28,7 @@ __all__ = [
     "ltscnp2_rew",
     "arx_regressors",
     "screen_outliers",
+    "ExcitationWarning",
     "initial_guess",
     "InitialGuess",
     "model_screen",

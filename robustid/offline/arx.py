@@ -9,6 +9,8 @@ unflagged samples.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .. import esr
@@ -16,7 +18,17 @@ from .._scale import MAD_TO_SIGMA, mad_scale
 from .._validation import as_real_array, as_signal, check_order, check_positive
 from ._kernels import rolling_median_mad
 
-__all__ = ["arx_regressors", "screen_outliers", "check_excitation", "as_inputs", "gross_screen"]
+__all__ = [
+    "arx_regressors",
+    "screen_outliers",
+    "check_excitation",
+    "excitation_ranks",
+    "unidentified_count",
+    "supported_order",
+    "ExcitationWarning",
+    "as_inputs",
+    "gross_screen",
+]
 
 
 
@@ -144,61 +156,194 @@ def arx_regressors(
 EXCITATION_RCOND = 1e-10
 
 
-def check_excitation(u, order: int, *, offset: bool = False) -> None:
-    r"""Raise unless every input is persistently exciting of order ``2n`` on the record.
+class ExcitationWarning(UserWarning):
+    """The input is not persistently exciting of order ``2n`` (:ref:`theory-ml-covariance`):
+    the model is fitted, but some directions of its parameters are not identified.
+
+    A periodic input with few spectral lines, a staircase or a short-period PRBS gives
+    a lagged input matrix of rank ``r`` below ``2n``: the model is still a valid predictor
+    on inputs of that spectrum, but the data do not tell every coefficient. The message
+    names ``r`` and the order the input supports; the unidentified directions get NaN
+    standard errors (:attr:`robustid.MLResult.unidentified`).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> u = np.sin(0.3 * np.arange(200))          # one line: supports order 1
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     check_excitation(u, 3)
+    >>> caught[0].category.__name__, "supports order 1" in str(caught[0].message)
+    ('ExcitationWarning', True)
+    """
+
+
+def _lagged_rank(v: np.ndarray, L: int, offset: bool) -> int:
+    """Rank of the ``L``-lag (Hankel) matrix of the finite samples ``v`` (plus a constant
+    column with ``offset``), columns scaled to a unit maximum (no dependence on units);
+    from the Gram matrix: eigenvalues above ``EXCITATION_RCOND`` of the largest."""
+    L = min(L, v.size)
+    if L == 0:
+        return 0
+    H = np.lib.stride_tricks.sliding_window_view(v, L)
+    if offset:
+        H = np.column_stack([H, np.ones(H.shape[0])])
+    scale = np.max(np.abs(H), axis=0)
+    scale[scale == 0] = 1.0
+    Hs = H / scale
+    ev = np.linalg.eigvalsh(Hs.T @ Hs)
+    return int(np.sum(ev > EXCITATION_RCOND * ev[-1])) if ev[-1] > 0 else 0
+
+
+def excitation_ranks(u, order: int, *, offset: bool = False) -> np.ndarray:
+    r"""Rank of each input's lagged matrix :math:`[\tilde u_j[k], \dots, \tilde u_j[k-2n+1]]`
+    (plus a constant column with ``offset``), full at ``2n + offset``.
+
+    Parameters
+    ----------
+    u : array_like, shape (N,) or (N, m)
+        Inputs; NaN samples are left out.
+    order : int
+        Model order ``n``.
+    offset : bool
+
+    Returns
+    -------
+    ndarray of int, shape (m,)
+
+    Examples
+    --------
+    >>> t = np.arange(300)
+    >>> excitation_ranks(np.sin(0.2 * t) + np.sin(0.7 * t), 3, offset=True)
+    array([5])
+    """
+    n = check_order(order)
+    u = as_inputs(u)
+    return np.array(
+        [_lagged_rank(u[np.isfinite(u[:, j]), j], 2 * n, offset) for j in range(u.shape[1])]
+    )
+
+
+def unidentified_count(u, order: int, *, offset: bool = False) -> int:
+    r"""How many directions of ``θ = [a, b_1, …, b_m, (c)]`` the inputs leave unidentified.
+
+    Input ``j`` tells the transfer function ``B_j / A`` through at most
+    :math:`e_j = \min(r_j - c, 2n)` numbers (``r_j`` its :func:`excitation_ranks`, ``c``
+    the offset's column; ``2 s`` for a sum of ``s`` sines), so of the ``n (1 + m)``
+    coefficients of ``A`` and the ``B_j`` at most :math:`\sum_j e_j` are identified:
+    :math:`d = \max(0,\ n (1 + m) - \sum_j e_j)`. One input: ``2n + c - r``; a rich input
+    beside a thin one: ``n - e_thin`` (the rich one tells ``A``).
+
+    Examples
+    --------
+    >>> t = np.arange(300)
+    >>> u = np.sin(0.2 * t) + np.sin(0.7 * t)          # 2 lines: 4 numbers of B / A
+    >>> unidentified_count(u, 2), unidentified_count(u, 4, offset=True)
+    (0, 4)
+    """
+    n = check_order(order)
+    ranks = excitation_ranks(u, n, offset=offset)
+    told = np.minimum(ranks - int(bool(offset)), 2 * n).clip(0)
+    return int(max(0, n * (1 + ranks.size) - int(told.sum())))
+
+
+def check_excitation(u, order: int, *, offset: bool = False, stacklevel: int = 2) -> int:
+    r"""Refuse an input that carries nothing; warn when it is not persistently exciting
+    of order ``2n`` (:ref:`theory-ml-covariance`).
 
     The lagged (Hankel) matrix of input ``j``, rows
     :math:`[\tilde u_j[k], \dots, \tilde u_j[k-2n+1]]` (plus a constant column with an
-    offset, where a constant input carries no information), must have full column rank
-    ``2n`` (``2n + 1``). A constant input, or one too short for ``2n`` independent rows,
-    cannot identify a model of order ``n``.
+    offset, where a constant input carries no information), has full column rank
+    ``2n`` (``2n + 1``) for an input that identifies every coefficient of a model of
+    order ``n``. A thinner input (a few sines, a staircase) still fits a model that
+    predicts well on inputs of its spectrum: an :class:`ExcitationWarning` names the
+    rank ``r`` and the order it supports, ``⌊(r - offset) / 2⌋``. Only an input without a
+    finite sample or a constant one is refused.
 
     Parameters
     ----------
     u : array_like, shape (N,) or (N, m)
     order : int
     offset : bool
+    stacklevel : int
+        Of the warning (2: the caller of this function).
+
+    Returns
+    -------
+    int
+        :func:`unidentified_count`: 0 for a persistently exciting input.
 
     Raises
     ------
     ValueError
-        ``"u is not persistently exciting of order 2n (order n = …)"``.
+        ``"u has no finite sample"``, or ``"u is constant …: not persistently exciting of
+        order 2n (order n = …)"``.
+
+    Warns
+    -----
+    ExcitationWarning
+        ``"u is not persistently exciting of order 2n (order n = …): … rank r < 2n; it
+        supports order k …"``.
 
     Examples
     --------
     >>> check_excitation(np.r_[np.zeros(20), np.ones(20)], 2)
+    0
     >>> check_excitation(np.ones(40), 2)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: u is not persistently exciting of order 4 (order n = 2): ... rank 1 < 4; ...
+    ValueError: u is constant: not persistently exciting of order 4 (order n = 2) ...
     """
     n = check_order(order)
     u = as_inputs(u)
     L = 2 * n
+    ranks = excitation_ranks(u, n, offset=offset)
+    thin = []
     for j in range(u.shape[1]):
         v = u[:, j]
         v = v[np.isfinite(v)]
         name = "u" if u.shape[1] == 1 else f"u[:, {j}]"
-        rank = 0
-        if v.size >= L:
-            H = np.lib.stride_tricks.sliding_window_view(v, L)
-            if offset:
-                H = np.column_stack([H, np.ones(H.shape[0])])
-            # columns scaled to a unit maximum: the rank test does not depend on units; the
-            # rank from the L x L Gram matrix (eigenvalues above 1e-10 of the largest, i.e.
-            # singular values above 1e-5 of the largest): no SVD of the N x L matrix
-            scale = np.max(np.abs(H), axis=0)
-            scale[scale == 0] = 1.0
-            Hs = H / scale
-            ev = np.linalg.eigvalsh(Hs.T @ Hs)
-            rank = int(np.sum(ev > EXCITATION_RCOND * ev[-1])) if ev[-1] > 0 else 0
-        if rank < L + offset:
-            need = L + offset
+        if v.size == 0:
+            raise ValueError(f"{name} has no finite sample: it cannot identify a model")
+        if np.ptp(v) == 0.0:
             raise ValueError(
-                f"{name} is not persistently exciting of order {L} (order n = {n}): the "
-                f"lagged matrix of its {v.size} samples has rank {rank} < {need}; a constant "
-                f"or too short input cannot identify the model"
+                f"{name} is constant: not persistently exciting of order {L} (order n = {n}) "
+                "or of any order; it cannot identify the model"
             )
+        need = L + int(bool(offset))
+        if ranks[j] < need:
+            supported = max((int(ranks[j]) - int(bool(offset))) // 2, 0)
+            thin.append(
+                f"{name} is not persistently exciting of order {L} (order n = {n}): the "
+                f"lagged matrix of its {v.size} samples has rank {ranks[j]} < {need}; it "
+                f"supports order {supported}"
+            )
+    if thin:
+        warnings.warn(
+            "; ".join(thin) + ". The model is fitted, but some directions of its "
+            "parameters are not identified by these data (NaN standard errors); it "
+            "predicts well only for inputs of the same spectrum",
+            ExcitationWarning,
+            stacklevel=stacklevel,
+        )
+    return unidentified_count(u, n, offset=offset) if thin else 0
+
+
+def supported_order(u, *, offset: bool = False, maximum: int = 1000) -> int:
+    """The highest order ``n <= maximum`` for which every input is persistently exciting
+    of order ``2n`` (0: not even order 1).
+
+    Examples
+    --------
+    >>> t = np.arange(300)
+    >>> supported_order(np.sin(0.2 * t) + np.sin(0.7 * t), offset=True)
+    2
+    """
+    n = 0
+    while n < maximum and np.all(excitation_ranks(u, n + 1, offset=offset)
+                                 >= 2 * (n + 1) + int(bool(offset))):
+        n += 1
+    return n
 
 
 def _rolling_median_mad(x: np.ndarray, window: int):

@@ -264,7 +264,7 @@ def _two_stage(Z, phi, target):
     gram = None if first is None else z_phi.T @ first
     gram_inv = None if gram is None else _solve_gram(gram, np.eye(gram.shape[0]))
     if gram_inv is None:
-        step = _two_stage_lstsq(Z, phi, target, Z.shape[1])
+        step = _two_stage_lstsq(Z, phi, target)
         return None if step is None else (*step, ok)
     params = gram_inv @ (first.T @ (Z.T @ target))
     resid = target - phi @ params
@@ -280,14 +280,21 @@ def _solve_gram(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
     return np.linalg.solve(gram, rhs)
 
 
-def _two_stage_lstsq(Z, phi, target, lags):
-    """2SLS by SVD-based least squares (ill-conditioned instruments or regressors)."""
-    if np.linalg.matrix_rank(Z) < lags:
+def _two_stage_lstsq(Z, phi, target):
+    """2SLS by SVD-based least squares (ill-conditioned instruments or regressors).
+
+    Rank-revealing: the first stage projects ``φ`` on the column space of ``Z`` whatever
+    its rank (a thin input's lagged instruments are rank deficient), and a projection of
+    rank below ``p`` (a model order the input does not excite) gives the minimum-norm
+    solution on unit-scaled columns, which fixes the identified combinations of ``θ``
+    and leaves the others at 0 (:ref:`theory-ml-covariance`).
+    """
+    if not np.linalg.matrix_rank(Z):
         return None
     phi_hat = Z @ np.linalg.lstsq(Z, phi, rcond=None)[0]
-    if np.linalg.matrix_rank(phi_hat) < phi.shape[1]:
-        return None
-    params = np.linalg.lstsq(phi_hat, target, rcond=None)[0]
+    scale = np.max(np.abs(phi), axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    params = np.linalg.lstsq(phi_hat / scale, target, rcond=None)[0] / scale
     resid = target - phi @ params
     cov = np.mean(resid**2) * np.linalg.pinv(phi_hat.T @ phi_hat)
     return params, 0.5 * (cov + cov.T), resid
@@ -537,11 +544,15 @@ def initial_guess(
     ValueError
         Only for data that cannot identify the model: mismatched lengths, fewer than
         :func:`minimum_samples` samples (``"order n needs at least … samples"``), all-NaN
-        data, an input that is not persistently exciting of order ``2n``; and for bad
-        arguments (``method``, ``instruments``, ``delay``).
+        data, an input without a finite sample or a constant one; and for bad arguments
+        (``method``, ``instruments``, ``delay``).
 
     Warns
     -----
+    ExcitationWarning
+        The input is not persistently exciting of order ``2n``
+        (:func:`~robustid.offline.arx.check_excitation`): the fit is made (the 2SLS step
+        minimum-norm), some directions of ``θ`` are not identified.
     UserWarning
         When a fallback was taken: the pre-screen relaxed, a regression method replaced
         by the next one, or the 2SLS step skipped.
@@ -593,7 +604,7 @@ def initial_guess(
         raise ValueError("u is all NaN")
     if np.all(np.isnan(y)):
         raise ValueError("y is all NaN")
-    check_excitation(u, n, offset=structure.offset)
+    check_excitation(u, n, offset=structure.offset, stacklevel=3)
     screen_window = min(screen_window, max(3, size // 5))
 
     # 1. gross pre-screen, relaxed while too few usable rows remain
