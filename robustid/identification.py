@@ -566,10 +566,12 @@ def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
     if rec.u.ndim == 1 or rec.u.shape[1] == 1:
         from .selection import select_structure
 
-        delay = select_structure(
-            rec.u, rec.y, orders=[n], delays=range(1, AUTO_MAX_DELAY + 1),
-            criterion=criterion, offset=offset, random_state=seed,
-        ).delay
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExcitationWarning)  # identify warns once
+            delay = select_structure(
+                rec.u, rec.y, orders=[n], delays=range(1, AUTO_MAX_DELAY + 1),
+                criterion=criterion, offset=offset, random_state=seed,
+            ).delay
         if delay == AUTO_MAX_DELAY:
             warnings.warn(
                 f"delay='auto' chose {delay}, the longest delay it tries: the dead time "

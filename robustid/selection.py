@@ -160,16 +160,6 @@ def _start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
     return theta
 
 
-def _excites(u, order: int, offset: bool) -> bool:
-    from .offline.arx import check_excitation
-
-    try:
-        check_excitation(u, order, offset=offset)
-    except ValueError:
-        return False
-    return True
-
-
 def _public(structure: esr.Structure, params: np.ndarray) -> np.ndarray:
     """ARX coefficients ``[-a, b_1, …, b_m, (c)]`` in the public order."""
     n = structure.order
@@ -221,7 +211,15 @@ def select_structure(
     Raises
     ------
     ValueError
-        An unknown criterion, bad candidates, or a record too short for every candidate.
+        An unknown criterion, bad candidates, a record too short for every candidate, or
+        an input without a finite sample or a constant one.
+
+    Warns
+    -----
+    ExcitationWarning
+        The input excites none of the candidate orders (a sum of ``s`` sines excites the
+        orders ``n <= s``): the lowest is fitted. Otherwise only the excited orders are
+        tried.
 
     See Also
     --------
@@ -244,7 +242,7 @@ def select_structure(
     import pandas as pd
 
     from .likelihood import refine
-    from .offline.arx import check_excitation
+    from .offline.arx import check_excitation, supported_order
     from .offline.screen import model_screen
     from .offline.start import initial_guess, minimum_samples
     from .validation._compare import fewest_scored
@@ -283,10 +281,13 @@ def select_structure(
                 f"outputs, fewer than the {need + 1} criterion='validation' needs: a larger "
                 "holdout, or criterion='bic'"
             )
-    # the orders the input can identify (a sum of s sines excites orders n <= s only)
-    orders = [n for n in feasible if _excites(u, n, offset)]
+    # the orders the input can identify (a sum of s sines excites orders n <= s only); if
+    # none, the lowest is fitted with a warning (select_structure, its BLAS wrapper: caller)
+    supported = supported_order(u, offset=offset, maximum=max(feasible))
+    orders = [n for n in feasible if n <= supported]
     if not orders:
-        check_excitation(u, feasible[0], offset=offset)  # raises, naming the input
+        check_excitation(u, feasible[0], offset=offset, stacklevel=3)  # or a constant u
+        orders = feasible[:1]
     # one robust fit of a moderate model flags the outliers for all candidates
     flags, missing = _common_flags(u, y, min(max(orders), FLAG_ORDER), min(delays), offset,
                                    random_state, refine, initial_guess, model_screen)
@@ -354,9 +355,10 @@ def _quiet():
     resets, the start's fallbacks) — not numpy's nor the user's."""
     from .divergence import DivergenceWarning
     from .likelihood import ConvergenceWarning
+    from .offline.arx import ExcitationWarning
 
     with warnings.catch_warnings():
-        for category in (ConvergenceWarning, DivergenceWarning):
+        for category in (ConvergenceWarning, DivergenceWarning, ExcitationWarning):
             warnings.simplefilter("ignore", category)
         warnings.filterwarnings("ignore", message="initial_guess: ", category=UserWarning)
         with np.errstate(all="ignore"):

@@ -43,6 +43,28 @@ def _delay_loss(u, y, order, delays, rows, method, random_state, offset):
     return float(res.scale), t
 
 
+def _screened_rows(y: np.ndarray, rows: np.ndarray, n: int, need: int):
+    """The ARX rows of :func:`estimate_delay` and the output they use.
+
+    Rows touching a gross outlier or a missing sample (the screen of the robust start) are
+    left out while at least ``need`` remain. Heavy contamination leaves few runs of
+    ``n + 1`` clean samples (30 % spikes: 8 % of the rows of order 6), so then the rows of
+    clean targets are kept with the flagged samples interpolated in their regressors (the
+    robust fit copes with what interpolation misses), and failing that every row.
+    """
+    from ..offline.arx import gross_screen
+    from ..offline.start import _interpolated
+
+    gross = gross_screen(y) | ~np.isfinite(y)
+    lags = rows[:, None] - np.arange(n)
+    strict = rows[~gross[rows + 1] & ~np.any(gross[lags], axis=1)]
+    if strict.size >= need:
+        return strict, y
+    filled = _interpolated(y, gross)
+    clean_target = rows[~gross[rows + 1]]
+    return (clean_target if clean_target.size >= need else rows), filled
+
+
 def estimate_delay(
     u,
     y,
@@ -58,7 +80,8 @@ def estimate_delay(
 
     For each delay ``d = 1 … max_delay`` an ARX model of ``order`` (``na = nb = order``,
     an intercept column for the operating point with ``offset``) is fitted on the same
-    rows — those free of gross outliers (the gross screen of the robust start) — with a
+    rows — those free of gross outliers (the gross screen of the robust start; under heavy
+    contamination those of clean targets, :func:`_screened_rows`) — with a
     robust regression (:func:`robustid.offline.fit_robust`, LTS by default; on a
     staircase input, whose few informative rows LTS may trim, ``method="huber"`` tells
     the delays apart better when no moderate outliers remain), and the delay with the
@@ -130,17 +153,12 @@ def estimate_delay(
     N, m = uu.shape
     k0 = max(n - 1, D + n - 2)
     rows = np.arange(k0, N - 1)
-    # rows touching a gross outlier (the screen of the robust start) are left out
-    from ..offline.arx import gross_screen
-
-    gross = gross_screen(yy) | ~np.isfinite(yy)
-    lags = rows[:, None] - np.arange(max(n, 1))
-    rows = rows[~gross[rows + 1] & ~np.any(gross[lags], axis=1)]
     need = 3 * (n * (1 + m) + int(offset))
     if rows.size < need:
         raise ValueError(
             f"need at least {k0 + 1 + need} samples for max_delay {D} and order {n}, got {N}"
         )
+    rows, yy = _screened_rows(yy, rows, n, need)
     cache: dict[tuple[int, ...], tuple] = {}
 
     def fit(delays):
