@@ -46,3 +46,24 @@ def python_loop(f, zs, us, *, history: bool = False) -> Reference:
         f.predict(us[k])
         means_p[k], covs_p[k] = f.x, f.P
     return Reference(means, covs, means_p, covs_p, theta, weight, hist)
+
+
+#: The plant of the thin-input records: order 3, delay 1, an offset.
+THIN_PLANT = ([-1.5, 0.8, -0.15], [0.3, 0.2, 0.1], 2.0)
+
+
+def periodic_record(seed: int, n_samples: int = 1800, lines=(1, 2, 3, 5), period: int = 40,
+                    noise: float = 0.03):
+    """A thin input (a periodic multisine of few spectral lines: harmonics ``lines`` of
+    ``period``, random phases) through :data:`THIN_PLANT`, white output noise of
+    ``noise`` times the output's spread. Returns ``(u, y)``."""
+    from robustid import esr
+    from robustid.validation import simulate
+
+    rng = np.random.default_rng(seed)
+    k = np.arange(n_samples)
+    u = sum(np.cos(2 * np.pi * h * k / period + p)
+            for h, p in zip(lines, rng.uniform(0.0, 2.0 * np.pi, len(lines)), strict=True))
+    a, b, c = THIN_PLANT
+    y = simulate(esr.Structure(3, delay=1, offset=True), [*a, *b, c], u)
+    return u, y + noise * np.std(y) * rng.normal(size=n_samples)

@@ -9,6 +9,7 @@ import control
 import numpy as np
 import pandas as pd
 import pytest
+from _helpers import periodic_record
 from scipy.signal import lfilter
 
 import robustid
@@ -629,8 +630,8 @@ def test_auto_structure_on_noise_free_data_is_the_smallest_exact_order():
 
 def test_auto_order_keeps_to_the_orders_the_input_excites():
     """A sum of two sines is persistently exciting of order 4: order="auto" chooses among
-    orders 1 and 2 (it failed on the order-4 flagging model); a given order 3 is an
-    error that says so."""
+    orders 1 and 2 (it failed on the order-4 flagging model); a given order 3 is fitted
+    with a warning that says so (it was an error)."""
     rng = np.random.default_rng(6)
     t = np.arange(600)
     u = np.sin(0.05 * t) + 0.5 * np.sin(0.31 * t)
@@ -640,8 +641,9 @@ def test_auto_order_keeps_to_the_orders_the_input_excites():
         result = identify(u, y, "auto", delay=1, random_state=0)
     assert result.order <= 2
     assert result.compare(u, y).fit > 90.0
-    with pytest.raises(ValueError, match="not persistently exciting of order 6"):
-        identify(u, y, 3, random_state=0)
+    with pytest.warns(robustid.ExcitationWarning, match="rank 5 < 7; it supports order 2"):
+        thin = identify(u, y, 3, random_state=0)
+    assert thin.compare(u, y).fit > 90.0
 
 
 def test_every_other_sample_missing_runs_without_the_offline_start():
@@ -742,3 +744,58 @@ def test_output_error_data_are_fitted_without_bias():
     # the reported standard errors match the spread over the seeds
     ratio = errors.std(axis=0, ddof=1) / np.median(ses, axis=0)
     assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+
+
+# ------------------------------------------------------------------------ thin input
+def test_a_thin_input_is_fitted_with_a_warning_as_well_as_the_true_order():
+    """A periodic input of 4 spectral lines excites orders up to 4: order 6 raised "u is
+    not persistently exciting of order 12"; it now warns (naming the rank and the order it
+    supports) and fits the validation part of the same spectrum as well as the true order
+    3, the unidentified parameters with NaN standard errors, the band at the input's lines
+    finite and order="auto" within the excited orders."""
+    u, y = periodic_record(0)
+    est, val = slice(0, 1200), slice(1200, None)
+    true = identify(u[est], y[est], 3, random_state=0)
+    with pytest.warns(robustid.ExcitationWarning, match=r"rank 9 < 13; it supports order 4") as w:
+        thin = identify(u[est], y[est], 6, random_state=0)
+    assert len(w) == 1 and w[0].filename == __file__
+    fit_true = true.compare(u[val], y[val]).fit
+    fit_thin = thin.compare(u[val], y[val]).fit
+    assert fit_true > 96.0 and fit_thin >= 95.0 and fit_thin > fit_true - 0.5
+    assert thin.ml.unidentified.shape == (13, 4) and true.ml.unidentified.shape == (7, 0)
+    assert np.all(np.isnan(thin.bse[:12])) and np.all(np.isfinite(true.bse))
+    assert np.all(np.isnan(thin.conf_int()[:12])) and "nan" in thin.summary()
+    lines = 2.0 * np.pi * np.array([1, 2, 3, 5]) / 40
+    band = thin.frequency_response(lines).magnitude_bounds
+    assert np.all(np.isfinite(band))
+    assert np.all(band[0] <= np.abs(true.frequency_response(lines).response) * 1.01)
+    back = Model.from_dict(json.loads(json.dumps(thin.to_dict())))
+    np.testing.assert_array_equal(np.isnan(back.bse), np.isnan(thin.bse))
+    auto = identify(u[est], y[est], "auto", delay=1, random_state=0)
+    assert auto.order <= 4 and auto.compare(u[val], y[val]).fit >= 95.0
+
+
+def test_a_given_order_the_input_does_not_excite_is_ranked_with_a_warning():
+    """select_structure with only orders the input does not excite raised; it ranks the
+    lowest with one warning (identify(order=6, delay="auto") took this path)."""
+    u, y = periodic_record(1, n_samples=900)
+    with pytest.warns(robustid.ExcitationWarning, match="supports order 4"):
+        sel = robustid.select_structure(u, y, orders=[6], delays=[1, 2], random_state=0)
+    # on this input u[k - 1] is a combination of u[k - 2 … k - 9]: order 6 cannot tell
+    # delay 1 from 2, so both are ranked (and fitted), either may win
+    assert sel.order == 6 and len(sel.table) == 2 and np.all(np.isfinite(sel.table["bic"]))
+
+
+def test_auto_delay_with_heavy_spikes_on_a_short_several_input_record():
+    """estimate_delay counted only the rows free of gross outliers in all n + 1 samples:
+    with 30 % spikes 8 % of them at order 6, so "need at least 90 samples for max_delay 10
+    and order 6, got 578"; the rows of clean targets (flagged regressors interpolated)
+    now identify the delays."""
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(578, 3))
+    structure = esr.Structure(2, dim_u=3, delay=[1, 2, 3], offset=True)
+    theta = [-1.2, 0.5, 1.0, 0.4, 0.5, -0.3, 0.8, 0.2, 3.0]
+    y = robustid.validation.simulate(structure, theta, u) + 0.05 * rng.normal(size=578)
+    spikes = rng.choice(578, 173, replace=False)
+    y[spikes] = np.mean(y) + rng.choice([-1.0, 1.0], 173) * 10.0 * np.std(y)
+    assert robustid.estimate_delay(u, y, order=6) == (1, 2, 3)

@@ -14,11 +14,13 @@ import warnings
 
 import numpy as np
 import pytest
+from _helpers import periodic_record
 
 import robustid
 from robustid import ConvergenceWarning, MLResult, loglike, refine
 from robustid.esr import Structure
 from robustid.likelihood import _Problem, _samples
+from robustid.selection import _start
 
 A2 = np.array([-1.5, 0.7])
 B2 = np.array([1.0, 0.5])
@@ -414,3 +416,31 @@ def test_random_wild_starts_never_escape_refine():
         for _ in range(60):
             fit = refine(u, y, st, 1e4 * rng.normal(size=st.n_theta), outliers=bad)
             assert np.all(np.isfinite(fit.params))
+
+
+# ------------------------------------------------------------------------ thin input
+def test_refine_on_a_thin_input_names_the_unidentified_directions():
+    """A 4-line periodic input and order 5: the inverse information was taken as the
+    covariance (huge or garbage standard errors); now the d = 2 directions the input
+    leaves unidentified are a basis along which the likelihood barely moves, the
+    parameters they move have NaN standard errors, and the pseudo-inverse is finite."""
+    u, y = periodic_record(3, n_samples=1000)
+    st = Structure(5, offset=True)
+    theta0 = _start(st, u, y, np.zeros(u.size, bool))
+    fit = refine(u, y, st, theta0)
+    basis = fit.unidentified
+    assert basis.shape == (11, 2)
+    np.testing.assert_allclose(basis.T @ basis, np.eye(2), atol=1e-10)
+    assert np.all(np.isnan(fit.bse[:10])) and np.all(np.isfinite(fit.cov_params(mask=False)))
+    kw = dict(K=fit.K, x0=fit.x0)
+    base = loglike(u, y, st, fit.params, **kw)
+    step = 1e-3 * np.linalg.norm(fit.params)
+    along = [base - loglike(u, y, st, fit.params + step * v, **kw) for v in basis.T]
+    rng = np.random.default_rng(0)
+    other = rng.normal(size=(5, 11))
+    other -= (other @ basis) @ basis.T
+    across = [base - loglike(u, y, st, fit.params + step * v / np.linalg.norm(v), **kw)
+              for v in other]
+    assert max(along) < 0.01 * min(across)
+    rich = refine(u + 0.3 * rng.normal(size=u.size), y, st, theta0)
+    assert rich.unidentified.shape == (11, 0) and np.all(np.isfinite(rich.bse))

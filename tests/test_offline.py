@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
 from itertools import combinations
 
 import numpy as np
 import pytest
 import statsmodels.api as sm
+from _helpers import periodic_record
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.signal import lfilter
 from statsmodels.datasets import stackloss
 from statsmodels.robust.norms import HuberT
@@ -14,13 +18,21 @@ from statsmodels.robust.norms import HuberT
 from robustid.offline import (
     LMS,
     LTS,
+    ExcitationWarning,
     arx_regressors,
     fit_huber,
     fit_mm,
     fit_robust,
+    initial_guess,
     screen_outliers,
 )
-from robustid.offline.arx import _rolling_median_mad
+from robustid.offline.arx import (
+    _rolling_median_mad,
+    check_excitation,
+    excitation_ranks,
+    supported_order,
+    unidentified_count,
+)
 
 PLANT_A = [1.0, -1.8, 1.3, -0.4]  # ALGORITHMS.md section 7: z^2 / (z^3 - 1.8 z^2 + 1.3 z - 0.4)
 
@@ -254,3 +266,56 @@ def test_screen_constant_stretch_and_nan():
         screen_outliers(y, window=1)
     with pytest.raises(ValueError, match="y is all NaN"):
         screen_outliers([np.nan, np.nan])
+
+
+# ------------------------------------------------------------------------ thin input
+@settings(max_examples=25)
+@given(
+    lines=st.lists(st.integers(1, 19), min_size=1, max_size=5, unique=True),
+    order=st.integers(1, 6),
+    offset=st.booleans(),
+)
+def test_a_sum_of_s_sines_excites_the_orders_up_to_s(lines, order, offset):
+    """A multisine of s lines (no DC, none at Nyquist) has lagged rank min(2n, 2s): it is
+    fitted with an ExcitationWarning naming that rank and the order s it supports when
+    2n > 2s (it raised), and leaves 2n - 2s directions of θ unidentified."""
+    s = len(lines)
+    k = np.arange(400)
+    u = sum(np.cos(2.0 * np.pi * h * k / 40.0 + 0.3 * h) for h in lines)
+    rank = min(2 * order, 2 * s) + offset
+    assert excitation_ranks(u, order, offset=offset).tolist() == [rank]
+    assert unidentified_count(u, order, offset=offset) == max(0, 2 * order - 2 * s)
+    assert supported_order(u, offset=offset, maximum=10) == min(s, 10)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        d = check_excitation(u, order, offset=offset)
+    assert d == max(0, 2 * order - 2 * s)
+    assert len(caught) == (order > s)
+    if caught:
+        assert caught[0].category is ExcitationWarning
+        assert f"rank {rank} < {2 * order + offset}; it supports order {s}" in str(
+            caught[0].message)
+
+
+def test_only_an_input_without_information_is_refused():
+    for u, match in [(np.full(50, 2.0), "u is constant"), (np.full(50, np.nan), "no finite")]:
+        with pytest.raises(ValueError, match=match):
+            check_excitation(u, 2, offset=True)
+    with pytest.raises(ValueError, match=r"u\[:, 1\] is constant"):
+        check_excitation(np.column_stack([np.arange(50.0) % 7, np.ones(50)]), 1)
+
+
+def test_the_start_on_a_thin_input_is_a_minimum_norm_2sls_fit():
+    """The 2SLS step was skipped (with a warning) whenever the lagged instruments were
+    rank deficient, even for an order the input excites; it is now rank-revealing."""
+    u, y = periodic_record(2, n_samples=1200)
+    for order in (3, 6):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            guess = initial_guess(u, y, order, offset=True, random_state=0)
+        kinds = {w.category for w in caught}
+        assert kinds == ({ExcitationWarning} if order > 4 else set()), [
+            str(w.message) for w in caught]
+        assert guess.method == "lts+iv" and np.all(np.isfinite(guess.theta))
+        ok = np.isfinite(guess.P0).all() and np.all(np.linalg.eigvalsh(guess.P0) > 0)
+        assert ok
