@@ -78,6 +78,8 @@ _IV_ITERATIONS = 3
 #: Gram matrices of condition number below ``1 / GRAM_RCOND`` (their factors below 10⁴) are
 #: solved by the normal equations; worse ones by SVD-based least squares.
 GRAM_RCOND = 1e-8
+#: Singular values below this share of the largest count as 0 in the 2SLS by least squares.
+SVD_RCOND = 1e-8
 #: Thresholds of the gross pre-screen, tried in turn while too few usable rows remain.
 GROSS_THRESHOLDS = (4.0, 8.0)
 #: Order in which the regressions are tried after the requested one fails.
@@ -289,14 +291,21 @@ def _two_stage_lstsq(Z, phi, target):
     solution on unit-scaled columns, which fixes the identified combinations of ``θ``
     and leaves the others at 0 (:ref:`theory-ml-covariance`).
     """
-    if not np.linalg.matrix_rank(Z):
+    if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(phi)) and np.all(np.isfinite(target))):
+        return None  # e.g. a cleaned signal that an unstable model blew up
+    try:
+        if not np.linalg.matrix_rank(Z):
+            return None
+        phi_hat = Z @ np.linalg.lstsq(Z, phi, rcond=SVD_RCOND)[0]
+        scale = np.max(np.abs(phi), axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        params = np.linalg.lstsq(phi_hat / scale, target, rcond=SVD_RCOND)[0] / scale
+        resid = target - phi @ params
+        cov = np.mean(resid**2) * np.linalg.pinv(phi_hat.T @ phi_hat)
+    except np.linalg.LinAlgError:
         return None
-    phi_hat = Z @ np.linalg.lstsq(Z, phi, rcond=None)[0]
-    scale = np.max(np.abs(phi), axis=0)
-    scale = np.where(scale > 0, scale, 1.0)
-    params = np.linalg.lstsq(phi_hat / scale, target, rcond=None)[0] / scale
-    resid = target - phi @ params
-    cov = np.mean(resid**2) * np.linalg.pinv(phi_hat.T @ phi_hat)
+    if not (np.all(np.isfinite(params)) and np.all(np.isfinite(cov))):
+        return None
     return params, 0.5 * (cov + cov.T), resid
 
 
@@ -325,12 +334,33 @@ def _reason(method: str, err: Exception) -> str:
     return f"{method} failed: {msg[:80]}"
 
 
-def _regression(target, phi, method, random_state, fit_options):
+def _leading_directions(phi: np.ndarray, rank: int) -> np.ndarray:
+    """``(p, rank)`` map ``B`` onto the ``rank`` leading right singular directions of the
+    unit-scaled columns of ``phi``: ``phi @ B`` is well conditioned, and a fit ``β`` of it
+    is the truncated-SVD (minimum-norm) fit ``θ = B β`` of ``phi``."""
+    scale = np.max(np.abs(phi), axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    vt = np.linalg.svd(phi / scale, full_matrices=False)[2]
+    return vt[:rank].T / scale[:, None]
+
+
+def _regression(target, phi, method, random_state, fit_options, thin: int = 0):
     """The robust regression with fallbacks: ``(params, cov, inliers, result, used, why)``.
 
     ``method`` first, then the others of :data:`FALLBACKS`, then least squares (minimum
-    norm, for a singular design); ``why`` lists the failures.
+    norm, for a singular design); ``why`` lists the failures. With ``thin`` directions
+    unidentified (a thin input, :func:`~robustid.offline.arx.unidentified_count`) the
+    regression is made on the leading directions of the rows (:func:`_leading_directions`):
+    the noise makes the rows nonsingular, but the elemental fits of LTS along the
+    unidentified directions are arbitrary (coefficients of 10⁷ were seen); ``result`` is
+    then that of the reduced regression.
     """
+    if thin:
+        basis = _leading_directions(phi, phi.shape[1] - thin)
+        params, cov, keep, result, used, why = _regression(
+            target, phi @ basis, method, random_state, fit_options
+        )
+        return basis @ params, basis @ cov @ basis.T, keep, result, used, why
     why: list[str] = []
     for m in (method, *(f for f in FALLBACKS if f != method)):
         try:
@@ -604,7 +634,7 @@ def initial_guess(
         raise ValueError("u is all NaN")
     if np.all(np.isnan(y)):
         raise ValueError("y is all NaN")
-    check_excitation(u, n, offset=structure.offset, stacklevel=3)
+    thin = check_excitation(u, n, offset=structure.offset, stacklevel=3)
     screen_window = min(screen_window, max(3, size // 5))
 
     # 1. gross pre-screen, relaxed while too few usable rows remain
@@ -626,7 +656,7 @@ def initial_guess(
         )
     # 2. robust regression with fallbacks
     params, cov, keep, result, used, failed = _regression(
-        target, phi, method, random_state, fit_options
+        target, phi, method, random_state, fit_options, thin
     )
     if failed:
         why += failed
@@ -692,7 +722,8 @@ def initial_guess(
             )
     elif name != "ls" and keep2.sum() > 2 * structure.n_theta:
         p2, c2, k2, res2, _, why2 = _regression(
-            target2[keep2], phi2[keep2], used, random_state, fit_options if used == method else {}
+            target2[keep2], phi2[keep2], used, random_state,
+            fit_options if used == method else {}, thin,
         )
         if not why2:
             refit = p2, c2, None
