@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import sys
 import warnings
 
 import numpy as np
@@ -444,3 +445,23 @@ def test_refine_on_a_thin_input_names_the_unidentified_directions():
     assert max(along) < 0.01 * min(across)
     rich = refine(u + 0.3 * rng.normal(size=u.size), y, st, theta0)
     assert rich.unidentified.shape == (11, 0) and np.all(np.isfinite(rich.bse))
+
+
+def test_the_refinement_is_damped_along_the_unidentified_directions(monkeypatch):
+    """Along the directions a thin input leaves unidentified the likelihood is nearly flat
+    and the Levenberg–Marquardt steps drifted with the noise; the damping towards the start
+    (RIDGE) shortens that drift at a negligible cost in likelihood."""
+    problem_module = sys.modules["robustid.likelihood._problem"]
+    u, y = periodic_record(3, n_samples=1000)
+    st = Structure(6, offset=True)
+    theta0 = _start(st, u, y, np.zeros(u.size, bool))
+
+    def drift():
+        fit = refine(u, y, st, theta0)
+        basis = fit.unidentified
+        return np.linalg.norm(basis.T @ (fit.params - theta0)), fit.loglike
+
+    damped, ll_damped = drift()
+    monkeypatch.setattr(problem_module, "RIDGE", 0.0)
+    free, ll_free = drift()
+    assert damped < 0.8 * free and ll_damped > ll_free - 1.0

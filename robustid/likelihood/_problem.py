@@ -356,23 +356,46 @@ def _huberise(e, J, tau):
     return f, J * scale[:, None]
 
 
+#: Weight of the damping towards the start along a thin input's unidentified directions,
+#: relative to each parameter's own curvature (adds ``RIDGE² × diag`` to the information).
+#: On 4-line periodic records of 1000 samples at order 6, 3e-4 halved the drift along the
+#: unidentified directions at a cost below 0.2 in ℓ; 1e-3 cut it 3–7 times but cost up to
+#: 11 in ℓ (the noise does tell those directions a little).
+RIDGE = 3e-4
+
+
+def _ridge(problem, phi0, diagonal) -> np.ndarray:
+    """Weights ``w`` of the damping residuals ``w (φ − φ0)`` on the ``θ`` entries of ``φ``
+    (0 for a persistently exciting input, so that nothing changes there)."""
+    w = np.zeros(phi0.size)
+    if problem.unidentified:
+        w[: problem.nt] = RIDGE * np.sqrt(np.clip(diagonal[: problem.nt], 0.0, None))
+    return w
+
+
 def _optimise_innovations(problem, phi0, huber, maxiter):
-    ok, e0, _ = problem.residuals(phi0, True)  # cached for the optimiser's first call
+    """MINPACK's Levenberg–Marquardt on the residuals, damped towards the start along a
+    thin input's unidentified directions (:data:`RIDGE`: Tikhonov residuals, the
+    "Regularization" of MATLAB's ``pem``), where the likelihood is flat and the steps
+    would otherwise wander with the noise."""
+    ok, e0, J0 = problem.residuals(phi0, True)  # cached for the optimiser's first call
     if not ok or not problem.stable(phi0):
         return None, "the start is not a stable predictor (A − K C unstable or diverged)", 0
-    big = np.full(e0.size, 1e6 * (np.sqrt(np.mean(e0 * e0)) + 1.0))
+    w = _ridge(problem, phi0, np.sum(J0 * J0, axis=0))
+    big = np.full(e0.size + w.size, 1e6 * (np.sqrt(np.mean(e0 * e0)) + 1.0))
     tau = None
 
     def fun(phi):
         if problem.stable(phi):
             ok, e, _ = problem.residuals(phi, True)  # the Jacobian is asked for next
             if ok:
-                return e if tau is None else _huberise(e, None, tau)[0]
+                f = e if tau is None else _huberise(e, None, tau)[0]
+                return np.concatenate([f, w * (phi - phi0)])
         return big
 
     def jac(phi):
         _, e, J = problem.residuals(phi, True)
-        return J if tau is None else _huberise(e, J, tau)[1]
+        return np.vstack([J if tau is None else _huberise(e, J, tau)[1], np.diag(w)])
 
     options = dict(
         jac=jac, method="lm", x_scale="jac", max_nfev=maxiter, ftol=_TOL, xtol=_TOL
@@ -414,16 +437,18 @@ def _optimise_state(problem, phi0, huber, maxiter):
     if start is None:
         return None, "the filter diverged at the start", 0
     fbig = abs(start[0]) * 10.0 + 1e6
+    w2 = _ridge(problem, phi0, 0.5 * np.diag(start[2])) ** 2  # damping as in the innovations
 
     def fun(phi):
         out = get(phi)
         if out is None:
             return fbig, np.zeros_like(phi)
-        return out[0], out[1]
+        step = phi - phi0
+        return out[0] + float(w2 @ step**2), out[1] + 2.0 * w2 * step
 
     def hess(phi):
         out = get(phi)
-        return np.eye(phi.size) if out is None else out[2]
+        return np.eye(phi.size) if out is None else out[2] + np.diag(2.0 * w2)
 
     res = optimize.minimize(
         fun, phi0, jac=True, hess=hess, method="trust-exact",
