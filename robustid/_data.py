@@ -2,9 +2,19 @@
 
 :func:`as_record` is the one place where :func:`robustid.identify` (and the CLI) turn what a
 user passes into plain arrays: ``u`` of shape ``(N,)`` or ``(N, m)``, ``y`` of shape
-``(N,)``, the sample time, and the input names. A regular ``DatetimeIndex`` /
-``TimedeltaIndex`` gives the sample time; gaps in it (rows dropped from a regular grid)
-become missing samples (NaN), and an irregular index is an error.
+``(N,)``, the sample time, and the input names. The index of pandas data gives the time
+of each row:
+
+* a ``DatetimeIndex`` / ``TimedeltaIndex``, or a float index: times (in seconds);
+* an integer index: times in seconds, or, when ``dt`` is given, sample numbers (row ``k`` at
+  time ``k dt``, what a counter column of a logger holds);
+* a ``RangeIndex`` (pandas' default row numbers): no time, silently;
+* any other index (strings, say: dates that were not parsed): no time, and
+  :attr:`Record.note` says so (:func:`robustid.identify` warns when it then assumes
+  ``dt = 1``).
+
+The rows are put on their regular grid: gaps (rows dropped from a regular grid) become
+missing samples (NaN), and an irregular or unsorted time index is an error.
 """
 
 from __future__ import annotations
@@ -19,37 +29,64 @@ from ._validation import as_real_array
 #: Largest magnitude of data that least squares can square without overflow (1e308).
 MAX_MAGNITUDE = 1e150
 
-__all__ = ["Record", "as_record", "hold_inputs", "regular_grid"]
+__all__ = ["Record", "as_record", "hold_inputs", "regular_grid", "time_axis"]
 
 
 class Record(NamedTuple):
-    """Arrays of one record: ``u`` (N,) or (N, m), ``y`` (N,), ``dt`` (None: unknown)."""
+    """Arrays of one record: ``u`` (N,) or (N, m), ``y`` (N,), ``dt`` (None: unknown).
+
+    ``start`` is the time of the first row (a ``pandas.Timestamp`` for a ``DatetimeIndex``,
+    else seconds; None without a time index); ``note`` a sentence for the user when the
+    data hold a time that gave no sample time, or one that disagrees with a given ``dt``.
+    """
 
     u: np.ndarray
     y: np.ndarray
     dt: float | None
     u_names: tuple[str, ...]
     y_name: str
-    index: object  # the (regularised) pandas index, or None
+    index: object  # the pandas index of the data, or None
+    start: object = None
+    note: str | None = None
 
 
 def _is_pandas(obj) -> bool:
     return type(obj).__module__.split(".")[0] == "pandas"
 
 
+def _index_kind(index) -> str:
+    """``"time"`` (datetimes, timedeltas, floats: seconds), ``"count"`` (integers that are
+    not pandas' default ``RangeIndex``), ``"none"`` (no index, a ``RangeIndex``) or
+    ``"other"`` (an index that holds no time)."""
+    import pandas as pd
+
+    if index is None or isinstance(index, pd.RangeIndex):
+        return "none"
+    if isinstance(index, pd.DatetimeIndex | pd.TimedeltaIndex):
+        return "time"
+    dtype = getattr(index, "dtype", None)
+    if pd.api.types.is_float_dtype(dtype):
+        return "time"
+    if pd.api.types.is_integer_dtype(dtype):
+        return "count"
+    return "other"
+
+
 def regular_grid(index) -> tuple[float | None, np.ndarray | None]:
-    """Sample time of a time index and the positions of its rows on the regular grid.
+    """Step of a time index and the positions of its rows on the regular grid.
 
     Parameters
     ----------
     index : pandas.Index
-        A ``DatetimeIndex`` / ``TimedeltaIndex`` (seconds), or any other index (then
-        ``(None, None)``: no time information).
+        A ``DatetimeIndex`` / ``TimedeltaIndex`` (step in seconds), a float or an integer
+        index (step in its units: the smallest step of floats, the greatest common divisor
+        of the steps of integers), or any other index (then ``(None, None)``: no time
+        information; a ``RangeIndex`` too).
 
     Returns
     -------
-    dt : float or None
-        The smallest step, in seconds.
+    step : float or None
+        The step of the grid.
     positions : ndarray of int or None
         Grid position of each row (``0 … M-1``); rows missing from the grid are gaps.
 
@@ -57,7 +94,7 @@ def regular_grid(index) -> tuple[float | None, np.ndarray | None]:
     ------
     ValueError
         An unsorted, duplicated or irregular time index (steps that are not whole
-        multiples of the smallest one).
+        multiples of the smallest one), or one with NaN.
 
     Examples
     --------
@@ -66,28 +103,73 @@ def regular_grid(index) -> tuple[float | None, np.ndarray | None]:
     ...                       "2026-01-01 00:00:03"])
     >>> regular_grid(idx)
     (1.0, array([0, 1, 3]))
+    >>> regular_grid(pd.Index([0.0, 2.0, 4.0, 8.0]))
+    (2.0, array([0, 1, 2, 4]))
     """
     import pandas as pd
 
-    if not isinstance(index, pd.DatetimeIndex | pd.TimedeltaIndex):
+    kind = _index_kind(index)
+    if kind not in ("time", "count"):
         return None, None
     if index.size < 2:
         raise ValueError("a time index needs at least two rows to give the sample time")
-    ns = index.as_unit("ns") if hasattr(index, "as_unit") else index
-    t = np.asarray(ns.asi8, dtype=np.int64)
+    if isinstance(index, pd.DatetimeIndex | pd.TimedeltaIndex):
+        ns = index.as_unit("ns") if hasattr(index, "as_unit") else index
+        t, unit, scale = np.asarray(ns.asi8, dtype=np.int64), " s", 1e-9
+    else:
+        t, unit, scale = index.to_numpy(), "" if kind == "count" else " s", 1.0
     steps = np.diff(t)
-    if np.any(steps <= 0):
-        raise ValueError("the time index must be strictly increasing (sorted, no duplicates)")
-    base = int(steps.min())
+    if not np.all(steps > 0):  # also NaN
+        raise ValueError(
+            "the time index must be strictly increasing (sorted, no duplicates, no NaN)"
+        )
+    base = np.gcd.reduce(steps) if kind == "count" else steps.min()
     ratio = steps / base
     if not np.allclose(ratio, np.round(ratio), rtol=0.0, atol=1e-6):
         bad = int(np.flatnonzero(~np.isclose(ratio, np.round(ratio), atol=1e-6))[0])
         raise ValueError(
-            f"irregular time index: the step after row {bad} ({steps[bad] / 1e9:g} s) is not "
-            f"a whole multiple of the sample time {base / 1e9:g} s; resample the data first"
+            f"irregular time index: the step after row {bad} ({steps[bad] * scale:g}{unit}) "
+            f"is not a whole multiple of the sample time {base * scale:g}{unit}; resample "
+            "the data first"
         )
     positions = np.concatenate([[0], np.cumsum(np.round(ratio).astype(np.int64))])
-    return base / 1e9, positions
+    if t.dtype.kind == "f":
+        return float(t[-1] - t[0]) / int(positions[-1]), positions  # round-off averaged
+    return float(base) * scale, positions
+
+
+def _timing(data, index, dt):
+    """``(dt, start, note)`` of a record from its index (module docstring) and ``dt``."""
+    import pandas as pd
+
+    kind = _index_kind(index)
+    step, positions = regular_grid(index)
+    start = None
+    if kind in ("time", "count"):
+        first = index[0]
+        if isinstance(first, pd.Timedelta):
+            first = first.total_seconds()
+        start = first if isinstance(first, pd.Timestamp) else float(first)
+    note = None
+    if dt is not None:
+        if kind == "count":  # sample numbers: row k at time k dt
+            start, dt = start * dt, step * dt
+        elif kind == "time" and not math.isclose(step, dt, rel_tol=1e-6):
+            note = (f"dt = {dt:g} s is given, the time index steps by {step:g} s: "
+                    f"dt = {dt:g} s is used")
+        return dt, start, note, positions
+    if step is not None:
+        return step, start, None, positions
+    if kind == "other":
+        note = (f"the index (dtype {index.dtype}) holds no time: parse it (pandas.to_datetime) "
+                "or pass dt=")
+    columns = getattr(data, "columns", ())
+    timed = [c for c in columns if pd.api.types.is_datetime64_any_dtype(data[c])
+             or pd.api.types.is_timedelta64_dtype(data[c])]
+    if timed:
+        note = (f"the column {timed[0]!r} holds times but is not the index: "
+                f"data.set_index({timed[0]!r}) gives the sample time, or pass dt=")
+    return None, start, note, positions
 
 
 def _column(data, name, what: str):
@@ -113,7 +195,8 @@ def as_record(data=None, u=None, y=None, dt: float | None = None) -> Record:
     u, y : array_like or pandas.Series
         Without ``data``: the input(s) ``(N,)`` / ``(N, m)`` and the output ``(N,)``.
     dt : float, optional
-        Sample time; default: from a time index, else None.
+        Sample time in seconds; default: from a time index (module docstring), else None.
+        With an integer index: the time of one sample number.
 
     Returns
     -------
@@ -182,16 +265,48 @@ def as_record(data=None, u=None, y=None, dt: float | None = None) -> Record:
                 f"{name} reaches {top:.3g}: its squares overflow (above {MAX_MAGNITUDE:g}); "
                 "rescale the data (engineering units)"
             )
-    step, positions = (None, None) if index is None else regular_grid(index)
+    dt, start, note, positions = _timing(data, index, dt)
     if positions is not None and positions[-1] + 1 != positions.size:
         size = int(positions[-1]) + 1
         full_u = np.full((size, *u_arr.shape[1:]), np.nan)
         full_y = np.full(size, np.nan)
         full_u[positions], full_y[positions] = u_arr, y_arr
         u_arr, y_arr = full_u, full_y
-    if dt is None:
-        dt = step
-    return Record(u_arr, y_arr, dt, u_names, str(y_name), index)
+    return Record(u_arr, y_arr, dt, u_names, str(y_name), index, start, note)
+
+
+def time_axis(start, size: int, dt: float, known: bool = True):
+    """Times of the ``size`` samples of a record (its plots' x axis) and the axis label.
+
+    Parameters
+    ----------
+    start : pandas.Timestamp, float or None
+        :attr:`Record.start` (None: 0).
+    size : int
+    dt : float
+        Sample time.
+    known : bool
+        Whether ``dt`` is in seconds (else the axis counts samples).
+
+    Returns
+    -------
+    times : ndarray (size,) or pandas.DatetimeIndex
+    label : str
+
+    Examples
+    --------
+    >>> t, label = time_axis(10.0, 3, 2.0)
+    >>> t.tolist(), label
+    ([10.0, 12.0, 14.0], 'time (s)')
+    >>> time_axis(None, 3, 1.0, known=False)[1]
+    'sample'
+    """
+    steps = np.arange(size) * dt
+    if _is_pandas(start):
+        import pandas as pd
+
+        return start + pd.to_timedelta(steps, unit="s"), "time"
+    return (0.0 if start is None else start) + steps, "time (s)" if known else "sample"
 
 
 def _names(u, default: str) -> tuple[str, ...]:

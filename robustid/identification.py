@@ -93,9 +93,10 @@ class Identification(Model):
     Attributes
     ----------
     theta_history : ndarray, shape (N, n_theta)
-        Parameters (public order) after each sample of the robust pass.
+        Parameters (public order) after each sample of the robust pass (``refine=None``:
+        of the final least-squares pass); :meth:`plot_convergence` draws them.
     weights : ndarray, shape (N,)
-        Weights ``w_k`` of the robust pass (0 for missing samples).
+        Weights ``w_k`` of that pass (0 for missing samples).
     outliers : ndarray of bool, shape (N,)
         Samples flagged as outliers; missing samples are not flagged.
     missing : ndarray of bool, shape (N,)
@@ -132,8 +133,9 @@ class Identification(Model):
     """
 
     def __init__(self, model_args, *, history, outliers, missing, initial, plid, ml, events,
-                 psi, init, refine, Q):
+                 psi, init, refine, Q, data):
         super().__init__(*model_args[:3], **model_args[3])
+        self._data_est = data  # (u (N, m), y (N,), start): the estimation record
         self.theta_history = history.theta
         self.weights = history.weight
         self.outliers = outliers
@@ -221,27 +223,117 @@ class Identification(Model):
         )
         return d
 
-    def plot(self, truth=None, *, fig=None):
-        """Figure: parameter convergence of the robust pass (true values dashed), weights,
-        flagged samples.
+    def _fit_weights(self) -> np.ndarray:
+        """Weight ``(N,)`` of each sample in the final fit: 0 where flagged, NaN where
+        missing or unused (the first ``max(nk) − 1`` samples of the refinement), else the
+        Huber weight ``min(1, c / |ν_k / √S_k|)`` of the refinement's normalised
+        innovations (``refine=None``: the weights of the final least-squares pass)."""
+        if self.ml is None:
+            w = self.weights.copy()
+        else:
+            r = np.abs(self.ml.innovations) / np.sqrt(self.ml.innovation_variance)
+            c = self.ml.huber
+            w = np.where(np.isfinite(r), 1.0, np.nan)
+            if c is not None:
+                w = np.minimum(w, c / np.maximum(r, 1e-300))
+        w[self.outliers] = 0.0
+        w[self.missing] = np.nan
+        return w
+
+    def _time(self):
+        """The estimation record's time axis and its label (:func:`robustid._data.time_axis`)."""
+        from ._data import time_axis
+
+        return time_axis(self._data_est[2], self.outliers.size, self.dt, self.time_unit == "s")
+
+    def plot(self, *, fig=None):
+        """Figure of the final model on its estimation data.
+
+        Three panels on the record's time axis: the measured output with the samples
+        flagged as outliers (those beyond the axis drawn at its edge) and the model's
+        free-run simulation with its fit (:meth:`~robustid.results.Model.compare` on the
+        samples used); the inputs; the weight of each sample in the final fit (0 where
+        flagged; else the Huber weight of the refinement's normalised innovations, or,
+        with ``refine=None``, the final pass's weight). The counts in the last panel's
+        title are those of :meth:`summary`. The robust pass's parameter convergence is
+        :meth:`plot_convergence`.
+
+        Parameters
+        ----------
+        fig : matplotlib.figure.Figure, optional
+            Draw into it (three axes); default a new pyplot-managed figure
+            (``plt.show()`` shows it).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn on.
+        """
+        if fig is None:
+            import matplotlib.pyplot as plt
+
+            fig = plt.figure(figsize=(9, 7), layout="constrained")
+        ax_y, ax_u, ax_w = fig.subplots(3, 1, sharex=True, height_ratios=(3, 1.5, 1.2))
+        u, y, _ = self._data_est
+        t, xlabel = self._time()
+        used = ~(self.outliers | self.missing)
+        res = Model.compare(self, u[:, 0] if self.dim_u == 1 else u, np.where(used, y, np.nan))
+        ax_y.plot(t, np.where(self.outliers, np.nan, y), color="0.45", lw=0.9,
+                  label=f"measured {self.y_name}")
+        ax_y.plot(t, res.y_hat, color="C0", lw=1.2, label=f"simulated: fit {res.fit:.1f} %")
+        shown = np.concatenate([y[used], res.y_hat[np.isfinite(res.y_hat)]])
+        lo, hi = np.min(shown), np.max(shown)
+        pad = 0.05 * (hi - lo) if hi > lo else 1.0
+        lo, hi = lo - pad, hi + pad
+        bad = np.flatnonzero(self.outliers)
+        ax_y.plot(t[bad], np.clip(y[bad], lo, hi), "x", color="C3", ms=5,
+                  label=f"flagged ({bad.size})")
+        ax_y.set_ylim(lo, hi)
+        ax_y.set_ylabel(self.y_name)
+        ax_y.set_title(f"final model on the estimation data: order {self.order}, delay "
+                       f"{list(self.delay)}, offset {self.structure.offset}")
+        for j, name in enumerate(self.u_names):
+            ax_u.plot(t, u[:, j], lw=1.0, drawstyle="steps-post", label=name)
+        ax_u.set_ylabel("input")
+        w = self._fit_weights()
+        ax_w.plot(t, w, lw=0.6, color="0.3", label="weight")
+        ax_w.plot(t[bad], np.zeros(bad.size), "|", color="C3", ms=8, label="flagged")
+        ax_w.set_ylim(-0.1, 1.1)
+        ax_w.set_ylabel("weight")
+        ax_w.set_xlabel(xlabel)
+        how = "least-squares pass" if self.ml is None else "maximum likelihood"
+        ax_w.set_title(f"{how}: {self.nobs} samples used, {bad.size} flagged (weight 0), "
+                       f"{int(self.missing.sum())} missing", fontsize="medium")
+        for ax in (ax_y, ax_u, ax_w):
+            ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        return fig
+
+    def plot_convergence(self, truth=None, *, fig=None):
+        """Figure of the recursive pass: its parameters sample by sample (true values
+        dashed), its weights, and the samples flagged in the end.
+
+        The pass is the robust pass (:class:`~robustid.RobustPLID`, ``psi``), or with
+        ``refine=None`` the final least-squares pass (:attr:`theta_history`,
+        :attr:`weights`). :meth:`plot` shows the final model.
 
         Parameters
         ----------
         truth : array_like (n_theta,) or control.TransferFunction, optional
             True parameters (public order).
         fig : matplotlib.figure.Figure, optional
-            Draw into it; default a new pyplot-managed figure (``plt.show()`` shows it).
+            Draw into it (two axes); default a new pyplot-managed figure.
 
         Returns
         -------
         matplotlib.figure.Figure
+            The figure drawn on.
         """
         if fig is None:
             import matplotlib.pyplot as plt
 
-            fig = plt.figure(figsize=(8, 6), layout="constrained")
+            fig = plt.figure(figsize=(9, 6), layout="constrained")
         ax_theta, ax_w = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
-        k = np.arange(self.weights.size)
+        t, xlabel = self._time()
         names = self.structure.names()
         true = None
         if truth is not None:
@@ -251,21 +343,23 @@ class Identification(Model):
                 else np.asarray(truth, float)
             )
         for j, name in enumerate(names):
-            (line,) = ax_theta.plot(k, self.theta_history[:, j], lw=1, label=name)
+            (line,) = ax_theta.plot(t, self.theta_history[:, j], lw=1, label=name)
             if true is not None and j < true.size:
                 ax_theta.axhline(true[j], color=line.get_color(), ls="--", lw=0.8)
         ax_theta.set_ylabel("parameter")
-        ax_theta.legend(ncol=min(len(names), 8), fontsize="small", loc="upper right")
+        which = "least-squares pass (refine=None)" if self.ml is None else "robust pass"
         ax_theta.set_title(
-            "robust pass: parameters" + (" (dashed: true)" if true is not None else "")
+            f"{which}: parameters" + (" (dashed: true)" if true is not None else "")
         )
-        ax_w.plot(k, self.weights, lw=0.6, color="0.3", label="weight")
+        ax_w.plot(t, self.weights, lw=0.6, color="0.3", label="weight")
         bad = np.flatnonzero(self.outliers)
-        ax_w.plot(bad, np.zeros(bad.size), "|", color="C3", ms=8, label="flagged")
+        ax_w.plot(t[bad], np.zeros(bad.size), "|", color="C3", ms=8, label="flagged")
         ax_w.set_ylim(-0.1, 1.1)
-        ax_w.set_xlabel("sample k")
+        ax_w.set_xlabel(xlabel)
         ax_w.set_ylabel("weight")
-        ax_w.legend(fontsize="small", loc="lower right")
+        for ax in (ax_theta, ax_w):
+            ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                      ncol=1 + len(names) // 13)
         return fig
 
 
@@ -418,10 +512,13 @@ def identify(
     if focus not in FOCUS:
         raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
     if data is not None and hasattr(data, "columns") and (u is not None or isinstance(y, str)):
-        rec = as_record(data, u, y)
+        rec = as_record(data, u, y, dt)
     else:  # arrays, Series, or the inputs as a DataFrame: identify(df[["u1", "u2"]], df.y)
-        rec = as_record(None, data if u is None else u, y)
-    dt = dt if dt is not None else (rec.dt if rec.dt is not None else 1.0)
+        rec = as_record(None, data if u is None else u, y, dt)
+    if rec.note is not None:
+        fallback = "; dt = 1 (one sample) is assumed" if rec.dt is None else ""
+        warnings.warn(rec.note + fallback, UserWarning, stacklevel=3)  # the caller's line
+    dt = 1.0 if rec.dt is None else rec.dt
     if order is None:
         raise TypeError("identify() needs the model order (an int or 'auto')")
     if order != "auto":
@@ -537,13 +634,13 @@ def identify(
     psi_name = psi if psi is None or isinstance(psi, str) else repr(psi)
     u0 = np.nanmean(uu[~missing], axis=0) if (~missing).any() else np.zeros(structure.dim_u)
     model_args = (
-        structure, theta, dt,
+        structure, theta, rec.dt,
         dict(K=K, cov=cov, R=R_out, u_names=rec.u_names, y_name=rec.y_name, u0=u0),
     )
     return Identification(
         model_args, history=history, outliers=flagged, missing=missing, initial=guess,
         plid=plid, ml=ml, events=events, psi=psi_name, init=init, refine=refine,
-        Q=None if not known_noise else Q,
+        Q=None if not known_noise else Q, data=(uu, yy, rec.start),
     )
 
 

@@ -30,6 +30,10 @@ __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
 
 #: ``format`` key of :meth:`Model.to_dict`; :meth:`Model.from_dict` accepts only this one.
 MODEL_FORMAT = "robustid.model/1"
+#: The magnitude axis of :meth:`Model.plot_bode` shows at most this much (dB) of the band
+#: beyond the curves: a band that wide (near a zero of ``G``) says only that the magnitude
+#: there is unknown, and would squeeze the curves into a sliver of the axis.
+BAND_MARGIN_DB = 40.0
 
 
 class FrequencyResponse:
@@ -38,13 +42,15 @@ class FrequencyResponse:
     Attributes
     ----------
     omega : ndarray (W,)
-        Frequencies in rad per time unit (below the Nyquist frequency ``π / dt``).
+        Frequencies in rad/s (rad/sample when the sample time is unknown), up to the
+        Nyquist frequency ``π / dt``.
     response : ndarray (m, W), complex
         ``G_j(e^{iω dt})``.
     magnitude, phase : ndarray (m, W)
         ``|G_j|`` and its unwrapped phase in radians.
     magnitude_bounds, phase_bounds : ndarray (2, m, W) or None
-        Lower and upper ``(1 - alpha)`` bounds (delta method), None without a covariance.
+        Lower and upper ``(1 - alpha)`` bounds (delta method; of ``log |G|`` for the
+        magnitude, so the band stays above 0), None without a covariance.
     alpha : float
 
     Examples
@@ -104,8 +110,9 @@ class Model:
     structure : esr.Structure
     theta : array_like (n_theta,)
         Parameters in public order ``[a1 … an, b_1 …, …, b_m …, (c)]``.
-    dt : float
-        Sample time.
+    dt : float, optional
+        Sample time in seconds; None (default): unknown, the model counts samples
+        (``dt = 1``, :attr:`time_unit` ``"sample"``).
     K : array_like (n,), optional
         Innovations-form predictor gain (None: the equation-error predictor).
     cov : array_like (n_theta, n_theta), optional
@@ -113,6 +120,9 @@ class Model:
     R : float, optional
         Variance of the one-step prediction errors (innovations).
     u_names : sequence of str, optional
+        Names of the inputs (``tf.input_labels``, the plots' labels).
+    y_name : str
+        Name of the output (``tf.output_labels``).
     u0 : array_like (m,), optional
         Input of the operating point (default: zeros).
 
@@ -127,13 +137,16 @@ class Model:
     [0.0, 3.0, 4.5, 5.25, 5.625]
     """
 
-    def __init__(self, structure, theta, dt=1.0, *, K=None, cov=None, R=None, Q=None,
+    def __init__(self, structure, theta, dt=None, *, K=None, cov=None, R=None, Q=None,
                  u_names=None, y_name="y", u0=None):
         if not isinstance(structure, esr.Structure):
             raise TypeError(f"structure must be an esr.Structure, got {type(structure).__name__}")
         self.structure = structure
         self.theta = as_vector(theta, structure.n_theta, "theta")
-        self.dt = check_positive(dt, "dt")
+        #: ``"s"`` when :attr:`dt` is a sample time in seconds, ``"sample"`` when it was
+        #: not known (``dt = 1``: frequencies in rad/sample, times in samples).
+        self.time_unit = "sample" if dt is None else "s"
+        self.dt = 1.0 if dt is None else check_positive(dt, "dt")
         self.K = None if K is None else as_vector(K, structure.order, "K")
         self.cov = None if cov is None else as_square(cov, structure.n_theta, "cov")
         self.R = None if R is None else _as_variance(R, "R")
@@ -146,6 +159,8 @@ class Model:
         )
         if len(self.u_names) != m:
             raise ValueError(f"u_names must name the {m} inputs, got {list(self.u_names)}")
+        if not isinstance(y_name, str):
+            raise TypeError(f"y_name must be a str (the output's name), got {y_name!r}")
         self.y_name = y_name
         self.u0 = np.zeros(m) if u0 is None else as_vector(u0, m, "u0")
 
@@ -190,9 +205,12 @@ class Model:
 
     @property
     def tf(self):
-        """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0)."""
+        """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0), its
+        ``input_labels`` / ``output_labels`` the names of the inputs and the output."""
         a, b, _ = self._split()
-        return self.structure.tf(a, b, self.dt)
+        tf = self.structure.tf(a, b, self.dt)
+        tf.input_labels, tf.output_labels = list(self.u_names), [self.y_name]
+        return tf
 
     # --------------------------------------------------------------- validation
     def _theta_esr(self):
@@ -208,11 +226,12 @@ class Model:
 
         return validation.simulate(self.structure, self.theta, u, x0=x0)
 
-    def _data(self, u, y, hold: bool = True):
+    def _data(self, u, y, hold: bool = True, *, start: bool = False):
         """``(u, y)`` of the validation methods as :func:`~robustid.identify` reads them:
         pandas time indexes on their regular grid (gaps: missing samples; an irregular
         index is an error; a sample time other than the model's is warned about), missing
-        inputs held at their last value (``hold``)."""
+        inputs held at their last value (``hold``); with ``start`` also the time of the
+        first sample (:attr:`robustid._data.Record.start`)."""
         import warnings
 
         from ._data import as_record, hold_inputs
@@ -226,7 +245,8 @@ class Model:
             )
         v = rec.u.reshape(rec.y.size, -1)
         v = hold_inputs(v) if hold else v
-        return (v[:, 0] if v.shape[1] == 1 else v), rec.y
+        arrays = (v[:, 0] if v.shape[1] == 1 else v), rec.y
+        return (*arrays, rec.start) if start else arrays
 
     def predict(self, u, y, *, horizon: int | None = 1, x0="estimate") -> np.ndarray:
         """``horizon``-step-ahead prediction of ``y`` (NaN samples of ``y`` are missing).
@@ -255,13 +275,13 @@ class Model:
         from .validation._compare import _compare, check_scorable, fewest_scored
         from .validation._model import _Model
 
-        u, y = self._data(u, y, hold=False)
+        u, y, start = self._data(u, y, hold=False, start=True)
         known = np.all(np.isfinite(u.reshape(y.size, -1)), axis=1)
         if known.all():
-            return validation.compare(
+            res = validation.compare(
                 self.structure, self.theta, u, y, horizon=horizon, K=self.K, dt=self.dt,
-                plot=plot, ax=ax,
             )
+            return self._show(res, start, plot, ax)
         edges = np.flatnonzero(np.diff(np.r_[0, known.astype(np.int8), 0]))
         shortest = fewest_scored(self.order, max(self.delay))  # more data than state
         stretches = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True)
@@ -284,6 +304,15 @@ class Model:
             validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
             parts[0].horizon, self.structure, self.theta, self.dt,
         )
+        return self._show(res, start, plot, ax)
+
+    def _show(self, res, start, plot: bool, ax):
+        """A compare result on the record's time axis with the output's name, drawn if
+        asked (``plot`` or an ``ax``)."""
+        from ._data import time_axis
+
+        res.time, res.time_label = time_axis(start, res.y.size, self.dt, self.time_unit == "s")
+        res.y_name = self.y_name
         if plot or ax is not None:
             res.plot(ax)
         return res
@@ -331,13 +360,22 @@ class Model:
         .. math::
 
             G_j(z) = \frac{B_j(z)}{A(z) z^{nk_j - 1}}, \qquad
-            \operatorname{Var} |G| \approx g^T \Sigma g, \;
-            g = \partial |G| / \partial \theta
+            \frac{\partial \log G}{\partial \theta} = \frac{\partial G / \partial \theta}{G}
+            = \frac{\partial \log |G|}{\partial \theta}
+            + i \, \frac{\partial \arg G}{\partial \theta}
+
+        The band of the magnitude is the delta-method band of ``log |G|``,
+        ``|G| exp(± z_{1-α/2} sd)`` with ``sd² = g^T Σ g``, ``g = ∂ log|G| / ∂θ``: it is
+        symmetric in dB and never reaches ``|G| = 0`` (a band of ``|G|`` itself would cross
+        zero wherever the standard error exceeds the magnitude); the band of the phase
+        is that of ``arg G``.
 
         Parameters
         ----------
         omega : array_like, optional
-            Frequencies (rad per time unit); default 200 log-spaced up to ``π / dt``.
+            Frequencies in rad/s (rad/sample when :attr:`time_unit` is ``"sample"``);
+            default 200 log-spaced over the three decades below the Nyquist frequency
+            ``π / dt``.
         alpha : float
             Band level (no band without a covariance).
         """
@@ -349,7 +387,8 @@ class Model:
         omega = as_signal(omega, "omega", allow_nan=False)
         if omega.size == 0 or np.any(omega < 0.0) or np.any(omega > nyq * (1.0 + 1e-12)):
             raise ValueError(
-                f"omega must hold frequencies in [0, π / dt] = [0, {nyq:.6g}] rad per time unit"
+                f"omega must hold frequencies in [0, π / dt] = [0, {nyq:.6g}] "
+                f"{self._frequency_unit}"
             )
         z = np.exp(1j * omega * self.dt)
         a, b, _ = self._split()
@@ -368,43 +407,78 @@ class Model:
         from scipy.stats import norm
 
         zq = norm.ppf(1.0 - alpha / 2.0)
-        mag = np.abs(G)
-        g_mag = np.real(np.conj(G)[:, None, :] * jac) / np.where(mag > 0, mag, 1.0)[:, None, :]
-        g_ph = np.imag(jac / np.where(G != 0, G, 1.0)[:, None, :])
-        sd_mag = np.sqrt(np.einsum("jpw,pq,jqw->jw", g_mag, self.cov, g_mag).clip(0.0))
-        sd_ph = np.sqrt(np.einsum("jpw,pq,jqw->jw", g_ph, self.cov, g_ph).clip(0.0))
-        phase = np.unwrap(np.angle(G), axis=-1)
-        mb = np.stack([np.clip(mag - zq * sd_mag, 0.0, None), mag + zq * sd_mag])
-        pb = np.stack([phase - zq * sd_ph, phase + zq * sd_ph])
+        dlog = jac / np.where(G != 0, G, 1.0)[:, None, :]  # ∂ log G / ∂θ
+
+        def half_width(g):
+            return zq * np.sqrt(np.einsum("jpw,pq,jqw->jw", g, self.cov, g).clip(0.0))
+
+        mag, phase = np.abs(G), np.unwrap(np.angle(G), axis=-1)
+        w_mag, w_ph = half_width(np.real(dlog)), half_width(np.imag(dlog))
+        mb = np.stack([mag * np.exp(-w_mag), mag * np.exp(w_mag)])
+        pb = np.stack([phase - w_ph, phase + w_ph])
         return FrequencyResponse(omega, G, mb, pb, alpha)
+
+    @property
+    def _frequency_unit(self) -> str:
+        return "rad/s" if self.time_unit == "s" else "rad/sample"
 
     def plot_bode(self, omega=None, *, alpha: float = 0.05, fig=None):
         """Bode plot (magnitude in dB, phase in degrees) with the confidence band.
 
-        Returns a pyplot-managed figure unless ``fig`` is given.
+        One curve per input (``input → output`` by their names), the band of
+        :meth:`frequency_response` shaded (the magnitude axis shows at most
+        :data:`BAND_MARGIN_DB` of it beyond the curves), the Nyquist frequency ``π / dt``
+        dotted; frequencies in rad/s, or rad/sample when the sample time is unknown
+        (:attr:`time_unit`).
+
+        Parameters
+        ----------
+        omega, alpha
+            As in :meth:`frequency_response`.
+        fig : matplotlib.figure.Figure, optional
+            Draw into it (two axes); default a new pyplot-managed figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn on.
         """
         fr = self.frequency_response(omega, alpha=alpha)
         if fig is None:
             import matplotlib.pyplot as plt
 
-            fig = plt.figure(figsize=(7, 5), layout="constrained")
+            fig = plt.figure(figsize=(8, 5), layout="constrained")
         ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+        with np.errstate(divide="ignore"):  # |G| = 0 at a frequency: -inf dB, not drawn
+            db = 20 * np.log10(fr.magnitude)
+            db_band = None if fr.magnitude_bounds is None else 20 * np.log10(
+                fr.magnitude_bounds)
         for j in range(self.dim_u):
-            label = self.u_names[j] if j < len(self.u_names) else f"u{j + 1}"
-            (line,) = ax_m.semilogx(fr.omega, 20 * np.log10(fr.magnitude[j]), label=label)
+            label = f"{self.u_names[j]} → {self.y_name}"
+            (line,) = ax_m.semilogx(fr.omega, db[j], label=label)
             ax_p.semilogx(fr.omega, np.degrees(fr.phase[j]), color=line.get_color())
-            if fr.magnitude_bounds is not None:
-                low = 20 * np.log10(np.maximum(fr.magnitude_bounds[0, j], 1e-300))
-                ax_m.fill_between(fr.omega, low, 20 * np.log10(fr.magnitude_bounds[1, j]),
-                                  color=line.get_color(), alpha=0.25, lw=0)
+            if db_band is not None:
+                ax_m.fill_between(fr.omega, *db_band[:, j], color=line.get_color(),
+                                  alpha=0.25, lw=0)
                 ax_p.fill_between(fr.omega, *np.degrees(fr.phase_bounds[:, j]),
                                   color=line.get_color(), alpha=0.25, lw=0)
+        ok = None if db_band is None else np.isfinite(db) & np.isfinite(db_band).all(axis=0)
+        if ok is not None and ok.any():
+            low = max(db_band[0][ok].min(), db[ok].min() - BAND_MARGIN_DB)
+            high = min(db_band[1][ok].max(), db[ok].max() + BAND_MARGIN_DB)
+            pad = 0.05 * (high - low) if high > low else 1.0
+            ax_m.set_ylim(low - pad, high + pad)
+        nyq = math.pi / self.dt
+        unit = self._frequency_unit
+        for ax in (ax_m, ax_p):
+            ax.axvline(nyq, color="0.4", ls=":", lw=1.2,
+                       label=f"Nyquist π/dt = {nyq:.4g} {unit}" if ax is ax_m else None)
         ax_m.set_ylabel("magnitude (dB)")
         ax_p.set_ylabel("phase (deg)")
-        ax_p.set_xlabel("frequency (rad / time unit)")
+        ax_p.set_xlabel(f"frequency ({unit})")
         band = "" if fr.magnitude_bounds is None else f", {100 * (1 - alpha):g} % band"
         ax_m.set_title("frequency response" + band)
-        ax_m.legend(fontsize="small")
+        ax_m.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
         return fig
 
     # ------------------------------------------------------------------ records
@@ -419,6 +493,7 @@ class Model:
             "delay": list(self.delay),
             "offset": bool(self.structure.offset),
             "dt": self.dt,
+            "time_unit": self.time_unit,
             "theta": self.theta.tolist(),
             "names": self.structure.names(),
             "num": [np.asarray(tf.num[0][j], float).tolist() for j in range(self.dim_u)],
@@ -464,14 +539,21 @@ class Model:
             raise ValueError(
                 f"the model JSON's 'offset' must be true or false, got {d['offset']!r}"
             )
+        unit = d.get("time_unit", "s")  # files written before it had dt in seconds
+        if unit not in ("s", "sample") or (unit == "sample" and d["dt"] != 1):
+            raise ValueError(
+                f"the model JSON's 'time_unit' must be 's' or 'sample' (with dt 1), got "
+                f"{unit!r} with dt {d['dt']!r}"
+            )
         try:
             structure = esr.Structure(
                 check_order(d["order"]), check_order(d["dim_u"], "dim_u"), d["delay"],
                 d["offset"],
             )
             model = Model(
-                structure, d["theta"], d["dt"], K=d.get("K"), cov=d.get("cov"), R=d.get("R"),
-                u_names=d.get("u_names"), y_name=d.get("y_name", "y"), u0=d.get("u0"),
+                structure, d["theta"], None if unit == "sample" else d["dt"], K=d.get("K"),
+                cov=d.get("cov"), R=d.get("R"), u_names=d.get("u_names"),
+                y_name=d.get("y_name", "y"), u0=d.get("u0"),
             )
         except (TypeError, ValueError) as e:
             raise ValueError(f"the model JSON does not describe a model: {e}") from None

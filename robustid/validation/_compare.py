@@ -221,6 +221,11 @@ class CompareResult:
     structure : robustid.esr.Structure
     theta : ndarray (n_theta,)
     dt : float
+    time : ndarray (N,), pandas.DatetimeIndex or None
+        Time of each sample, the x axis of :meth:`plot` (None: ``k dt``);
+        :meth:`Model.compare <robustid.results.Model.compare>` sets the record's.
+    time_label, y_name : str
+        The axis labels of :meth:`plot`.
 
     Examples
     --------
@@ -233,6 +238,10 @@ class CompareResult:
     >>> round(res.fit, 6), np.round(res.x0, 6)
     (100.0, array([1.]))
     """
+
+    time = None
+    time_label = "time"
+    y_name = "y"
 
     def __init__(self, fit, y_hat, y, x0, horizon, structure, theta, dt):
         self.fit = fit
@@ -266,13 +275,13 @@ class CompareResult:
             fig, ax = plt.subplots(figsize=(8, 3.5), layout="constrained")
         else:
             fig = ax.figure
-        t = np.arange(self.y.size) * self.dt
+        t = np.arange(self.y.size) * self.dt if self.time is None else self.time
         what = "simulated" if self.horizon is None else f"{self.horizon}-step predicted"
         ax.plot(t, self.y, color="0.4", lw=1.0, label="measured")
         ax.plot(t, self.y_hat, color="C0", lw=1.2, label=f"{what}: fit {self.fit:.1f} %")
-        ax.set_xlabel("time" if self.dt == 1.0 else "time (s)")
-        ax.set_ylabel("y")
-        ax.legend(loc="best", fontsize="small")
+        ax.set_xlabel(self.time_label)
+        ax.set_ylabel(self.y_name)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
         return fig
 
 
