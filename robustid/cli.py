@@ -8,7 +8,8 @@ robust PLID estimates and their log10 normalised parameter errors.
 the columns of a CSV file with a header (:func:`robustid.identify`; ``--u u1,u2`` for
 several inputs, ``--time-column t`` for the sample time), prints the transfer function,
 the flagged share and, with ``--validate FILE2``, the fit on a validation file; ``--json``
-writes the model (all that rebuilds it) and ``--plot`` its convergence figure.
+writes the model (all that rebuilds it) and ``--plot`` the final model's figure
+(:meth:`robustid.Identification.plot`).
 
 ``robustid validate MODEL.json FILE.csv`` prints the fit % of a saved model on new data.
 
@@ -98,8 +99,9 @@ def _print_estimate(name: str, tf, err: float, elapsed: float) -> None:
 
 def _read_table(path: str, columns: list[str], time_column: str | None):
     """The named columns of a CSV file with a header (empty cells: NaN), indexed by the
-    time column when one is named (seconds, or dates); comma, semicolon or tab
-    separated, with a decimal point or (semicolon or tab) a decimal comma."""
+    time column when one is named (seconds, integer sample numbers with ``--dt``, or
+    dates: :mod:`robustid._data`); comma, semicolon or tab separated, with a decimal
+    point or (semicolon or tab) a decimal comma."""
     import numpy as np
     import pandas as pd
 
@@ -139,8 +141,8 @@ def _read_table(path: str, columns: list[str], time_column: str | None):
             row = int(np.flatnonzero(t.isna().to_numpy())[0])
             raise ValueError(f"{path}: the time column {time_column!r} is empty in data row "
                              f"{row + 1}")
-        if pd.api.types.is_numeric_dtype(t):
-            table.index = pd.to_timedelta(t.to_numpy(float), unit="s")
+        if pd.api.types.is_numeric_dtype(t):  # seconds, or sample numbers with --dt
+            table.index = pd.Index(t.to_numpy())
         else:
             try:
                 table.index = pd.to_datetime(t)
@@ -201,6 +203,9 @@ def _identify(args: argparse.Namespace) -> int:
     )
     for j, name in enumerate(result.u_names):
         print(f"  {name} -> {result.y_name}: {_format_tf(result.tf[0, j])}   dt = {result.dt:g}")
+    if result.time_unit == "sample":
+        print("  dt = 1 assumed (no --time-column, no --dt): times are sample numbers, "
+              "frequencies in rad/sample")
     if result.structure.offset:
         print(f"  offset c = {result.offset:.6g} (y0 = {result.y0:.6g} at u0 = "
               f"{np.round(result.u0, 6).tolist()})")
@@ -310,11 +315,20 @@ def _parser() -> argparse.ArgumentParser:
     ident.add_argument("--Q", type=float, help="state-noise variance (estimated)")
     ident.add_argument("--seed", type=int, default=0, help="seed of the robust start (0)")
     ident.add_argument("--window", type=int, help="samples of the offline start (all)")
-    ident.add_argument("--dt", type=float, help="sample time (from --time-column, else 1)")
-    ident.add_argument("--time-column", help="column of times (seconds or dates) giving dt")
+    ident.add_argument(
+        "--dt", type=float,
+        help="sample time in s (default: from --time-column, else 1); with an integer "
+        "--time-column, the time of one sample number",
+    )
+    ident.add_argument(
+        "--time-column",
+        help="column of times giving dt: seconds, dates, or integer sample numbers (with --dt)",
+    )
     ident.add_argument("--validate", metavar="FILE2", help="CSV file to report the fit on")
     ident.add_argument("--json", help="write the model as JSON to this file")
-    ident.add_argument("--plot", help="save the convergence plot to this file")
+    ident.add_argument(
+        "--plot", help="save the final model's figure (fit, flagged samples, weights) to this file"
+    )
     ident.set_defaults(func=_identify)
     val = sub.add_parser("validate", help="fit %% of a saved model (JSON) on a CSV file")
     val.add_argument("model", help="model JSON written by robustid identify --json")

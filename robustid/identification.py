@@ -455,7 +455,11 @@ def identify(
         by default the refinement estimates the noise (innovations form) and the robust
         pass uses ``R`` of the start and ``Q = R``.
     dt : float, optional
-        Sample time (default: from a time index, else 1).
+        Sample time in seconds. Default: from the index of pandas data (a
+        ``DatetimeIndex`` / ``TimedeltaIndex``, or floats or integers in seconds), else 1
+        (the model counts samples: :attr:`~robustid.results.Model.time_unit`
+        ``"sample"``); with an integer index, ``dt`` is the time of one sample number
+        (row ``k`` at ``k dt``). A ``RangeIndex`` (pandas' default) carries no time.
     random_state : None, int, SeedSequence or numpy.random.Generator
         Seed of the LTS / LMS search.
     instruments : int, optional
@@ -480,6 +484,10 @@ def identify(
 
     Warns
     -----
+    UserWarning
+        The data hold a time that gives no sample time (an index of strings, say, or a
+        column of datetimes that is not the index: ``dt = 1`` is assumed), or a time index
+        whose step disagrees with the given ``dt`` (``dt`` is used).
     OutlierWarning
         More than 20 % of the samples flagged (likely a wrong offset setting, order,
         delay or column).

@@ -540,23 +540,25 @@ class Model:
                 f"the model JSON's 'offset' must be true or false, got {d['offset']!r}"
             )
         unit = d.get("time_unit", "s")  # files written before it had dt in seconds
-        if unit not in ("s", "sample") or (unit == "sample" and d["dt"] != 1):
-            raise ValueError(
-                f"the model JSON's 'time_unit' must be 's' or 'sample' (with dt 1), got "
-                f"{unit!r} with dt {d['dt']!r}"
-            )
+        if unit not in ("s", "sample"):
+            raise ValueError(f"the model JSON's 'time_unit' must be 's' or 'sample', got {unit!r}")
         try:
             structure = esr.Structure(
                 check_order(d["order"]), check_order(d["dim_u"], "dim_u"), d["delay"],
                 d["offset"],
             )
             model = Model(
-                structure, d["theta"], None if unit == "sample" else d["dt"], K=d.get("K"),
-                cov=d.get("cov"), R=d.get("R"), u_names=d.get("u_names"),
-                y_name=d.get("y_name", "y"), u0=d.get("u0"),
+                structure, d["theta"], d["dt"], K=d.get("K"), cov=d.get("cov"), R=d.get("R"),
+                u_names=d.get("u_names"), y_name=d.get("y_name", "y"), u0=d.get("u0"),
             )
         except (TypeError, ValueError) as e:
             raise ValueError(f"the model JSON does not describe a model: {e}") from None
+        if unit == "sample":
+            if model.dt != 1.0:
+                raise ValueError(
+                    f"the model JSON's 'time_unit' 'sample' needs dt 1, got {d['dt']!r}"
+                )
+            model.time_unit = unit
         model._check_derived(d)
         return model
 

@@ -6,6 +6,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import control
+import matplotlib
 import numpy as np
 import pandas as pd
 import pytest
@@ -23,6 +24,8 @@ from robustid import (
 from robustid.cli import main
 from robustid.results import Model
 from robustid.simulation import simulate, thesis_plant
+
+matplotlib.use("Agg")
 
 DAISY = Path(__file__).resolve().parents[2] / "shared" / "data" / "daisy"
 
@@ -216,6 +219,7 @@ def test_validation_methods_and_json_round_trip():
         ("order", 2.7, "order must be an integer"),
         ("a", [0.0, 0.0, 0.0], "'a' disagrees with its 'theta'"),
         ("den", [[1.0, 0.5]], "'den' disagrees with its 'theta'"),
+        ("time_unit", "min", "'time_unit' must be 's' or 'sample'"),
     ],
 )
 def test_a_hand_edited_model_json_is_refused_naming_the_key(key, value, match):
@@ -381,6 +385,154 @@ def test_validation_methods_read_pandas_like_identify():
     assert streams["a"].dt == pytest.approx(0.1) and streams["a"].missing.sum() == 20
 
 
+def test_a_float_seconds_index_gives_dt_and_the_columns_name_the_model(tmp_path):
+    """The README's ``read_csv(..., index_col="t")`` on a time column in seconds gives a
+    float index, which identify ignored (dt 1); its column names are the labels of
+    ``model.tf`` (they were u[0] / y[0]), of the JSON and of the compare plot, whose time
+    axis is the record's (it started at 0)."""
+    import matplotlib.pyplot as plt
+
+    u, y = _held_binary_plant(900, 0)
+    csv = tmp_path / "plant.csv"
+    pd.DataFrame({"t": 2.0 * np.arange(900), "lamp": u, "temp": y}).to_csv(csv, index=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # pandas: the seconds are no dates
+        df = pd.read_csv(csv, index_col="t", parse_dates=True)
+    assert df.index.dtype == float
+    est, val = df.iloc[:600], df.iloc[600:]
+    model = identify(est, u="lamp", y="temp", order=2, delay=2, random_state=0)
+    assert model.dt == 2.0 and model.time_unit == "s"
+    assert model.tf.input_labels == ["lamp"] and model.tf.output_labels == ["temp"]
+    back = Model.from_dict(json.loads(json.dumps(model.to_dict())))
+    assert (back.tf.input_labels, back.tf.output_labels, back.dt) == (["lamp"], ["temp"], 2.0)
+    res = model.compare(val[["lamp"]], val["temp"])
+    fig = res.plot()
+    ax = fig.axes[0]
+    assert ax.get_lines()[0].get_xdata()[0] == 1200.0 and ax.get_ylabel() == "temp"
+    assert ax.get_xlabel() == "time (s)"
+    plt.close(fig)
+    # a model JSON written before the names and the time unit were kept still reads
+    old = {k: v for k, v in model.to_dict().items() if k not in ("u_names", "y_name",
+                                                                    "time_unit")}
+    legacy = Model.from_dict(old)
+    assert legacy.tf.input_labels == ["u"] and legacy.dt == 2.0 and legacy.time_unit == "s"
+
+
+def test_sample_time_from_any_index_and_a_warning_when_none():
+    """Integer indexes are seconds, or sample numbers with dt given (row k at k dt; their
+    gaps are missing samples); a Timedelta index gives dt; an index or a column of times
+    that gives none warns that dt = 1 is assumed; a RangeIndex and arrays are silent."""
+    from robustid._data import as_record
+
+    u, y = _held_binary_plant(300, 0)
+    rec = as_record(None, pd.Series(u, index=10 * np.arange(300)), y, dt=0.1)
+    assert rec.dt == pytest.approx(1.0) and rec.start == pytest.approx(0.0)
+    kept = np.r_[0:100, 101:300]
+    rec = as_record(None, pd.Series(u[kept], index=kept + 50), y[kept], dt=0.5)
+    assert rec.dt == 0.5 and np.isnan(rec.y[100]) and rec.y.size == 300
+    assert rec.start == pytest.approx(25.0)
+    assert as_record(None, pd.Series(u, index=2 * np.arange(300)), y).dt == 2.0
+    rec = as_record(None, pd.Series(u, index=pd.to_timedelta(np.arange(300), unit="s")), y)
+    assert rec.dt == 1.0 and rec.note is None
+    df = pd.DataFrame({"u": u, "y": y})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = identify(df, u="u", y="y", order=2, delay=2, random_state=0)  # RangeIndex
+    assert model.dt == 1.0 and model.time_unit == "sample"
+    assert model.plot_bode().axes[1].get_xlabel() == "frequency (rad/sample)"
+    named = df.set_axis([f"row{k}" for k in range(300)])
+    with pytest.warns(UserWarning, match=r"holds no time.*dt = 1 \(one sample\) is assumed"):
+        assert identify(named, u="u", y="y", order=2, delay=2, random_state=0).dt == 1.0
+    stamped = df.assign(when=pd.date_range("2026-01-01", periods=300, freq="2s"))
+    with pytest.warns(UserWarning, match=r"column 'when' holds times.*set_index\('when'\)"):
+        identify(stamped, u="u", y="y", order=2, delay=2, random_state=0)
+    with pytest.warns(UserWarning, match="dt = 0.5 s is given, the time index steps by 2 s"):
+        identify(stamped.set_index("when"), u="u", y="y", order=2, delay=2, dt=0.5,
+                 random_state=0)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        as_record(None, pd.Series(u, index=np.r_[np.nan, np.arange(1.0, 300.0)]), y)
+
+
+def test_plot_shows_the_final_model_and_plot_convergence_the_robust_pass():
+    """plot() drew the robust pass (its a1, its weights) beside the final flags; it now
+    shows the final model on the estimation data: the output with the flagged samples,
+    the model's simulation and its fit, the inputs, the weights of the final fit (0 where
+    flagged, as the summary counts); legends beside the axes, not over the traces."""
+    import matplotlib.pyplot as plt
+
+    u, y = _held_binary_plant(600, 0)
+    z = y.copy()
+    z[50::40] += 30.0
+    idx = pd.Index(100.0 + 0.5 * np.arange(600))
+    result = identify(pd.Series(u, idx, name="heater"), pd.Series(z, idx, name="temp"), 2,
+                      delay=2, random_state=0)
+    assert result.outliers[50::40].all()
+    fig = result.plot()
+    ax_y, ax_u, ax_w = fig.axes
+    measured, simulated, flagged = ax_y.get_lines()
+    assert flagged.get_xdata().size == result.outliers.sum()
+    used = ~(result.outliers | result.missing)
+    ref = Model.compare(result, u, np.where(used, z, np.nan))
+    np.testing.assert_allclose(simulated.get_ydata(), ref.y_hat)
+    assert f"fit {ref.fit:.1f} %" in simulated.get_label() and ref.fit > 95.0
+    assert simulated.get_xdata()[0] == 100.0 and ax_w.get_xlabel() == "time (s)"
+    assert ax_y.get_ylim()[1] < z.max()  # the spikes at the axis' edge, not squeezing it
+    weights = ax_w.get_lines()[0].get_ydata()
+    assert np.all(weights[result.outliers] == 0.0)
+    assert np.isnan(weights[0])  # before the delay reaches the record: not in the fit
+    assert np.all((weights[used][1:] > 0.0) & (weights[used][1:] <= 1.0))
+    assert f"{result.outliers.sum()} flagged" in ax_w.get_title()
+    assert ax_u.get_lines()[0].get_label() == "heater" and ax_y.get_ylabel() == "temp"
+    fig.canvas.draw()
+    for ax in fig.axes:
+        assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1
+    plt.close(fig)
+    fig = result.plot_convergence(truth=[-1.5, 0.7, 1.0, 0.5, 5.0], fig=plt.figure())
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_ydata(),
+                                  result.theta_history[:, 0])
+    assert "robust pass" in fig.axes[0].get_title()
+    plt.close(fig)
+
+
+def test_bode_band_of_the_log_magnitude_stays_above_zero():
+    """The band of |G| by the delta method crossed 0 where the standard error exceeded the
+    magnitude (the axis ran to -6000 dB); the band of log |G| cannot. Frequencies in rad/s
+    with a known dt, the Nyquist frequency drawn."""
+    import matplotlib.pyplot as plt
+
+    s = esr.Structure(2, delay=2)
+    model = Model(s, [-1.2, 0.5, 1.0, -0.9], dt=0.5, cov=0.2 * np.eye(4), u_names="heater",
+                  y_name="temp")
+    fr = model.frequency_response()
+    assert np.all(fr.magnitude_bounds[0] > 0.0)
+    ratio = fr.magnitude_bounds[1] / fr.magnitude
+    np.testing.assert_allclose(fr.magnitude / fr.magnitude_bounds[0], ratio)  # even in dB
+    assert fr.magnitude_bounds[0].min() < 0.5 * fr.magnitude.min()  # a wide band indeed
+    fig = model.plot_bode()
+    ax_m, ax_p = fig.axes
+    assert ax_m.get_ylim()[0] > -200.0
+    assert ax_p.get_xlabel() == "frequency (rad/s)"
+    nyquist = [ln for ln in ax_m.get_lines() if "Nyquist" in ln.get_label()]
+    assert nyquist and nyquist[0].get_xdata()[0] == pytest.approx(2 * np.pi)
+    assert ax_m.get_lines()[0].get_label() == "heater → temp"
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_bode_of_the_heating_model_stays_above_minus_200_db(order):
+    """DaISy heating (order 3: the band of |G| reached 0 near Nyquist, -6000 dB)."""
+    import matplotlib.pyplot as plt
+
+    u, y = _daisy("heating_system")
+    n_est = 2 * y.size // 3
+    df = pd.DataFrame({"lamp": u[:n_est], "temp": y[:n_est]}, index=2.0 * np.arange(n_est))
+    model = identify(df, u="lamp", y="temp", order=order, delay=2, random_state=0)
+    assert model.dt == 2.0
+    fig = model.plot_bode()
+    assert fig.axes[0].get_ylim()[0] > -200.0
+    plt.close(fig)
+
+
 def test_leading_missing_inputs_are_held_at_the_first_known_one():
     """Inputs missing at the start of a record are taken at rest at the first known input
     (as before the record), not 0: at an operating point of 50 that was a fake step."""
@@ -438,6 +590,23 @@ def test_cli_identify_validate_round_trip(tmp_path, capsys):
     table = pd.read_csv(val)
     fit_api = model.compare(table["inp"].to_numpy(), table["out"].to_numpy()).fit
     assert fit_api == pytest.approx(fit_validate, abs=0.01)
+
+
+def test_cli_says_when_dt_is_assumed_and_reads_sample_numbers(tmp_path, capsys):
+    """Without --time-column and --dt the CLI gave dt = 1 without a word; an integer time
+    column with --dt holds sample numbers (row k at k dt: every 10th sample logged at
+    0.05 s is a record sampled every 0.5 s, which read as 0.05 s)."""
+    u, y = _held_binary_plant(400, 0)
+    csv, doc = tmp_path / "plant.csv", tmp_path / "m.json"
+    pd.DataFrame({"k": 10 * np.arange(400), "u": u, "y": y}).to_csv(csv, index=False)
+    argv = ["identify", str(csv), "--order", "2", "--delay", "2", "--json", str(doc)]
+    assert main(argv) == 0
+    assert "dt = 1 assumed (no --time-column, no --dt)" in capsys.readouterr().out
+    assert json.loads(doc.read_text())["time_unit"] == "sample"
+    assert main([*argv, "--time-column", "k", "--dt", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "dt = 0.5" in out and "assumed" not in out
+    assert json.loads(doc.read_text())["time_unit"] == "s"
 
 
 def test_cli_errors_exit_2_with_a_message(tmp_path, capsys):
