@@ -56,6 +56,12 @@ print(f"flagged {model.outliers.sum()} of {model.outliers.size} samples "
       f"({spikes[: len(est)].sum()} spikes were put in)")
 
 # %%
+# The final model on the estimation data: the flagged samples, the free-run simulation
+# and its fit, the inputs, and each sample's weight in the final fit
+# (``model.plot_convergence()`` shows the robust pass sample by sample).
+fig = model.plot()
+
+# %%
 # Validate on held-out data
 # -------------------------
 # MATLAB's ``compare``: the NRMSE fit (%) of the free-run simulation from the validation

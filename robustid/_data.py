@@ -139,7 +139,9 @@ def regular_grid(index) -> tuple[float | None, np.ndarray | None]:
 
 
 def _timing(data, index, dt):
-    """``(dt, start, note)`` of a record from its index (module docstring) and ``dt``."""
+    """``(dt, start, note, positions)`` of a record from its index (module docstring) and
+    ``dt``: :attr:`Record.dt`, :attr:`Record.start`, :attr:`Record.note` and the grid
+    positions of :func:`regular_grid`."""
     import pandas as pd
 
     kind = _index_kind(index)

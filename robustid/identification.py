@@ -52,7 +52,7 @@ from .offline.screen import model_screen
 from .offline.start import initial_guess
 from .plid import RobustPLID
 from .psi import HardRejection, as_norm
-from .results import Model
+from .results import Model, new_figure
 
 __all__ = ["Identification", "OutlierWarning", "identify"]
 
@@ -246,6 +246,16 @@ class Identification(Model):
 
         return time_axis(self._data_est[2], self.outliers.size, self.dt, self.time_unit == "s")
 
+    def _weights_panel(self, ax, weights, xlabel: str) -> None:
+        """``weights`` (N,) on the record's time axis, the flagged samples marked at 0."""
+        t = self._time()[0]
+        bad = np.flatnonzero(self.outliers)
+        ax.plot(t, weights, lw=0.6, color="0.3", label="weight")
+        ax.plot(t[bad], np.zeros(bad.size), "|", color="C3", ms=8, label="flagged")
+        ax.set_ylim(-0.1, 1.1)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("weight")
+
     def plot(self, *, fig=None):
         """Figure of the final model on its estimation data.
 
@@ -269,10 +279,7 @@ class Identification(Model):
         matplotlib.figure.Figure
             The figure drawn on.
         """
-        if fig is None:
-            import matplotlib.pyplot as plt
-
-            fig = plt.figure(figsize=(9, 7), layout="constrained")
+        fig = new_figure(fig, (9, 7))
         ax_y, ax_u, ax_w = fig.subplots(3, 1, sharex=True, height_ratios=(3, 1.5, 1.2))
         u, y, _ = self._data_est
         t, xlabel = self._time()
@@ -295,12 +302,7 @@ class Identification(Model):
         for j, name in enumerate(self.u_names):
             ax_u.plot(t, u[:, j], lw=1.0, drawstyle="steps-post", label=name)
         ax_u.set_ylabel("input")
-        w = self._fit_weights()
-        ax_w.plot(t, w, lw=0.6, color="0.3", label="weight")
-        ax_w.plot(t[bad], np.zeros(bad.size), "|", color="C3", ms=8, label="flagged")
-        ax_w.set_ylim(-0.1, 1.1)
-        ax_w.set_ylabel("weight")
-        ax_w.set_xlabel(xlabel)
+        self._weights_panel(ax_w, self._fit_weights(), xlabel)
         how = "least-squares pass" if self.ml is None else "maximum likelihood"
         ax_w.set_title(f"{how}: {self.nobs} samples used, {bad.size} flagged (weight 0), "
                        f"{int(self.missing.sum())} missing", fontsize="medium")
@@ -321,17 +323,15 @@ class Identification(Model):
         truth : array_like (n_theta,) or control.TransferFunction, optional
             True parameters (public order).
         fig : matplotlib.figure.Figure, optional
-            Draw into it (two axes); default a new pyplot-managed figure.
+            The figure to draw the parameters and the weights into (default: a new
+            pyplot-managed one).
 
         Returns
         -------
         matplotlib.figure.Figure
-            The figure drawn on.
+            ``fig``, or the new figure.
         """
-        if fig is None:
-            import matplotlib.pyplot as plt
-
-            fig = plt.figure(figsize=(9, 6), layout="constrained")
+        fig = new_figure(fig, (9, 6))
         ax_theta, ax_w = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
         t, xlabel = self._time()
         names = self.structure.names()
@@ -351,12 +351,7 @@ class Identification(Model):
         ax_theta.set_title(
             f"{which}: parameters" + (" (dashed: true)" if true is not None else "")
         )
-        ax_w.plot(t, self.weights, lw=0.6, color="0.3", label="weight")
-        bad = np.flatnonzero(self.outliers)
-        ax_w.plot(t[bad], np.zeros(bad.size), "|", color="C3", ms=8, label="flagged")
-        ax_w.set_ylim(-0.1, 1.1)
-        ax_w.set_xlabel(xlabel)
-        ax_w.set_ylabel("weight")
+        self._weights_panel(ax_w, self.weights, xlabel)
         for ax in (ax_theta, ax_w):
             ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0),
                       ncol=1 + len(names) // 13)

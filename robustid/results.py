@@ -73,6 +73,15 @@ class FrequencyResponse:
         self.alpha = alpha
 
 
+def new_figure(fig, size: tuple[float, float]):
+    """``fig``, or a new pyplot-managed figure of ``size`` inches (constrained layout)."""
+    if fig is not None:
+        return fig
+    import matplotlib.pyplot as plt
+
+    return plt.figure(figsize=size, layout="constrained")
+
+
 def _same_numbers(given, expected) -> bool:
     """Whether the (possibly ragged) nested lists of numbers agree to rounding."""
     if isinstance(expected, list):
@@ -444,10 +453,7 @@ class Model:
             The figure drawn on.
         """
         fr = self.frequency_response(omega, alpha=alpha)
-        if fig is None:
-            import matplotlib.pyplot as plt
-
-            fig = plt.figure(figsize=(8, 5), layout="constrained")
+        fig = new_figure(fig, (8, 5))
         ax_m, ax_p = fig.subplots(2, 1, sharex=True)
         with np.errstate(divide="ignore"):  # |G| = 0 at a frequency: -inf dB, not drawn
             db = 20 * np.log10(fr.magnitude)
