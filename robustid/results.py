@@ -331,10 +331,12 @@ class Model:
         from . import validation
 
         u, y = self._data(u, y)
-        return validation.residuals(
+        res = validation.residuals(
             self.structure, self.theta, u, y, K=self.K, outliers=outliers, max_lag=max_lag,
             alpha=alpha,
         )
+        res.u_names = self.u_names
+        return res
 
     # --------------------------------------------------------------- statistics
     def cov_params(self) -> np.ndarray:

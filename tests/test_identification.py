@@ -388,8 +388,8 @@ def test_validation_methods_read_pandas_like_identify():
 def test_a_float_seconds_index_gives_dt_and_the_columns_name_the_model(tmp_path):
     """The README's ``read_csv(..., index_col="t")`` on a time column in seconds gives a
     float index, which identify ignored (dt 1); its column names are the labels of
-    ``model.tf`` (they were u[0] / y[0]), of the JSON and of the compare plot, whose time
-    axis is the record's (it started at 0)."""
+    ``model.tf`` (they were u[0] / y[0]), of the JSON, of the residual plot and of the
+    compare plot, whose time axis is the record's (it started at 0)."""
     import matplotlib.pyplot as plt
 
     u, y = _held_binary_plant(900, 0)
@@ -410,6 +410,9 @@ def test_a_float_seconds_index_gives_dt_and_the_columns_name_the_model(tmp_path)
     ax = fig.axes[0]
     assert ax.get_lines()[0].get_xdata()[0] == 1200.0 and ax.get_ylabel() == "temp"
     assert ax.get_xlabel() == "time (s)"
+    plt.close(fig)
+    fig = model.residuals(val[["lamp"]], val["temp"]).plot()
+    assert "with 'lamp'" in fig.axes[1].get_title()
     plt.close(fig)
     # a model JSON written before the names and the time unit were kept still reads
     old = {k: v for k, v in model.to_dict().items() if k not in ("u_names", "y_name",

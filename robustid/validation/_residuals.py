@@ -90,6 +90,9 @@ class ResidualAnalysis:
     n_outside_xcorr : ndarray of int (m,)
         Lags of ``ccf`` outside ``± bound``, per input.
     alpha, max_lag : float, int
+    u_names : tuple of str or None
+        Names of the inputs in :meth:`plot` (None: numbered);
+        :meth:`Model.residuals <robustid.results.Model.residuals>` sets the model's.
 
     Examples
     --------
@@ -103,6 +106,8 @@ class ResidualAnalysis:
     >>> res.white, bool(res.independent[0])
     (False, True)
     """
+
+    u_names = None
 
     def __init__(self, **fields):
         for key, value in fields.items():
@@ -144,6 +149,9 @@ class ResidualAnalysis:
             )
         return "\n".join(lines)
 
+    def _input(self, j: int) -> str:
+        return f"input {j + 1}" if self.u_names is None else repr(self.u_names[j])
+
     def plot(self, fig=None):
         """MATLAB ``resid``-style figure: autocorrelation, then the cross-correlation with
         each input, as stems with the ``(1 − alpha)`` band shaded.
@@ -184,7 +192,7 @@ class ResidualAnalysis:
                 axes[1 + j],
                 self.xcorr_lags,
                 self.ccf[j],
-                f"cross-correlation of the residuals with input {j + 1} "
+                f"cross-correlation of the residuals with {self._input(j)} "
                 f"(p = {self.independence_pvalue[j]:.3g})",
             )
         axes[-1].set_xlabel("lag (samples)")
