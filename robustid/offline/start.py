@@ -248,7 +248,7 @@ def _instruments(ut: np.ndarray, rows: np.ndarray, lags: int, first: int, offset
     return Z
 
 
-def _two_stage(Z, phi, target):
+def _two_stage(Z, phi, target, thin: int = 0):
     """2SLS of ``target`` on ``phi`` with instruments ``Z``; None if unusable.
 
     With ``A = (ZᵀZ)⁻¹ Zᵀφ`` (first stage, ``φ̂ = Z A``) the second stage needs only
@@ -266,7 +266,7 @@ def _two_stage(Z, phi, target):
     gram = None if first is None else z_phi.T @ first
     gram_inv = None if gram is None else _solve_gram(gram, np.eye(gram.shape[0]))
     if gram_inv is None:
-        step = _two_stage_lstsq(Z, phi, target)
+        step = _two_stage_lstsq(Z, phi, target, thin)
         return None if step is None else (*step, ok)
     params = gram_inv @ (first.T @ (Z.T @ target))
     resid = target - phi @ params
@@ -282,14 +282,16 @@ def _solve_gram(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
     return np.linalg.solve(gram, rhs)
 
 
-def _two_stage_lstsq(Z, phi, target):
+def _two_stage_lstsq(Z, phi, target, thin: int = 0):
     """2SLS by SVD-based least squares (ill-conditioned instruments or regressors).
 
     Rank-revealing: the first stage projects ``φ`` on the column space of ``Z`` whatever
-    its rank (a thin input's lagged instruments are rank deficient), and a projection of
-    rank below ``p`` (a model order the input does not excite) gives the minimum-norm
-    solution on unit-scaled columns, which fixes the identified combinations of ``θ``
-    and leaves the others at 0 (:ref:`theory-ml-covariance`).
+    its rank (a thin input's lagged instruments are rank deficient). A projection of rank
+    ``p - thin`` (an order the input does not excite, ``thin`` directions unidentified)
+    gives the minimum-norm solution on unit-scaled columns, which fixes the identified
+    combinations of ``θ`` and leaves the others at 0 (:ref:`theory-ml-covariance`); a
+    lower rank (rows kept that miss the input's excitation, e.g. a step's transient
+    trimmed) gives None.
     """
     if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(phi)) and np.all(np.isfinite(target))):
         return None  # e.g. a cleaned signal that an unstable model blew up
@@ -297,6 +299,8 @@ def _two_stage_lstsq(Z, phi, target):
         if not np.linalg.matrix_rank(Z):
             return None
         phi_hat = Z @ np.linalg.lstsq(Z, phi, rcond=SVD_RCOND)[0]
+        if np.linalg.matrix_rank(phi_hat) < phi.shape[1] - thin:
+            return None
         scale = np.max(np.abs(phi), axis=0)
         scale = np.where(scale > 0, scale, 1.0)
         params = np.linalg.lstsq(phi_hat / scale, target, rcond=SVD_RCOND)[0] / scale
@@ -309,7 +313,7 @@ def _two_stage_lstsq(Z, phi, target):
     return params, 0.5 * (cov + cov.T), resid
 
 
-def _iv_fit(Z, phi, target, keep):
+def _iv_fit(Z, phi, target, keep, thin: int = 0):
     """2SLS on the rows ``keep``, re-selected on the 2SLS residuals; None if unusable.
 
     The rows are re-selected on the 2SLS residuals, which are (nearly) the equation error
@@ -318,7 +322,7 @@ def _iv_fit(Z, phi, target, keep):
     """
     fitted = None
     for _ in range(_IV_ITERATIONS):
-        step = _two_stage(Z[keep], phi[keep], target[keep])
+        step = _two_stage(Z[keep], phi[keep], target[keep], thin)
         if step is None:
             break
         fitted = step
@@ -672,11 +676,12 @@ def initial_guess(
     Z = _instruments(ut, rows, lags, first_input, structure.offset) if lags else None
     cand1, iv = (params, cov), False
     if Z is not None:
-        fitted = _iv_fit(Z, phi, target, keep)
+        fitted = _iv_fit(Z, phi, target, keep, thin)
         if fitted is not None:
             cand1, iv = fitted[:2], True
     name = used
-    fitted = _iv_fit(phi if Z is None else Z, phi, target, np.ones(rows.size, dtype=bool))
+    fitted = _iv_fit(phi if Z is None else Z, phi, target, np.ones(rows.size, dtype=bool),
+                     thin)
     if fitted is not None:
         # keep the one whose cleaner accepts clearly more samples at a common threshold
         # (a consensus criterion): on a staircase input the robust fit can take the few
@@ -705,10 +710,10 @@ def initial_guess(
     refit = None
     if lags:
         Z2 = _instruments(ut, rows2, lags, first_input, structure.offset)
-        refit = _iv_fit(Z2, phi2, target2, keep2)
+        refit = _iv_fit(Z2, phi2, target2, keep2, thin)
         if refit is None:  # rank deficient without the flagged targets: the cleaned signal
             keep2 = np.ones(rows2.size, dtype=bool)
-            refit = _iv_fit(Z2, phi2, target2, keep2)
+            refit = _iv_fit(Z2, phi2, target2, keep2, thin)
             if refit is not None:
                 why.append("2SLS on the cleaned signal")
         iv = refit is not None
@@ -730,7 +735,7 @@ def initial_guess(
             keep2[keep2] = k2
             result = res2 if res2 is not None else result
     elif name == "ls":
-        refit = _iv_fit(phi2, phi2, target2, keep2)
+        refit = _iv_fit(phi2, phi2, target2, keep2, thin)
     if refit is not None:
         params, cov = refit[0], refit[1]
         flags, y_clean, err = _clean(structure, params, y, ut, gross, first, sigma)
