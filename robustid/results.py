@@ -542,7 +542,7 @@ class Model:
         for i, name in enumerate(names):
             if has_cov:
                 se = self.bse[i]
-                zv = self.theta[i] / se if se > 0 else math.inf
+                zv = self.theta[i] / se if se > 0 else (math.inf if se == 0 else math.nan)
                 p = 2.0 * norm.sf(abs(zv))
                 lines.append(
                     f"{name:>8} {self.theta[i]:11.5g} {se:10.3g} {zv:8.2f} {p:7.3f} "
@@ -551,6 +551,9 @@ class Model:
             else:
                 lines.append(f"{name:>8} {self.theta[i]:11.5g} {'—':>10}")
         lines.append("=" * len(head))
+        if self.unidentified is not None:
+            lines.append(f"{self.unidentified.shape[1]} directions of theta are not identified "
+                         "by the input (thin excitation): NaN std err")
         if self.K is not None:
             lines.append("predictor gain K: " + ", ".join(f"{k:.4g}" for k in self.K))
         if self.R is not None:

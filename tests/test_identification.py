@@ -764,7 +764,7 @@ def test_a_thin_input_is_fitted_with_a_warning_as_well_as_the_true_order():
     assert fit_true > 96.0 and fit_thin >= 95.0 and fit_thin > fit_true - 0.5
     assert thin.ml.unidentified.shape == (13, 4) and true.ml.unidentified.shape == (7, 0)
     assert np.all(np.isnan(thin.bse[:12])) and np.all(np.isfinite(true.bse))
-    assert np.all(np.isnan(thin.conf_int()[:12])) and "nan" in thin.summary()
+    assert np.all(np.isnan(thin.conf_int()[:12])) and "4 directions of theta" in thin.summary()
     lines = 2.0 * np.pi * np.array([1, 2, 3, 5]) / 40
     band = thin.frequency_response(lines).magnitude_bounds
     assert np.all(np.isfinite(band))
