@@ -217,9 +217,9 @@ def select_structure(
     Warns
     -----
     ExcitationWarning
-        The input excites none of the candidate orders (a sum of ``s`` sines excites the
-        orders ``n <= s``): the lowest is fitted. Otherwise only the excited orders are
-        tried.
+        The inputs identify none of the candidate orders (a sum of ``s`` sines excites
+        the orders ``n <= s``; :func:`~robustid.offline.arx.unidentified_count`): the
+        lowest is fitted. Otherwise only the identified orders are tried.
 
     See Also
     --------
@@ -242,7 +242,7 @@ def select_structure(
     import pandas as pd
 
     from .likelihood import refine
-    from .offline.arx import check_excitation, supported_order
+    from .offline.arx import check_excitation, unidentified_count
     from .offline.screen import model_screen
     from .offline.start import initial_guess, minimum_samples
     from .validation._compare import fewest_scored
@@ -281,10 +281,10 @@ def select_structure(
                 f"outputs, fewer than the {need + 1} criterion='validation' needs: a larger "
                 "holdout, or criterion='bic'"
             )
-    # the orders the input can identify (a sum of s sines excites orders n <= s only); if
-    # none, the lowest is fitted with a warning (select_structure, its BLAS wrapper: caller)
-    supported = supported_order(u, offset=offset, maximum=max(feasible))
-    orders = [n for n in feasible if n <= supported]
+    # the orders the inputs identify (a sum of s sines excites orders n <= s only; beside
+    # a rich input, orders up to 2s); if none, the lowest is fitted with a warning
+    # (select_structure, its BLAS wrapper: the caller)
+    orders = [n for n in feasible if not unidentified_count(u, n, offset=offset)]
     if not orders:
         check_excitation(u, feasible[0], offset=offset, stacklevel=3)  # or a constant u
         orders = feasible[:1]

@@ -799,3 +799,17 @@ def test_auto_delay_with_heavy_spikes_on_a_short_several_input_record():
     spikes = rng.choice(578, 173, replace=False)
     y[spikes] = np.mean(y) + rng.choice([-1.0, 1.0], 173) * 10.0 * np.std(y)
     assert robustid.estimate_delay(u, y, order=6) == (1, 2, 3)
+
+
+def test_auto_order_beside_a_rich_input_keeps_the_orders_it_identifies():
+    """A single sine beside a white input: the white input tells A, the sine two numbers
+    of B_2, so orders up to 2 are identified; order selection kept to order 1 (every
+    input had to be persistently exciting of order 2n) and missed the true order 2."""
+    rng = np.random.default_rng(0)
+    t = np.arange(1000)
+    u = np.c_[rng.normal(size=1000), np.sin(0.3 * t)]
+    structure = esr.Structure(2, 2, [1, 1], offset=True)
+    y = robustid.validation.simulate(structure, [-1.2, 0.5, 1.0, 0.4, 0.5, -0.3, 1.0], u)
+    y += 0.05 * rng.normal(size=1000)
+    sel = robustid.select_structure(u, y, orders=[1, 2, 3], delays=[1], random_state=0)
+    assert sel.order == 2 and set(sel.table["order"]) == {1, 2}

@@ -30,7 +30,6 @@ from robustid.offline.arx import (
     _rolling_median_mad,
     check_excitation,
     excitation_ranks,
-    supported_order,
     unidentified_count,
 )
 
@@ -285,7 +284,6 @@ def test_a_sum_of_s_sines_excites_the_orders_up_to_s(lines, order, offset):
     rank = min(2 * order, 2 * s) + offset
     assert excitation_ranks(u, order, offset=offset).tolist() == [rank]
     assert unidentified_count(u, order, offset=offset) == max(0, 2 * order - 2 * s)
-    assert supported_order(u, offset=offset, maximum=10) == min(s, 10)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         d = check_excitation(u, order, offset=offset)

@@ -24,7 +24,6 @@ __all__ = [
     "check_excitation",
     "excitation_ranks",
     "unidentified_count",
-    "supported_order",
     "ExcitationWarning",
     "as_inputs",
     "gross_screen",
@@ -327,23 +326,6 @@ def check_excitation(u, order: int, *, offset: bool = False, stacklevel: int = 2
             stacklevel=stacklevel,
         )
     return unidentified_count(u, n, offset=offset) if thin else 0
-
-
-def supported_order(u, *, offset: bool = False, maximum: int = 1000) -> int:
-    """The highest order ``n <= maximum`` for which every input is persistently exciting
-    of order ``2n`` (0: not even order 1).
-
-    Examples
-    --------
-    >>> t = np.arange(300)
-    >>> supported_order(np.sin(0.2 * t) + np.sin(0.7 * t), offset=True)
-    2
-    """
-    n = 0
-    while n < maximum and np.all(excitation_ranks(u, n + 1, offset=offset)
-                                 >= 2 * (n + 1) + int(bool(offset))):
-        n += 1
-    return n
 
 
 def _rolling_median_mad(x: np.ndarray, window: int):
