@@ -285,7 +285,9 @@ class Identification(Model):
         u, y, _ = self._data_est
         t, xlabel = self._time()
         used = ~(self.outliers | self.missing)
-        res = Model.compare(self, u[:, 0] if self.dim_u == 1 else u, np.where(used, y, np.nan))
+        # the fit on the estimation record, at the operating point estimated from it
+        res = Model.compare(self, u[:, 0] if self.dim_u == 1 else u, np.where(used, y, np.nan),
+                            offset="model")
         ax_y.plot(t, np.where(self.outliers, np.nan, y), color="0.45", lw=0.9,
                   label=f"measured {self.y_name}")
         ax_y.plot(t, res.y_hat, color="C0", lw=1.2, label=f"simulated: fit {res.fit:.1f} %")
