@@ -277,3 +277,19 @@ def test_step_responses_are_the_flag_runs_at_input_steps_within_the_levels():
     y[301:306] = 1000.0
     out = _step_responses(flags, u, y, 2, [1])
     np.testing.assert_array_equal(np.flatnonzero(out), np.r_[101:110])
+
+
+def test_a_shared_gross_screen_gives_the_same_start_and_is_checked():
+    """initial_guess(gross=...) (identify shares its gross screen) equals computing it."""
+    from robustid.offline.arx import gross_screen
+
+    data = simulate(thesis_plant(), 800, epsilon=0.15, magnitude=1000.0, rng=3)
+    gross = gross_screen(data.z, min(51, data.z.size // 5))
+    own = initial_guess(data.u, data.z, 3, offset=True, random_state=0)
+    shared = initial_guess(data.u, data.z, 3, offset=True, random_state=0, gross=gross)
+    assert np.array_equal(shared.theta, own.theta)
+    assert np.array_equal(shared.outliers, own.outliers)
+    assert np.array_equal(shared.gross_outliers, own.gross_outliers)
+    assert shared.gross_outliers is not gross  # the caller's mask is not handed back
+    with pytest.raises(ValueError, match="gross must be a boolean mask of shape"):
+        initial_guess(data.u, data.z, 3, random_state=0, gross=gross[:-1])
