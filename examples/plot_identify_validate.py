@@ -73,7 +73,7 @@ fig.suptitle(f"held-out data: fit {result.fit:.1f} %")
 # Residuals
 # ---------
 # The one-step prediction errors should be white and uncorrelated with the inputs past
-# (MATLAB's ``resid``); the bands are the 99 % limits.
+# (MATLAB's ``resid``); each test fails when a stem leaves its 99 % band.
 res = model.residuals(u_val, y_val_clean)
 fig = res.plot()
 

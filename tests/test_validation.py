@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 from scipy.linalg import block_diag
+from statsmodels.tsa.ar_model import AutoReg
 from statsmodels.tsa.stattools import acovf
 
 import robustid
@@ -264,22 +265,28 @@ def test_residuals_whiteness_true_model_passes_wrong_order_fails():
     rng = np.random.default_rng(8)
     u, y = _arx_data(1000, rng)
     good = residuals(esr.Structure(2), np.r_[A2, B2], u, y)
-    assert good.white and good.q_pvalue > 0.01
+    assert good.white and good.white_pvalue > 0.01
     assert good.independent.all()
     assert good.nobs == 1000
     assert good.acf[0] == 1.0 and good.acf.shape == (26,) and good.ccf.shape == (1, 51)
-    assert good.bound == pytest.approx(stats.norm.ppf(0.995) / np.sqrt(1000))
+    # Šidák: 25 lags inside ±bound together with probability 99 %
+    per_lag = 1 - 0.99 ** (1 / 25)
+    assert good.bound == pytest.approx(stats.norm.isf(per_lag / 2) / np.sqrt(1000))
     bad = residuals(esr.Structure(1), _ls_arx(u, y, 1), u, y)
-    assert not bad.white and bad.q_pvalue < 1e-6
+    assert not bad.white and bad.white_pvalue < 1e-6
     assert bad.n_outside > 0
     assert "NOT white" in bad.summary()
 
 
-def test_residuals_correlations_match_statsmodels_and_ljung_box():
+def test_residuals_correlations_match_statsmodels():
     rng = np.random.default_rng(9)
-    u, y = _arx_data(500, rng)
+    N = 500
+    u = np.zeros(N)
+    for k in range(1, N):  # a coloured input: prewhitened by an AR model
+        u[k] = 0.8 * u[k - 1] + rng.normal()
+    y = difference_equation(A2, B2, 0.0, (1,), u, e=0.2 * rng.normal(size=N))
     y[[20, 21, 300]] = np.nan
-    flags = np.zeros(500, bool)
+    flags = np.zeros(N, bool)
     flags[[100, 400]] = True
     res = residuals(esr.Structure(2), np.r_[A2, B2], u, y, outliers=flags, max_lag=10)
     e = res.resid
@@ -287,21 +294,88 @@ def test_residuals_correlations_match_statsmodels_and_ljung_box():
     assert res.nobs == 495
     r = acovf(e, adjusted=True, demean=False, missing="conservative", nlag=10)
     np.testing.assert_allclose(res.acf, r / r[0], atol=1e-12)
-    N, tau = 495, np.arange(1, 11)
-    q = N * (N + 2) * np.sum(res.acf[1:] ** 2 / (N - tau))
-    assert res.q_stat == pytest.approx(q)
-    assert res.q_pvalue == pytest.approx(stats.chi2.sf(q, 10))
-    # cross-correlation at lag τ: E e[t+τ] u[t] over present pairs, normalised
+    # the whiteness statistic: the largest |acf| over lags 1..10, Šidák p-value
+    stat = np.sqrt(495) * np.max(np.abs(res.acf[1:]))
+    assert res.white_stat == pytest.approx(stat)
+    assert res.white_pvalue == pytest.approx(1 - (1 - 2 * stats.norm.sf(stat)) ** 10)
+    # the input prewhitened by its least-squares AR(p) (statsmodels' AutoReg), p by AIC
+    p = int(res.prewhiten_order[0])
+    assert p >= 1
     uc = u - u.mean()
+    ar = AutoReg(uc, p, trend="n").fit()
+    v = np.r_[np.full(p, np.nan), ar.resid]
     ok = np.isfinite(e)
     for tau_ in (-3, 0, 2):
         i = tau_ + 10
         if tau_ >= 0:
-            num, w = np.nansum(e[tau_:] * uc[: 500 - tau_]), ok[tau_:].sum()
+            prod, both = e[tau_:] * v[: N - tau_], ok[tau_:] & np.isfinite(v[: N - tau_])
         else:
-            num, w = np.nansum(e[:tau_] * uc[-tau_:]), ok[:tau_].sum()
-        expected = (num / w) / np.sqrt(r[0] * np.mean(uc**2))
+            prod, both = e[:tau_] * v[-tau_:], ok[:tau_] & np.isfinite(v[-tau_:])
+        expected = np.nansum(prod) / both.sum() / np.sqrt(r[0] * np.nanmean(v**2))
         assert res.ccf[0, i] == pytest.approx(expected)
+
+
+def _staircase(N, rng, hold=40):
+    """A slow staircase input (as the DaISy heating record's): a new level every ``hold``."""
+    return np.repeat(rng.normal(size=N // hold + 1), hold)[:N]
+
+
+def _coloured(N, rng, pole=0.9, sigma=0.1):
+    e = np.zeros(N)
+    w = sigma * rng.normal(size=N)
+    for k in range(1, N):
+        e[k] = pole * e[k - 1] + w[k]
+    return e
+
+
+def test_residuals_verdict_is_the_band_drawn():
+    # A staircase input and coloured noise independent of it: the raw cross-correlations
+    # are large at many lags (the old per-lag ±z/sqrt(N) bounds had 15-25 lags "outside"
+    # while the joint test said "independent", as on the DaISy heating record).
+    rng = np.random.default_rng(21)
+    N = 400
+    cases = []
+    for _ in range(3):
+        u = _staircase(N, rng, hold=10)
+        y = difference_equation(A2, B2, 0.0, (1,), u, e=_coloured(N, rng))  # AR(1) eq. error
+        cases.append(residuals(esr.Structure(2), np.r_[A2, B2], u, y))  # true model
+        cases.append(residuals(esr.Structure(2), np.r_[A2, 1.0, 0.0], u, y))  # b2 missed
+    for res in cases:
+        fig = res.plot()
+        axes = fig.axes
+        for ax, band, passed, values in zip(
+            axes,
+            [res.bound, res.xcorr_bound],
+            [res.white, bool(res.independent[0])],
+            [res.acf[1:], res.ccf[0]],
+        ):
+            patch = ax.patches[0]
+            corners = patch.get_transform().transform(patch.get_path().vertices)
+            ys = ax.transData.inverted().transform(corners)[:, 1]
+            assert (ys.min(), ys.max()) == pytest.approx((-band, band))  # the band drawn is the test's
+            assert passed == bool(np.all(np.abs(values) <= band))  # verdict = stems inside
+            assert ("passed" if passed else "FAILED") in ax.get_title()
+        matplotlib.pyplot.close(fig)
+        assert res.white == (res.n_outside == 0) and res.white == (res.white_pvalue > res.alpha)
+        assert res.independent[0] == (res.independence_pvalue[0] > res.alpha)
+    true_model, missed = cases[0::2], cases[1::2]
+    assert all(r.independent[0] for r in true_model)  # independent noise: no dependence
+    assert not any(r.white for r in true_model)  # the AR(1) noise is not white
+    assert not any(r.independent[0] for r in missed)  # a missed input term is found
+
+
+def test_residuals_independence_level_with_a_coloured_input():
+    # Under independence the test rejects at about its level alpha whatever the colour of
+    # the input and of the residuals (prewhitened input, simultaneous band).
+    rng = np.random.default_rng(22)
+    N, alpha, runs = 300, 0.05, 60
+    rejected = 0
+    for _ in range(runs):
+        u = _staircase(N, rng, hold=25)
+        y = difference_equation(A2, B2, 0.0, (1,), u, e=_coloured(N, rng))
+        res = residuals(esr.Structure(2), np.r_[A2, B2], u, y, alpha=alpha, max_lag=15)
+        rejected += not res.independent[0]
+    assert rejected <= 8  # binomial(60, 0.05): P(> 8) < 1 %
 
 
 def test_residuals_flagged_outliers_are_left_out():

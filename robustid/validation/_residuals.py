@@ -32,19 +32,20 @@ def _autocorr(e: np.ndarray, max_lag: int) -> np.ndarray:
 
 
 def _crosscorr(e: np.ndarray, u: np.ndarray, max_lag: int) -> np.ndarray:
-    """``r_eu(τ)`` = mean of ``e[t+τ] u[t]`` over present pairs, τ = −M … M."""
-    ok = np.isfinite(e)
-    z = np.where(ok, e, 0.0)
-    w = ok.astype(float)
+    """``r_eu(τ)`` = mean of ``e[t+τ] u[t]`` over the pairs where both are present,
+    τ = −M … M."""
+    we, wu = np.isfinite(e), np.isfinite(u)
+    ze, zu = np.where(we, e, 0.0), np.where(wu, u, 0.0)
+    we, wu = we.astype(float), wu.astype(float)
     N = e.size
     r = np.full(2 * max_lag + 1, np.nan)
     for i, tau in enumerate(range(-max_lag, max_lag + 1)):
         if abs(tau) >= N:
             continue
         if tau >= 0:
-            num, pairs = z[tau:] @ u[: N - tau], w[tau:].sum()
+            num, pairs = ze[tau:] @ zu[: N - tau], we[tau:] @ wu[: N - tau]
         else:
-            num, pairs = z[: N + tau] @ u[-tau:], w[: N + tau].sum()
+            num, pairs = ze[: N + tau] @ zu[-tau:], we[: N + tau] @ wu[-tau:]
         if pairs > 0:
             r[i] = num / pairs
     return r
@@ -52,6 +53,16 @@ def _crosscorr(e: np.ndarray, u: np.ndarray, max_lag: int) -> np.ndarray:
 
 class ResidualAnalysis:
     r"""Result of :func:`residuals` (MATLAB's ``resid``).
+
+    Each claim is one test, and its bound is the band the plot draws: the whiteness of the
+    residuals is the largest ``|acf|`` over the lags ``1 … M`` against a simultaneous
+    (Šidák) band, their independence of an input the largest ``|ccf|`` over the lags
+    ``−M … M`` against its simultaneous band. A claim fails exactly when a stem leaves its
+    band. The cross-correlation is with the *prewhitened* input (Box and Jenkins): the
+    input filtered by its own least-squares AR model, so that a staircase or another
+    slowly varying input, whose raw cross-correlations with any coloured residual are
+    large, does not fake a dependence; positive lags are still the effect of past inputs
+    the model missed.
 
     Attributes
     ----------
@@ -65,30 +76,36 @@ class ResidualAnalysis:
     acf : ndarray (max_lag + 1,)
         Normalised autocorrelation ``r(τ) / r(0)`` of the residuals (about zero: a
         residual mean is a model error and shows as correlation).
+    bound : float
+        ``z_{1−a/2} / sqrt(nobs)`` with ``a = 1 − (1 − alpha)^{1/M}``: a white residual
+        keeps all ``M`` lags of ``acf`` inside ``± bound`` with probability ``1 − alpha``.
+    white_stat, white_pvalue : float
+        ``sqrt(nobs) max_τ |acf(τ)|`` and its Šidák p-value
+        ``1 − (1 − 2 Φ(−stat))^M``.
+    white : bool
+        ``n_outside == 0``, i.e. ``white_pvalue > alpha``.
+    n_outside : int
+        Lags ``1 … M`` of ``acf`` outside ``± bound``.
     xcorr_lags : ndarray (2 max_lag + 1,)
         ``−max_lag … max_lag``.
     ccf : ndarray (m, 2 max_lag + 1)
-        Normalised cross-correlation ``r_εu(τ) / sqrt(r_ε(0) r_u(0))`` with each
-        (mean-removed) input, ``r_εu(τ) = E ε[t+τ] u[t]``: positive lags are the
-        effect of past inputs the model missed, negative lags feedback.
-    bound : float
-        ``z_{1−α/2} / sqrt(nobs)``, the band of a white, input-independent residual.
-    q_stat, q_pvalue : float
-        Ljung–Box ``Q = N (N + 2) Σ_{τ=1}^{M} ρ_τ² / (N − τ)`` and its ``χ²(M)``
-        p-value.
-    white : bool
-        ``q_pvalue > alpha``.
-    n_outside : int
-        Lags ``1 … M`` of ``acf`` outside ``± bound``.
+        Normalised cross-correlation ``r_εv(τ) / sqrt(r_ε(0) r_v(0))`` with each
+        prewhitened input ``v``, ``r_εv(τ) = E ε[t+τ] v[t]``: positive lags are the
+        effect of past inputs the model missed, negative lags feedback. Whatever the
+        colour of the residuals, each lag has variance ``1 / nobs`` when they are
+        independent of the input (``v`` is white).
+    prewhiten_order : ndarray of int (m,)
+        Order of each input's AR prewhitening filter (chosen by AIC, at most ``M``).
+    xcorr_bound : float
+        ``z_{1−a/2} / sqrt(nobs)`` with ``a = 1 − (1 − alpha)^{1/(2M+1)}``, the band of
+        ``ccf``.
     independence_stat, independence_pvalue : ndarray (m,)
-        Per input, Ljung's (16.6) statistic ``N R̂ᵀ (r_ε(0) R_u)⁻¹ R̂`` of the
-        cross-covariances over the ``2M + 1`` lags, ``R_u`` the input's Toeplitz
-        autocovariance, and its ``χ²`` p-value (degrees of freedom: the rank of
-        ``R_u``).
+        Per input, ``sqrt(nobs) max_τ |ccf(τ)|`` and its Šidák p-value over the
+        ``2M + 1`` lags (valid, conservative, when the lags are correlated).
     independent : ndarray of bool (m,)
-        ``independence_pvalue > alpha``.
+        ``n_outside_xcorr == 0``, i.e. ``independence_pvalue > alpha``.
     n_outside_xcorr : ndarray of int (m,)
-        Lags of ``ccf`` outside ``± bound``, per input.
+        Lags of ``ccf`` outside ``± xcorr_bound``, per input.
     alpha, max_lag : float, int
 
     Examples
@@ -102,6 +119,8 @@ class ResidualAnalysis:
     >>> res = residuals(s, [-0.7, 1.0], u, y)                          # ARX predictor
     >>> res.white, bool(res.independent[0])
     (False, True)
+    >>> res.white == (res.n_outside == 0)
+    True
     """
 
     def __init__(self, **fields):
@@ -111,8 +130,7 @@ class ResidualAnalysis:
     def __repr__(self) -> str:
         return (
             f"ResidualAnalysis(nobs={self.nobs}, white={self.white} "
-            f"(Q={self.q_stat:.1f}, p={self.q_pvalue:.3g}), "
-            f"independent={self.independent.tolist()})"
+            f"(p={self.white_pvalue:.3g}), independent={self.independent.tolist()})"
         )
 
     def summary(self) -> str:
@@ -126,27 +144,33 @@ class ResidualAnalysis:
         >>> y = validation.simulate(esr.Structure(1), [-0.5, 1.0], u)
         >>> y += np.random.default_rng(1).normal(size=200)
         >>> print(residuals(esr.Structure(1), [-0.5, 1.0], u, y).summary().splitlines()[0])
-        Residual analysis: 200 residuals, 99 % bounds ±0.182
+        Residual analysis: 200 residuals, 99 % simultaneous bands
         """
         conf = 100 * (1 - self.alpha)
         lines = [
-            f"Residual analysis: {self.nobs} residuals, {conf:g} % bounds ±{self.bound:.3g}",
-            f"  whiteness (Ljung-Box, {self.max_lag} lags): Q = {self.q_stat:.2f}, "
-            f"p = {self.q_pvalue:.3g} -> {'white' if self.white else 'NOT white'}; "
-            f"{self.n_outside} lags outside the bounds",
+            f"Residual analysis: {self.nobs} residuals, {conf:g} % simultaneous bands",
+            f"  whiteness (lags 1-{self.max_lag}): max |acf| = "
+            f"{self.white_stat / math.sqrt(self.nobs):.3g}, band ±{self.bound:.3g}, "
+            f"p = {self.white_pvalue:.3g} -> {'white' if self.white else 'NOT white'} "
+            f"({self.n_outside} lags outside)",
         ]
         for j in range(self.ccf.shape[0]):
             lines.append(
-                f"  independence of input {j + 1}: stat = {self.independence_stat[j]:.2f}, "
-                f"p = {self.independence_pvalue[j]:.3g} -> "
-                f"{'independent' if self.independent[j] else 'NOT independent'}; "
-                f"{self.n_outside_xcorr[j]} lags outside the bounds"
+                f"  independence of input {j + 1} (prewhitened, AR({self.prewhiten_order[j]}), "
+                f"lags ±{self.max_lag}): max |ccf| = "
+                f"{self.independence_stat[j] / math.sqrt(self.nobs):.3g}, "
+                f"band ±{self.xcorr_bound:.3g}, p = {self.independence_pvalue[j]:.3g} -> "
+                f"{'independent' if self.independent[j] else 'NOT independent'} "
+                f"({self.n_outside_xcorr[j]} lags outside)"
             )
         return "\n".join(lines)
 
     def plot(self, fig=None):
         """MATLAB ``resid``-style figure: autocorrelation, then the cross-correlation with
-        each input, as stems with the ``(1 − alpha)`` band shaded.
+        each prewhitened input, as stems with the band of each test shaded.
+
+        A test fails exactly when a stem leaves its band; the titles give the verdict and
+        its p-value.
 
         Parameters
         ----------
@@ -156,6 +180,17 @@ class ResidualAnalysis:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from robustid import esr, validation
+        >>> u = np.random.default_rng(0).normal(size=300)
+        >>> y = validation.simulate(esr.Structure(1), [-0.5, 1.0], u)
+        >>> res = residuals(esr.Structure(1), [-0.5, 1.0], u, y + 0.1 * u[::-1])
+        >>> fig = res.plot()
+        >>> len(fig.axes)
+        2
         """
         import matplotlib.pyplot as plt
 
@@ -165,30 +200,79 @@ class ResidualAnalysis:
         axes = fig.subplots(1 + m, 1, squeeze=False)[:, 0]
         conf = 100 * (1 - self.alpha)
 
-        def stems(ax, lags, values, title):
-            ax.axhspan(-self.bound, self.bound, color="C0", alpha=0.15, lw=0)
-            ax.vlines(lags, 0, values, color="C0", lw=1.2)
-            ax.plot(lags, values, "o", color="C0", ms=3)
+        def stems(ax, lags, values, bound, passed, p, title):
+            ax.axhspan(-bound, bound, color="C0", alpha=0.15, lw=0)
+            outside = np.abs(np.nan_to_num(values)) > bound
+            for mask, color in ((~outside, "C0"), (outside, "C3")):
+                ax.vlines(lags[mask], 0, values[mask], color=color, lw=1.2)
+                ax.plot(lags[mask], values[mask], "o", color=color, ms=3)
             ax.axhline(0, color="0.3", lw=0.6)
-            ax.set_title(title, fontsize="medium")
+            verdict = "passed" if passed else "FAILED"
+            ax.set_title(f"{title}: {verdict}, p = {p:.3g} ({conf:g} % band)", fontsize="medium")
 
         stems(
             axes[0],
-            self.lags,
-            self.acf,
-            f"autocorrelation of the residuals ({conf:g} % band; Ljung-Box p = "
-            f"{self.q_pvalue:.3g})",
+            self.lags[1:],
+            self.acf[1:],
+            self.bound,
+            self.white,
+            self.white_pvalue,
+            "autocorrelation of the residuals (whiteness)",
         )
         for j in range(m):
             stems(
                 axes[1 + j],
                 self.xcorr_lags,
                 self.ccf[j],
-                f"cross-correlation of the residuals with input {j + 1} "
-                f"(p = {self.independence_pvalue[j]:.3g})",
+                self.xcorr_bound,
+                self.independent[j],
+                self.independence_pvalue[j],
+                f"cross-correlation with prewhitened input {j + 1} (independence)",
             )
         axes[-1].set_xlabel("lag (samples)")
         return fig
+
+
+def _sidak(values: np.ndarray, n_obs: int, alpha: float) -> tuple[float, float, float]:
+    """(statistic, p-value, band) of the max test ``sqrt(n) max |values|`` over their lags.
+
+    Each value is about ``N(0, 1/n)`` under the null; Šidák's inequality makes the
+    simultaneous band ``z_{1−a/2} / sqrt(n)``, ``a = 1 − (1 − alpha)^{1/L}``, a level-alpha
+    test for any correlation between the lags (exact for independent ones).
+    """
+    L = values.size
+    stat = float(math.sqrt(n_obs) * np.max(np.abs(np.nan_to_num(values))))
+    p_one = 2.0 * stats.norm.sf(stat)  # one lag beyond stat
+    p = float(-np.expm1(L * np.log1p(-p_one)) if p_one < 1 else 1.0)
+    a = -np.expm1(np.log1p(-alpha) / L)
+    band = float(stats.norm.isf(a / 2) / math.sqrt(n_obs))
+    return stat, p, band
+
+
+def _prewhiten(u: np.ndarray, max_order: int) -> tuple[np.ndarray, int]:
+    """``u`` (mean removed) filtered by its least-squares AR model.
+
+    The order ``p ≤ max_order`` minimises AIC on the samples every candidate can use;
+    the chosen model is then refitted on all samples ``t ≥ p``. Returns the filtered input
+    (NaN for the first ``p`` samples, which have no full past) and ``p`` (0: ``u`` is
+    already white).
+    """
+    N = u.size
+    P = min(max_order, max(0, (N - 1) // 4))
+    lagged = np.column_stack([u[P - i : N - i] for i in range(1, P + 1)]) if P else None
+    target = u[P:]
+    aic = [(N - P) * math.log(max(target @ target / (N - P), 1e-300))]
+    for p in range(1, P + 1):
+        coef = np.linalg.lstsq(lagged[:, :p], target, rcond=None)[0]
+        sse = float(np.sum((target - lagged[:, :p] @ coef) ** 2))
+        aic.append((N - P) * math.log(max(sse / (N - P), 1e-300)) + 2 * p)
+    p = int(np.argmin(aic))
+    v = u.astype(float).copy()
+    if p:
+        past = np.column_stack([u[p - i : N - i] for i in range(1, p + 1)])
+        v[p:] -= past @ np.linalg.lstsq(past, u[p:], rcond=None)[0]
+        v[:p] = np.nan
+    return v, p
 
 
 def residuals(
@@ -212,7 +296,8 @@ def residuals(
     max_lag : int
         Largest lag ``M`` of the correlations and of the tests.
     alpha : float
-        Significance level of the tests and the bands (default 1 %: 99 % bounds).
+        Significance level of each test; its band is simultaneous over the lags (default
+        1 %: a white, input-independent residual leaves each band with probability 1 %).
     x0 : "estimate", None or array_like (n,)
         Initial state of the predictor (least squares by default, as MATLAB).
 
@@ -262,33 +347,24 @@ def residuals(
     if not r[0] > 0:
         raise ValueError("the residuals are all zero: nothing to test")
     acf = r / r[0]
-    z = stats.norm.ppf(1 - alpha / 2)
-    bound = float(z / math.sqrt(N))
-    tau = np.arange(1, M + 1)
-    rho = np.nan_to_num(acf[1:])
-    q = float(N * (N + 2) * np.sum(rho**2 / (N - tau)))
-    q_p = float(stats.chi2.sf(q, M))
+    white_stat, white_p, bound = _sidak(acf[1:], N, alpha)
 
     m = model.u.shape[1]
     ccf = np.empty((m, 2 * M + 1))
-    ind_stat, ind_p = np.empty(m), np.empty(m)
+    orders = np.zeros(m, dtype=int)
+    ind_stat, ind_p = np.zeros(m), np.ones(m)
+    n_outside = int(np.sum(np.abs(np.nan_to_num(acf[1:])) > bound))
+    xbound = _sidak(np.zeros(2 * M + 1), N, alpha)[2]
     for j in range(m):
         uj = model.u[:, j] - model.u[:, j].mean()
-        ru = _autocorr(uj, 2 * M)
-        rc = _crosscorr(e, uj, M)
-        denom = math.sqrt(r[0] * ru[0]) if ru[0] > 0 else math.nan
-        ccf[j] = rc / denom
-        if ru[0] > 0:
-            from scipy.linalg import toeplitz
-
-            Ru = toeplitz(np.nan_to_num(ru))
-            w, V = np.linalg.eigh(Ru)
-            keep = w > 1e-10 * w.max()
-            proj = V[:, keep].T @ np.nan_to_num(rc)
-            ind_stat[j] = N * float(np.sum(proj**2 / w[keep])) / r[0]
-            ind_p[j] = stats.chi2.sf(ind_stat[j], int(keep.sum()))
-        else:  # a constant input carries no information on independence
-            ind_stat[j], ind_p[j] = 0.0, 1.0
+        if np.ptp(model.u[:, j]) == 0:  # a constant input carries no information on independence
+            ccf[j] = 0.0
+            continue
+        v, orders[j] = _prewhiten(uj, M)
+        rv = _autocorr(v[orders[j] :], 0)[0]
+        ccf[j] = _crosscorr(e, v, M) / math.sqrt(r[0] * rv)
+        ind_stat[j], ind_p[j], _ = _sidak(ccf[j], N, alpha)
+    n_outside_xcorr = np.sum(np.abs(np.nan_to_num(ccf)) > xbound, axis=1)
     return ResidualAnalysis(
         resid=e,
         nobs=N,
@@ -297,14 +373,16 @@ def residuals(
         xcorr_lags=np.arange(-M, M + 1),
         ccf=ccf,
         bound=bound,
-        q_stat=q,
-        q_pvalue=q_p,
-        white=bool(q_p > alpha),
-        n_outside=int(np.sum(np.abs(rho) > bound)),
+        white_stat=white_stat,
+        white_pvalue=white_p,
+        white=n_outside == 0,
+        n_outside=n_outside,
+        prewhiten_order=orders,
+        xcorr_bound=xbound,
         independence_stat=ind_stat,
         independence_pvalue=ind_p,
-        independent=ind_p > alpha,
-        n_outside_xcorr=np.sum(np.abs(np.nan_to_num(ccf)) > bound, axis=1),
+        independent=n_outside_xcorr == 0,
+        n_outside_xcorr=n_outside_xcorr,
         alpha=float(alpha),
         max_lag=M,
     )
