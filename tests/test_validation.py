@@ -348,11 +348,12 @@ def test_residuals_verdict_is_the_band_drawn():
             [res.bound, res.xcorr_bound],
             [res.white, bool(res.independent[0])],
             [res.acf[1:], res.ccf[0]],
+            strict=True,
         ):
             patch = ax.patches[0]
             corners = patch.get_transform().transform(patch.get_path().vertices)
             ys = ax.transData.inverted().transform(corners)[:, 1]
-            assert (ys.min(), ys.max()) == pytest.approx((-band, band))  # the band drawn is the test's
+            assert (ys.min(), ys.max()) == pytest.approx((-band, band))  # the test's band
             assert passed == bool(np.all(np.abs(values) <= band))  # verdict = stems inside
             assert ("passed" if passed else "FAILED") in ax.get_title()
         matplotlib.pyplot.close(fig)
