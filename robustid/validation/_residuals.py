@@ -386,4 +386,3 @@ def residuals(
         alpha=float(alpha),
         max_lag=M,
     )
-
