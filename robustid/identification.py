@@ -409,9 +409,11 @@ def identify(
     --------
     >>> import numpy as np
     >>> from robustid.simulation import simulate, thesis_plant
-    >>> data = simulate(thesis_plant(), 2000, epsilon=0.4, magnitude=1000.0, rng=0)
-    >>> result = identify(data.u, data.z, 3, random_state=0)
+    >>> data = simulate(thesis_plant(), 2000, epsilon=0.1, magnitude=1000.0, rng=0)
+    >>> result = identify(data.u, data.z, 3, random_state=0)   # 10 % outliers
     >>> bool(np.allclose(result.a, [-1.8, 1.3, -0.4], atol=0.05))
+    True
+    >>> bool(0.09 < result.outliers.mean() < 0.12)             # flagged: the outliers
     True
     """
     init = _check_options(init, psi, refine, dt, R, Q)
@@ -584,8 +586,8 @@ def _warn_flagged(flagged, missing, offset: bool) -> None:
         if not offset:
             causes = "a missing operating point (offset=False on raw data?), " + causes
         warnings.warn(
-            f"{100 * share:.0f} % of the samples were flagged as outliers; a model should "
-            f"need far fewer. Likely causes: {causes}.",
+            f"{100 * share:.0f} % of the samples were flagged as outliers. Unless the "
+            f"record is that contaminated, likely causes: {causes}.",
             OutlierWarning,
             stacklevel=4,  # _warn_flagged, identify, its BLAS-thread wrapper: the caller
         )
