@@ -29,6 +29,7 @@ Exit status: 0 all good, 1 some check failed, 2 cannot check (no build, no Chrom
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import shutil
@@ -58,6 +59,51 @@ KEY_PAGES = [
     "auto_examples/plot_fading_memory.html",
     "**/robustid.identify.html",
 ]
+
+# Pages shot whole (their full height), not only the top --height pixels.
+FULL_PAGES = {"real_data.html", "user_guide.html"}
+FULL_PAGE_MAX_HEIGHT = 20000
+
+# Run in the page after load (and again every 500 ms until Chromium dumps the DOM, so the
+# last measurement is after MathJax typeset): widths that do not fit, as JSON in #PROBE_ID.
+PROBE_ID = "check-rendered-probe"
+PROBE = """<script>
+(function () {
+  function name(el) {
+    var s = el.tagName.toLowerCase();
+    if (el.classList.length) s += "." + Array.prototype.slice.call(el.classList, 0, 2).join(".");
+    var a = el.closest("[id]");
+    var txt = (el.innerText || "").replace(/\\s+/g, " ").slice(0, 60);
+    return {el: s, where: a ? a.id : "", text: txt};
+  }
+  function measure() {
+    var out = {width: window.innerWidth, page: document.documentElement.scrollWidth,
+               height: document.documentElement.scrollHeight, items: []};
+    document.querySelectorAll("table, pre").forEach(function (el) {
+      if (!el.offsetParent || el.closest(".bd-sidebar-primary, .bd-sidebar-secondary")) return;
+      var box = el.parentElement, item = name(el);
+      if (el.tagName === "PRE") {
+        if (el.scrollWidth > el.clientWidth + 1) {
+          item.kind = "code block scrolls sideways";
+          item.need = el.scrollWidth; item.have = el.clientWidth; out.items.push(item);
+        }
+      } else if (el.getBoundingClientRect().width > box.clientWidth + 1) {
+        item.kind = "table wider than its box";
+        item.need = Math.round(el.getBoundingClientRect().width);
+        item.have = box.clientWidth; out.items.push(item);
+      }
+    });
+    var node = document.getElementById("PROBE_ID");
+    if (!node) {
+      node = document.createElement("script");
+      node.type = "application/json"; node.id = "PROBE_ID";
+      document.body.appendChild(node);
+    }
+    node.textContent = JSON.stringify(out);
+  }
+  window.addEventListener("load", function () { measure(); setInterval(measure, 500); });
+})();
+</script>""".replace("PROBE_ID", PROBE_ID)
 
 CHROMIUM_NAMES = ["chromium", "chromium-browser", "google-chrome", "google-chrome-stable"]
 CHROMIUM_FLAGS = [
@@ -379,6 +425,45 @@ class Result:
     seconds: float = 0.0
 
 
+def with_probe(page: Path) -> Path:
+    """A copy of ``page`` beside it (so relative links hold) that carries :data:`PROBE`."""
+    html = page.read_text(encoding="utf-8", errors="replace")
+    at = html.rfind("</body>")
+    html = html[:at] + PROBE + html[at:] if at >= 0 else html + PROBE
+    copy = page.with_name(f".check-rendered-{page.name}")
+    copy.write_text(html, encoding="utf-8")
+    return copy
+
+
+def probe_report(dom: Element) -> dict | None:
+    """What :data:`PROBE` measured in the page, None if it did not run."""
+    node = next((el for el in dom.iter() if el.attrs.get("id") == PROBE_ID), None)
+    if node is None:
+        return None
+    try:
+        return json.loads(node.text())
+    except ValueError:
+        return None
+
+
+def layout_problems(report: dict | None) -> list[str]:
+    """Horizontal overflow at the window width: of the page, of tables, of code blocks."""
+    if report is None:
+        return ["the layout probe did not run (no width measurements)"]
+    problems = []
+    if report["page"] > report["width"] + 1:
+        problems.append(
+            f"the page scrolls sideways at {report['width']} px: {report['page']} px wide"
+        )
+    for item in report["items"]:
+        where = f" in #{item['where']}" if item["where"] else ""
+        problems.append(
+            f"{item['kind']} at {report['width']} px ({item['need']} px needed, "
+            f"{item['have']} px shown): <{item['el']}>{where} '{short(item['text'], 50)}'"
+        )
+    return problems
+
+
 def check_in_browser(
     chromium: str, html_dir: Path, rel: str, args, expected: int, images: frozenset[str]
 ) -> Result:
@@ -386,21 +471,32 @@ def check_in_browser(
     page = html_dir / rel
     shot = args.screenshots / (rel.removesuffix(".html").replace("/", "__") + ".png")
     start = time.monotonic()
+    copy = with_probe(page)
     try:
-        out, _err = run_chromium(
-            chromium,
-            page,
-            shot,
-            budget_ms=args.budget,
-            timeout=args.timeout,
-            size=f"{args.width},{args.height}",
-        )
+        height = args.height
+        for _attempt in range(2):  # a second time for a whole-page shot of FULL_PAGES
+            out, _err = run_chromium(
+                chromium,
+                copy,
+                shot,
+                budget_ms=args.budget,
+                timeout=args.timeout,
+                size=f"{args.width},{height}",
+            )
+            # Line numbers of the dumped DOM would not match the file: ids locate elements.
+            dom = parse(out, lines=False)
+            report = probe_report(dom)
+            if rel not in FULL_PAGES or report is None or report["height"] <= height:
+                break
+            height = min(report["height"], FULL_PAGE_MAX_HEIGHT)
     except subprocess.TimeoutExpired:
         return Result(rel, [f"chromium timed out after {args.timeout:g} s"])
     except (RuntimeError, OSError) as exc:
         return Result(rel, [str(exc)])
-    # Line numbers of the dumped DOM would not match the file: the ids locate elements.
-    problems, summary = rendered_problems(page, parse(out, lines=False), expected, images)
+    finally:
+        copy.unlink(missing_ok=True)
+    problems, summary = rendered_problems(page, dom, expected, images)
+    problems += layout_problems(report)
     if not shot.is_file() or shot.stat().st_size == 0:
         problems.append(f"no screenshot written to {shot}")
         shot = None
@@ -462,6 +558,7 @@ def main(argv: list[str] | None = None) -> int:
         rel
         for rel in (p.relative_to(html_dir).as_posix() for p in html_dir.rglob("*.html"))
         if not rel.startswith("_static/")  # the theme's template snippets
+        and not Path(rel).name.startswith(".check-rendered-")
     )
     n_math: dict[str, int] = {}
     images_of: dict[str, frozenset[str]] = {}
