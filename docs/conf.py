@@ -94,7 +94,17 @@ plot_rcparams = {"figure.figsize": (7.0, 3.2), "figure.autolayout": True}
 # --- HTML ----------------------------------------------------------------------------
 html_theme = "pydata_sphinx_theme"
 html_title = f"robustid {release}"
-html_static_path: list[str] = []
+# _static/css holds the stylesheet; the rest of _static is included by pages, not served.
+html_static_path = ["_static/css"]
+html_css_files = ["robustid.css"]
+# Pages without sub-pages: no (empty) section navigation, the article gets its width.
+html_sidebars = {
+    page: []
+    for page in (
+        "index", "getting_started", "theory", "user_guide", "real_data", "thesis",
+        "comparison", "changelog",
+    )
+}  # fmt: skip
 html_theme_options = {
     "navbar_align": "left",
     "show_toc_level": 2,
