@@ -150,7 +150,7 @@ def fmt(values) -> str:
 def table(records, native: bool) -> tuple[list[str], int]:
     lines = [
         "| data set | order | delay | spikes % | LS ARX | robustid identify "
-        "| identify, raw with offset | README: LS ARX | SIPPY OE | N4SID |",
+        "| identify, raw with offset | peers: LS ARX | SIPPY OE | N4SID |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     failures = []
@@ -203,9 +203,10 @@ def header(records, native: bool) -> list[str]:
         f"state, mean-removed validation data): median [min, max] over seeds "
         f"{SEEDS.start}–{SEEDS.stop - 1}. Spikes: mean ± {SPIKE_SD:g} sd of the "
         "estimation y, random sign. LS ARX: least squares on the mean-removed estimation "
-        "data with the known delay, computed here; README: the README's clean-data "
-        "figures of the same protocol (with 15–30 % spikes every peer collapses to fits "
-        "of −23 to 58 %). A failed run counts as NaN (left out of the median).",
+        "data with the known delay, computed here; peers: clean-data figures of the same "
+        "protocol measured with numpy, SIPPY and nfoursid (with 15–30 % spikes every peer "
+        "collapses to fits of −23 to 58 %). A failed run counts as NaN (left out of the "
+        "median).",
         "",
     ]
 
