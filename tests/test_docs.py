@@ -11,10 +11,13 @@ from __future__ import annotations
 import ast
 import doctest
 import importlib
+import importlib.util
 import inspect
 import io
+import json
 import pathlib
 import re
+import sys
 import textwrap
 import types
 import warnings
@@ -207,3 +210,43 @@ def test_identify_example_does_not_warn():
         warnings.simplefilter("error", robustid.OutlierWarning)
         result = doctest.DocTestRunner().run(test, out=lambda s: None)
     assert result.attempted and not result.failed
+
+
+def _check_rendered():
+    spec = importlib.util.spec_from_file_location(
+        "check_rendered", ROOT / "docs" / "check_rendered.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["check_rendered"] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_check_rendered_reports_overflow(tmp_path):
+    cr = _check_rendered()
+    page = tmp_path / "page.html"
+    page.write_text("<html><body><p>text</p></body></html>", encoding="utf-8")
+    copy = cr.with_probe(page)
+    assert copy.parent == page.parent and cr.PROBE_ID in copy.read_text(encoding="utf-8")
+    # what the probe writes into the page, as Chromium dumps it
+    report = {
+        "width": 1280,
+        "page": 1400,
+        "height": 3000,
+        "items": [
+            {"el": "table.real-data-table", "where": "results", "text": "data set",
+             "kind": "table wider than its box", "need": 693, "have": 624},
+        ],
+    }  # fmt: skip
+    dom = cr.parse(
+        f'<body><script type="application/json" id="{cr.PROBE_ID}">'
+        f"{json.dumps(report)}</script></body>"
+    )
+    problems = cr.layout_problems(cr.probe_report(dom))
+    assert len(problems) == 2
+    assert "scrolls sideways at 1280 px: 1400 px wide" in problems[0]
+    assert "table wider than its box" in problems[1] and "#results" in problems[1]
+    assert cr.layout_problems(cr.probe_report(cr.parse("<body></body>"))) == [
+        "the layout probe did not run (no width measurements)"
+    ]
+    assert not cr.layout_problems({**report, "page": 1280, "items": []})
