@@ -24,6 +24,7 @@ import warnings
 
 import matplotlib
 import pytest
+from _daisy import DAISY, has_record
 
 import robustid
 
@@ -100,16 +101,8 @@ DOC_PAGES = [
     ROOT / "README.md",
     *sorted(p for p in (ROOT / "docs").glob("*.rst") if p.name != "sg_execution_times.rst"),
 ]  # (sphinx-gallery writes sg_execution_times.rst into docs/ when the docs are built)
-SHARED_DAISY = next(
-    (
-        p / "shared" / "data" / "daisy"
-        for p in ROOT.parents
-        if (p / "shared" / "data" / "daisy" / "dryer.dat").is_file()
-    ),
-    None,
-)
 # Pages whose snippets need something a checkout does not have: page -> (reason, ready).
-NEEDS = {"real_data.rst": ("the DaISy records (../shared/data/daisy)", SHARED_DAISY is not None)}
+NEEDS = {"real_data.rst": (f"the DaISy records (in {DAISY})", has_record("dryer"))}
 _RST_BLOCK = re.compile(r"^( *)\.\. code-block:: (python|pycon)\s*$")
 _MD_BLOCK = re.compile(r"^```(python|pycon)\s*$")
 
@@ -189,8 +182,8 @@ def test_page_snippets_run(path, tmp_path, monkeypatch):
     if not ready:
         pytest.skip(f"{path.name} needs {reason}")
     monkeypatch.chdir(tmp_path)
-    if SHARED_DAISY is not None:  # fetch_daisy finds the records cached: no download
-        monkeypatch.setenv("ROBUSTID_DATA", str(SHARED_DAISY))
+    if has_record("dryer"):  # fetch_daisy finds the records cached: no download
+        monkeypatch.setenv("ROBUSTID_DATA", str(DAISY))
     matplotlib.use("Agg")
     _run_page(path)
 
