@@ -121,7 +121,7 @@ def single(repeats: int) -> None:
     """(a) identify() against a filterpy pass over the same samples, at 15 % one-sided
     outliers (the headline) and on clean data."""
     for eps in (EPSILON, 0.0):
-        data = simulate(thesis_plant(), N, epsilon=eps, magnitude=MAGNITUDE, rng=1)
+        data = simulate(thesis_plant(), N, epsilon=eps, magnitude=MAGNITUDE, random_state=1)
         identify(data.u, data.z, 3, random_state=0)  # compile / load the kernels
         cpu, wall = median_cpu_wall(
             {
@@ -146,7 +146,7 @@ def single(repeats: int) -> None:
 def many(seeds: int) -> None:
     """(b) identify_many over many seeds: default executor against serial."""
     runs = [
-        simulate(thesis_plant(), N, epsilon=EPSILON, magnitude=MAGNITUDE, rng=s)
+        simulate(thesis_plant(), N, epsilon=EPSILON, magnitude=MAGNITUDE, random_state=s)
         for s in range(seeds)
     ]
     us, zs = [r.u for r in runs], [r.z for r in runs]
@@ -176,7 +176,7 @@ def compile_times() -> None:
         "from robustid import identify\n"
         "from robustid.simulation import simulate, thesis_plant\n"
         "t1 = time.perf_counter()\n"
-        "d = simulate(thesis_plant(), 500, epsilon=0.15, magnitude=1000.0, rng=0)\n"
+        "d = simulate(thesis_plant(), 500, epsilon=0.15, magnitude=1000.0, random_state=0)\n"
         "t2 = time.perf_counter()\n"
         "identify(d.u, d.z, 3, random_state=0)\n"
         "t3 = time.perf_counter()\n"
@@ -190,7 +190,7 @@ def compile_times() -> None:
 
 def rls(repeats: int) -> None:
     """(d) RLS.batch_filter: compiled loop against the Python reference loop."""
-    data = simulate(thesis_plant(), N, epsilon=EPSILON, magnitude=MAGNITUDE, rng=1)
+    data = simulate(thesis_plant(), N, epsilon=EPSILON, magnitude=MAGNITUDE, random_state=1)
     for psi in (None, "hampel"):
         RLS(3, psi=psi).batch_filter(data.z, data.u)  # compile / load
         t = median_times(

@@ -170,7 +170,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer repeats, 10⁵ in (f)")
     args = parser.parse_args()
     reps = 5 if args.quick else args.repeats
-    data = simulate(thesis_plant(), N, epsilon=0.05, magnitude=1000.0, rng=1)
+    data = simulate(thesis_plant(), N, epsilon=0.05, magnitude=1000.0, random_state=1)
     zs, us = data.z, data.u
     opts = {"R": 0.02, "Q": 0.02, "P0": 1e3}
     warnings.simplefilter("ignore", RuntimeWarning)

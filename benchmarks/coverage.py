@@ -34,7 +34,9 @@ TRUTH = np.array([-1.8, 1.3, -0.4, 1.0, 0.0, 0.0])
 def coverage(runs: int, samples: int, epsilon: float, **options) -> np.ndarray:
     hits = np.zeros(6)
     for seed in range(runs):
-        data = simulate(thesis_plant(), samples, epsilon=epsilon, magnitude=1000.0, rng=seed)
+        data = simulate(
+            thesis_plant(), samples, epsilon=epsilon, magnitude=1000.0, random_state=seed
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             result = identify(data.u, data.z, 3, random_state=seed, **options)

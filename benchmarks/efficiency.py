@@ -71,7 +71,7 @@ def _ls_clean(data) -> np.ndarray:
 
 
 def errors(eps: float, seed: int, samples: int, start: str) -> tuple[dict, int]:
-    data = simulate(thesis_plant(), samples, epsilon=eps, magnitude=1000.0, rng=seed)
+    data = simulate(thesis_plant(), samples, epsilon=eps, magnitude=1000.0, random_state=seed)
     truth = data.theta
     theta_ref0 = truth if start == "truth" else _ls_clean(data)
     with warnings.catch_warnings(record=True) as caught:
@@ -123,7 +123,7 @@ def timing(samples: int, repeats: int) -> None:
     # at 40 % of outliers 40 % are flagged, rightly: the warning is not news here
     warnings.simplefilter("ignore", OutlierWarning)
     for eps in (0.0, 0.15, 0.40):
-        data = simulate(thesis_plant(), samples, epsilon=eps, magnitude=1000.0, rng=1)
+        data = simulate(thesis_plant(), samples, epsilon=eps, magnitude=1000.0, random_state=1)
         ident = identify(data.u, data.z, 3, offset=False, random_state=0)
         theta0 = ident.theta
         fns = _candidates(data, ident, theta0)

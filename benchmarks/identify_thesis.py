@@ -43,8 +43,8 @@ def _plid(z, u, **options):
 def errors(eps: float, seed: int, samples: int) -> dict[str, float]:
     """Log10 errors of every estimator on one record."""
     plant = thesis_plant()
-    data = simulate(plant, samples, epsilon=eps, magnitude=1000.0, rng=seed)
-    clean = simulate(plant, samples, epsilon=0.0, rng=seed)
+    data = simulate(plant, samples, epsilon=eps, magnitude=1000.0, random_state=seed)
+    clean = simulate(plant, samples, epsilon=0.0, random_state=seed)
     assert np.array_equal(clean.y, data.y) and np.array_equal(
         clean.z[~data.outliers], data.z[~data.outliers]
     )

@@ -26,7 +26,7 @@ from robustid.simulation import simulate, thesis_plant
 
 def contaminated(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(z, u, theta)``: 20 % outliers, bursts, missing runs and ±1e300 values."""
-    d = simulate(thesis_plant(), n_samples, epsilon=0.2, magnitude=1000.0, rng=seed)
+    d = simulate(thesis_plant(), n_samples, epsilon=0.2, magnitude=1000.0, random_state=seed)
     rng = np.random.default_rng(seed + 1)
     z = d.z.copy()
     for start in rng.integers(0, n_samples - 2000, size=n_samples // 50_000):

@@ -34,7 +34,7 @@ makers = {
 errors = {name: [] for name in makers}
 weights = {}
 for seed in seeds:
-    data = simulate(thesis_plant(), 2000, burst=burst, magnitude=1000.0, rng=seed)
+    data = simulate(thesis_plant(), 2000, burst=burst, magnitude=1000.0, random_state=seed)
     for name, make in makers.items():
         history = make().run(data.z, data.u)
         errors[name].append(metrics.parameter_error(history.theta, data.theta))

@@ -50,7 +50,7 @@ seeds = range(3)
 final = {label: np.zeros((len(levels), len(seeds))) for label in norms}
 for i, eps in enumerate(levels):
     for j, seed in enumerate(seeds):
-        data = simulate(thesis_plant(), 2000, epsilon=eps, magnitude=1000.0, rng=seed)
+        data = simulate(thesis_plant(), 2000, epsilon=eps, magnitude=1000.0, random_state=seed)
         for label, norm in norms.items():
             plid = RobustPLID(3, psi=norm, R=0.02, Q=0.02, P0=1e3)
             plid.run(data.z, data.u, history=False)

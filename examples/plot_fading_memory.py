@@ -38,7 +38,7 @@ x = np.zeros((n_samples, 3))
 for k in range(n_samples - 1):
     ss = realisations[int(k >= switch)]
     x[k + 1] = ss.A @ x[k] + ss.B[:, 0] * u[k] + rng.normal(0.0, np.sqrt(0.02), 3)
-v, outliers = contaminate(n_samples, epsilon=0.05, magnitude=1000.0, rng=rng)
+v, outliers = contaminate(n_samples, epsilon=0.05, magnitude=1000.0, random_state=rng)
 z = x[:, -1] + v
 z[rng.choice(n_samples, 30, replace=False)] = np.nan  # missing samples
 

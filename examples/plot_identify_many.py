@@ -27,7 +27,7 @@ from robustid.simulation import simulate, thesis_plant
 
 epsilons = np.linspace(0.05, 0.40, 8)
 streams = [
-    simulate(thesis_plant(), 1500, epsilon=eps, magnitude=1000.0, rng=i)
+    simulate(thesis_plant(), 1500, epsilon=eps, magnitude=1000.0, random_state=i)
     for i, eps in enumerate(epsilons)
 ]
 us = [d.u for d in streams]

@@ -29,7 +29,7 @@ from robustid import PLID, RobustPLID, esr
 from robustid.simulation import simulate, thesis_plant
 
 plant = thesis_plant()
-data = simulate(plant, 2000, epsilon=0.10, magnitude=1000.0, rng=0)
+data = simulate(plant, 2000, epsilon=0.10, magnitude=1000.0, random_state=0)
 options = dict(R=0.02, Q=0.02, P0=1e3)
 estimates = {}
 for name, plid in {

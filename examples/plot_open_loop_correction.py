@@ -34,7 +34,7 @@ errors = {}
 for label, correction in settings.items():
     runs = []
     for seed in seeds:
-        data = simulate(plant, 2000, epsilon=0.40, magnitude=1000.0, rng=seed)
+        data = simulate(plant, 2000, epsilon=0.40, magnitude=1000.0, random_state=seed)
         plid = RobustPLID(
             3,
             psi=HampelTanh(r=4.0, k=5.0),

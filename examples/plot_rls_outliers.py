@@ -32,8 +32,8 @@ def estimators():
     }
 
 
-clean = simulate(plant, 1000, rng=0)
-dirty = simulate(plant, 1000, epsilon=0.20, magnitude=1000.0, rng=0)
+clean = simulate(plant, 1000, random_state=0)
+dirty = simulate(plant, 1000, epsilon=0.20, magnitude=1000.0, random_state=0)
 results = {
     "Gaussian noise": compare(clean.u, clean.z, 1, estimators=estimators(), truth=plant),
     "20 % outliers of 1000": compare(dirty.u, dirty.z, 1, estimators=estimators(), truth=plant),

@@ -39,7 +39,7 @@ labels = (
 )
 errors = {label: [] for label in labels}
 for seed in seeds:
-    data = simulate(thesis_plant(), n_samples, epsilon=0.40, magnitude=1000.0, rng=seed)
+    data = simulate(thesis_plant(), n_samples, epsilon=0.40, magnitude=1000.0, random_state=seed)
     default = RobustPLID(order, psi="hampel", R=0.02, Q=0.02, P0=1e3)
     history = default.run(data.z, data.u)
     errors[labels[0]].append(metrics.parameter_error(history.theta, data.theta))

@@ -72,7 +72,8 @@ def _demo(args: argparse.Namespace) -> int:
     from .simulation import simulate, thesis_plant
 
     data = simulate(
-        thesis_plant(), args.samples, epsilon=args.epsilon, magnitude=args.magnitude, rng=args.seed
+        thesis_plant(), args.samples, epsilon=args.epsilon, magnitude=args.magnitude,
+        random_state=args.seed,
     )
     options = dict(R=0.02, Q=0.02, P0=1e3)
     estimators = {

@@ -124,7 +124,7 @@ class Identification(Model):
     >>> import json
     >>> from robustid import identify
     >>> from robustid.simulation import simulate, thesis_plant
-    >>> data = simulate(thesis_plant(), 1500, epsilon=0.1, magnitude=1000.0, rng=0)
+    >>> data = simulate(thesis_plant(), 1500, epsilon=0.1, magnitude=1000.0, random_state=0)
     >>> result = identify(data.u, data.z, 3, offset=False, random_state=0)
     >>> result.theta_history.shape, bool(result.outliers[data.outliers].mean() > 0.9)
     ((1500, 6), True)
@@ -194,7 +194,7 @@ class Identification(Model):
         --------
         >>> import json
         >>> from robustid.simulation import simulate, thesis_plant
-        >>> data = simulate(thesis_plant(), 500, rng=0)
+        >>> data = simulate(thesis_plant(), 500, random_state=0)
         >>> d = identify(data.u, data.z, 3, random_state=0).to_dict()
         >>> {"num", "den", "dt", "offset", "cov"} <= set(d), len(d["den"][0]), d["dt"]
         (True, 4, 1.0)
@@ -513,7 +513,7 @@ def identify(
     --------
     >>> import numpy as np
     >>> from robustid.simulation import simulate, thesis_plant
-    >>> data = simulate(thesis_plant(), 2000, epsilon=0.1, magnitude=1000.0, rng=0)
+    >>> data = simulate(thesis_plant(), 2000, epsilon=0.1, magnitude=1000.0, random_state=0)
     >>> result = identify(data.u, data.z, 3, random_state=0)   # 10 % outliers
     >>> bool(np.allclose(result.a, [-1.8, 1.3, -0.4], atol=0.05))
     True

@@ -194,7 +194,7 @@ class RobustPLID(OnlineIdentifier):
     >>> import numpy as np
     >>> from robustid import RobustPLID
     >>> from robustid.simulation import simulate, thesis_plant
-    >>> data = simulate(thesis_plant(), 1000, epsilon=0.05, magnitude=1000.0, rng=1)
+    >>> data = simulate(thesis_plant(), 1000, epsilon=0.05, magnitude=1000.0, random_state=1)
     >>> plid = RobustPLID(3, psi="hampel", R=0.02, Q=0.02)
     >>> for u, z in zip(data.u, data.z):
     ...     plid.update(z)

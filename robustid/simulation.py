@@ -72,7 +72,7 @@ class SimulationData:
 
     Examples
     --------
-    >>> data = simulate(thesis_plant(), 100, rng=0)
+    >>> data = simulate(thesis_plant(), 100, random_state=0)
     >>> data.theta
     array([-1.8,  1.3, -0.4,  1. ,  0. ,  0. ])
     >>> data.esr_state.shape
@@ -107,12 +107,17 @@ class SimulationData:
         return np.hstack([self.x, np.broadcast_to(theta, (self.x.shape[0], theta.size))])
 
 
-def _generator(rng) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if rng is None or isinstance(rng, int | np.integer | np.random.SeedSequence):
-        return np.random.default_rng(rng)
-    raise TypeError(f"rng must be None, an int seed or a numpy.random.Generator, got {rng!r}")
+def _generator(random_state) -> np.random.Generator:
+    if isinstance(random_state, np.random.Generator):
+        return random_state
+    if random_state is None or isinstance(
+        random_state, int | np.integer | np.random.SeedSequence
+    ):
+        return np.random.default_rng(random_state)
+    raise TypeError(
+        "random_state must be None, an int seed or a numpy.random.Generator, "
+        f"got {random_state!r}"
+    )
 
 
 def contaminate(
@@ -125,7 +130,7 @@ def contaminate(
     outlier_variance: float | None = None,
     outlier_start: int = 0,
     burst: tuple[int, int] | None = None,
-    rng=None,
+    random_state=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Draw contaminated measurement noise ``v`` and its outlier mask (:ref:`theory-study`).
 
@@ -142,7 +147,7 @@ def contaminate(
 
     Examples
     --------
-    >>> v, bad = contaminate(1000, epsilon=0.1, rng=0)
+    >>> v, bad = contaminate(1000, epsilon=0.1, random_state=0)
     >>> bool(np.all(v[bad] == 1000.0)), 50 < int(bad.sum()) < 150
     (True, True)
     """
@@ -155,7 +160,7 @@ def contaminate(
         raise ValueError(f"magnitude must be finite, got {magnitude}")
     outlier_var = 1e6 * sigma2 if outlier_variance is None else outlier_variance
     outlier_var = check_nonnegative(outlier_var, "outlier_variance")
-    gen = _generator(rng)
+    gen = _generator(random_state)
     v = gen.normal(0.0, np.sqrt(sigma2), n_samples)
     bad = gen.random(n_samples) < eps
     bad[: max(0, int(outlier_start))] = False
@@ -179,7 +184,7 @@ def simulate(
     input_variance: float = 2.0,
     state_noise: float = 0.02,
     x0_variance: float = 0.1,
-    rng=None,
+    random_state=None,
     **noise_options,
 ) -> SimulationData:
     """Simulate a SISO discrete plant with state noise and contaminated measurements.
@@ -195,7 +200,7 @@ def simulate(
     input_variance, state_noise, x0_variance : float
         Variance of the default input, of the state noise on every state and of the
         initial states (:ref:`theory-study`: 2.0, 0.02, 0.1).
-    rng : int, Generator or None
+    random_state : int, Generator or None
         Seed or generator; the same seed gives the same record.
     **noise_options
         Passed to :func:`contaminate` (``noise``, ``noise_variance``, ``epsilon``,
@@ -207,7 +212,7 @@ def simulate(
 
     Examples
     --------
-    >>> data = simulate(thesis_plant(), 500, epsilon=0.05, rng=3)
+    >>> data = simulate(thesis_plant(), 500, epsilon=0.05, random_state=3)
     >>> data.z.shape, data.x.shape
     ((500,), (500, 3))
     """
@@ -220,7 +225,7 @@ def simulate(
     a, b = esr.ab_from_tf(plant)
     n = a.size
     theta = esr.theta_from_ab(a, b)
-    gen = _generator(rng)
+    gen = _generator(random_state)
     if u is None:
         u = gen.normal(0.0, np.sqrt(check_nonnegative(input_variance, "input_variance")), n_samples)
     else:
@@ -235,5 +240,5 @@ def simulate(
     for k in range(n_samples - 1):
         x[k + 1] = A @ x[k] + theta[n:] * u[k] + w[k]
     y = x[:, n - 1].copy()
-    v, bad = contaminate(n_samples, rng=gen, **noise_options)
+    v, bad = contaminate(n_samples, random_state=gen, **noise_options)
     return SimulationData(u=u, y=y, z=y + v, v=v, x=x, outliers=bad, tf=plant)

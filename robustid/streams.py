@@ -63,7 +63,7 @@ def identify_many(
     Examples
     --------
     >>> from robustid.simulation import simulate, thesis_plant
-    >>> runs = [simulate(thesis_plant(), 500, rng=s) for s in range(2)]
+    >>> runs = [simulate(thesis_plant(), 500, random_state=s) for s in range(2)]
     >>> res = identify_many([r.u for r in runs], [r.z for r in runs], 3, progress=False)
     >>> len(res)
     2

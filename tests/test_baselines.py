@@ -39,7 +39,7 @@ def intro_data(seed, n=1000, epsilon=0.0):
         epsilon=epsilon,
         magnitude=1000.0,
         outlier_start=10,
-        rng=seed,
+        random_state=seed,
     )
 
 
@@ -77,7 +77,7 @@ def _rows(data, order, z=None):
 
 @pytest.mark.parametrize("order", [1, 3])
 def test_rls_is_regularised_least_squares_and_close_to_statsmodels_ols(order):
-    data = simulate(thesis_plant() if order == 3 else intro_plant(), 300, rng=4)
+    data = simulate(thesis_plant() if order == 3 else intro_plant(), 300, random_state=4)
     z = data.z.copy()
     z[[40, 41, 150]] = np.nan  # missing samples: every row touching them is skipped
     phi, target, _ = _rows(data, order, z)
@@ -92,7 +92,7 @@ def test_rls_is_regularised_least_squares_and_close_to_statsmodels_ols(order):
 
 
 def test_rls_forgetting_is_exponentially_weighted_least_squares():
-    data = simulate(intro_plant(), 200, rng=6)
+    data = simulate(intro_plant(), 200, random_state=6)
     phi, target, _ = _rows(data, 1)
     lam, P0 = 0.97, 10.0
     rls = RLS(1, forgetting=lam, P0=P0)
@@ -105,7 +105,7 @@ def test_rls_forgetting_is_exponentially_weighted_least_squares():
 
 @pytest.mark.parametrize("order", [1, 3])
 def test_kalman_parameter_estimator_equals_rls(order):
-    data = simulate(thesis_plant() if order == 3 else intro_plant(), 300, rng=order)
+    data = simulate(thesis_plant() if order == 3 else intro_plant(), 300, random_state=order)
     z = data.z.copy()
     z[[30, 100, 101]] = np.nan
     rls, kpe = RLS(order, P0=50.0), KalmanParameterEstimator(order, Q_theta=0.0, R=1.0, P0=50.0)

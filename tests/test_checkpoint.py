@@ -13,7 +13,7 @@ from robustid.checkpoint import norm_from_dict, norm_to_dict
 from robustid.psi import HampelTanh, HardRejection, Huber, psi_weight
 from robustid.simulation import simulate, thesis_plant
 
-DATA = simulate(thesis_plant(), 400, epsilon=0.1, magnitude=100.0, rng=0)
+DATA = simulate(thesis_plant(), 400, epsilon=0.1, magnitude=100.0, random_state=0)
 Z, U = DATA.z.copy(), DATA.u
 Z[[30, 250]] = np.nan
 

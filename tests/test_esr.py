@@ -71,7 +71,7 @@ def test_transition_matrix_structure():
 
 
 def test_reconstructed_state_equals_simulated_state_noise_free():
-    data = simulate(thesis_plant(), 50, state_noise=0.0, noise_variance=0.0, rng=4)
+    data = simulate(thesis_plant(), 50, state_noise=0.0, noise_variance=0.0, random_state=4)
     theta = esr.theta_from_ab(data.a, data.b)
     for k in (3, 10, 48):
         x = esr.reconstruct_state(theta, data.u[k - 2 : k + 1], data.y[k - 2 : k + 1])

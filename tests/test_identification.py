@@ -31,7 +31,9 @@ matplotlib.use("Agg")
 
 
 def _data(n_samples=2000, epsilon=0.0, seed=0, **kw):
-    return simulate(thesis_plant(), n_samples, epsilon=epsilon, magnitude=1000.0, rng=seed, **kw)
+    return simulate(
+        thesis_plant(), n_samples, epsilon=epsilon, magnitude=1000.0, random_state=seed, **kw
+    )
 
 
 def _general_plant(n_samples, seed, a, b, delay, c=0.0, noise=0.05, u=None):
@@ -251,7 +253,9 @@ def test_frequency_response_checks_alpha_and_omega():
 def test_an_indefinite_covariance_still_gives_a_model():
     """The observed information of a short step record (47 of 200 samples flagged) has an
     indefinite inverse: the argument check of Model refused it and identify raised."""
-    d = simulate(thesis_plant(), 200, u=np.r_[np.zeros(40), np.ones(160)], epsilon=0.05, rng=1)
+    d = simulate(
+        thesis_plant(), 200, u=np.r_[np.zeros(40), np.ones(160)], epsilon=0.05, random_state=1
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = identify(d.u, d.z, 3, random_state=0)

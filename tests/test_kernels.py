@@ -34,7 +34,7 @@ def _data(order, n_samples, seed, outliers=True):
     a = np.poly(POLES[order])[1:]
     plant = esr.tf_from_ab(a, np.linspace(1.0, 0.5, order))
     eps = 0.1 if outliers else 0.0
-    d = simulate(plant, n_samples, epsilon=eps, magnitude=200.0, rng=seed)
+    d = simulate(plant, n_samples, epsilon=eps, magnitude=200.0, random_state=seed)
     z = d.z.copy()
     z[np.random.default_rng(seed).choice(n_samples, 4, replace=False)] = np.nan
     return z, d.u
@@ -117,7 +117,7 @@ def test_kernel_matches_reference_to_1e12_on_well_conditioned_records(order):
 @pytest.mark.parametrize("seed", [1, 4])
 def test_ill_conditioned_case_differs_no_more_than_rounding_does(seed):
     plant = esr.tf_from_ab(np.poly([0.9, 0.6, 0.5])[1:], [1.0, 0.75, 0.5])
-    d = simulate(plant, 120, epsilon=0.1, magnitude=200.0, rng=seed)
+    d = simulate(plant, 120, epsilon=0.1, magnitude=200.0, random_state=seed)
     opts = {"psi": "hampel", "stochastic": False, "Q": 0.02}
     got = RobustPLID(3, P0=100.0, R=0.05, **opts).batch_filter(d.z, d.u)
     _assert_matches_reference(

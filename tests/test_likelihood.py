@@ -269,7 +269,7 @@ def test_huber_bound_resists_undetected_outliers():
 def test_state_noise_reference_on_the_thesis_plant():
     from robustid.simulation import simulate, thesis_plant
 
-    data = simulate(thesis_plant(), 800, epsilon=0.2, magnitude=1000.0, rng=1)
+    data = simulate(thesis_plant(), 800, epsilon=0.2, magnitude=1000.0, random_state=1)
     fit = refine(data.u, data.z, 3, data.theta, outliers=data.outliers, noise="state",
                  R=0.02, Q=0.02)
     assert fit.converged and fit.K is None and fit.R == 0.02
@@ -282,7 +282,7 @@ def test_state_noise_reference_on_the_thesis_plant():
 def test_state_noise_relative_to_an_estimated_R():
     from robustid.simulation import simulate, thesis_plant
 
-    data = simulate(thesis_plant(), 800, epsilon=0.1, magnitude=1000.0, rng=2)
+    data = simulate(thesis_plant(), 800, epsilon=0.1, magnitude=1000.0, random_state=2)
     fit = refine(data.u, data.z, 3, data.theta, outliers=data.outliers, noise="state", Q=1.0,
                  huber=None)
     assert fit.converged and fit.n_params == 7
@@ -304,7 +304,7 @@ def test_state_noise_relative_to_an_estimated_R():
 def test_auto_noise_picks_the_form_by_bic():
     from robustid.simulation import simulate, thesis_plant
 
-    data = simulate(thesis_plant(), 1000, epsilon=0.1, magnitude=1000.0, rng=3)
+    data = simulate(thesis_plant(), 1000, epsilon=0.1, magnitude=1000.0, random_state=3)
     fit = refine(data.u, data.z, 3, data.theta, outliers=data.outliers, noise="auto")
     assert fit.noise == "state" and set(fit.candidates) == {"innovations", "state"}
     assert fit.bic == min(fit.candidates.values())

@@ -134,7 +134,7 @@ def test_near_collinear_inputs_fall_back_without_crashing():
 
 
 def test_offset_makes_the_fit_shift_invariant():
-    d = simulate(thesis_plant(), 1000, rng=3)
+    d = simulate(thesis_plant(), 1000, random_state=3)
     g0 = initial_guess(d.u, d.z, 3, offset=True, random_state=0)
     g1 = initial_guess(d.u + 5.0, d.z + 10.0, 3, offset=True, random_state=0)
     ref = np.r_[g0.a, g0.b]
@@ -160,7 +160,7 @@ def test_dynamics_are_not_outliers_on_clean_simulated_plants(seed):
     g = initial_guess(u, y, 2, random_state=0)
     assert g.outliers.mean() <= 0.01  # measured: 0.00 / 0.05 / 0.05 %
     np.testing.assert_allclose(g.a, [-1.5, 0.7], atol=0.02)
-    d = simulate(thesis_plant(), 2000, rng=seed)
+    d = simulate(thesis_plant(), 2000, random_state=seed)
     assert initial_guess(d.u, d.z, 3, random_state=0).outliers.mean() <= 0.01  # 0.05/0/0.15 %
 
 
@@ -247,7 +247,7 @@ def test_daisy_records_clean_and_with_spikes(name, order, delay):
 
 @pytest.mark.parametrize("epsilon", [0.1, 0.4])
 def test_thesis_one_sided_outliers_are_flagged(epsilon):
-    d = simulate(thesis_plant(), 2000, epsilon=epsilon, magnitude=1000.0, rng=1)
+    d = simulate(thesis_plant(), 2000, epsilon=epsilon, magnitude=1000.0, random_state=1)
     g = initial_guess(d.u, d.z, 3, random_state=0)
     assert g.outliers[d.outliers].all() and g.outliers[~d.outliers].mean() < 0.01
     np.testing.assert_allclose(g.a, [-1.8, 1.3, -0.4], atol=0.06)
@@ -275,7 +275,7 @@ def test_a_shared_gross_screen_gives_the_same_start_and_is_checked():
     """initial_guess(gross=...) (identify shares its gross screen) equals computing it."""
     from robustid.offline.arx import gross_screen
 
-    data = simulate(thesis_plant(), 800, epsilon=0.15, magnitude=1000.0, rng=3)
+    data = simulate(thesis_plant(), 800, epsilon=0.15, magnitude=1000.0, random_state=3)
     gross = gross_screen(data.z, min(51, data.z.size // 5))
     own = initial_guess(data.u, data.z, 3, offset=True, random_state=0)
     shared = initial_guess(data.u, data.z, 3, offset=True, random_state=0, gross=gross)

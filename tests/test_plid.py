@@ -36,7 +36,7 @@ def _predictor_form(zs, us, n, R, Q, P0):
 
 
 def test_split_form_equals_predictor_form():
-    d = simulate(thesis_plant(), 300, rng=0)
+    d = simulate(thesis_plant(), 300, random_state=0)
     s_ref, P_ref = _predictor_form(d.z, d.u, 3, 0.02, 0.02, 1e3)
     f = PLID(3, **OPTS)
     f.batch_filter(d.z, d.u)
@@ -47,7 +47,7 @@ def test_split_form_equals_predictor_form():
 @pytest.mark.parametrize("olc", [True, False])
 @pytest.mark.parametrize("psi", [None, LeastSquares()])
 def test_identity_psi_reproduces_non_robust_filter(psi, olc):
-    d = simulate(thesis_plant(), 400, epsilon=0.02, rng=1)
+    d = simulate(thesis_plant(), 400, epsilon=0.02, random_state=1)
     ref = PLID(3, open_loop_correction=False, **OPTS)
     f = RobustPLID(3, psi=psi, open_loop_correction=olc, **OPTS)
     out_ref = ref.batch_filter(d.z, d.u)
@@ -57,7 +57,7 @@ def test_identity_psi_reproduces_non_robust_filter(psi, olc):
 
 
 def test_open_loop_correction_changes_nothing_until_a_sample_is_downweighted():
-    d = simulate(thesis_plant(), 400, epsilon=0.05, rng=2)
+    d = simulate(thesis_plant(), 400, epsilon=0.05, random_state=2)
     on = RobustPLID(3, psi="hampel", open_loop_correction=True, **OPTS)
     off = RobustPLID(3, psi="hampel", open_loop_correction=False, **OPTS)
     for z, u in zip(d.z, d.u, strict=True):
@@ -74,7 +74,7 @@ def test_open_loop_correction_changes_nothing_until_a_sample_is_downweighted():
 
 
 def test_deterministic_plid_is_deadbeat_on_noise_free_data():
-    d = simulate(thesis_plant(), 45, state_noise=0.0, noise_variance=0.0, rng=3)
+    d = simulate(thesis_plant(), 45, state_noise=0.0, noise_variance=0.0, random_state=3)
     f = RobustPLID(3, R=1e-8, stochastic=False, P0=1e3)
     means, *_ = f.batch_filter(d.z, d.u)
     errors = [parameter_error(np.concatenate(esr.ab_from_theta(m[3:, 0])), d.theta) for m in means]
@@ -85,7 +85,7 @@ def test_deterministic_plid_is_deadbeat_on_noise_free_data():
 def test_stochastic_plid_has_smaller_bias_than_deterministic():
     bias = {True: [], False: []}
     for seed in range(4):
-        d = simulate(thesis_plant(), 1500, noise_variance=0.2, rng=seed)
+        d = simulate(thesis_plant(), 1500, noise_variance=0.2, random_state=seed)
         for stochastic in (True, False):
             f = RobustPLID(3, R=0.2, Q=0.02, stochastic=stochastic)
             f.batch_filter(d.z, d.u)
@@ -98,7 +98,7 @@ def test_stochastic_plid_has_smaller_bias_than_deterministic():
 def _final_errors(epsilon, psi, seeds=(0, 1, 2)):
     errors = []
     for seed in seeds:
-        d = simulate(thesis_plant(), 2000, epsilon=epsilon, magnitude=1000.0, rng=seed)
+        d = simulate(thesis_plant(), 2000, epsilon=epsilon, magnitude=1000.0, random_state=seed)
         f = RobustPLID(3, psi=psi, **OPTS)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -114,7 +114,7 @@ def test_thesis_reproduction_non_robust_breaks_hampel_does_not():
 
 
 def test_missing_samples_are_skipped_and_counted():
-    d = simulate(thesis_plant(), 200, rng=5)
+    d = simulate(thesis_plant(), 200, random_state=5)
     z = d.z.copy()
     z[[10, 50, 51]] = [np.nan, np.inf, -np.inf]
     f = RobustPLID(3, psi="huber", **OPTS)
@@ -128,7 +128,7 @@ def test_missing_samples_are_skipped_and_counted():
 
 
 def test_filterpy_saver_and_attributes():
-    d = simulate(thesis_plant(), 50, rng=6)
+    d = simulate(thesis_plant(), 50, random_state=6)
     f = RobustPLID(3, psi="hampel", dt=0.1, **OPTS)
     saver = Saver(f)
     f.batch_filter(d.z, d.u, saver=saver)
@@ -143,8 +143,8 @@ def test_filterpy_saver_and_attributes():
 
 
 def test_fading_memory_tracks_a_parameter_jump():
-    d1 = simulate(esr.tf_from_ab([-0.5], [1.0]), 800, rng=7)
-    d2 = simulate(esr.tf_from_ab([0.3], [1.0]), 800, rng=8)
+    d1 = simulate(esr.tf_from_ab([-0.5], [1.0]), 800, random_state=7)
+    d2 = simulate(esr.tf_from_ab([0.3], [1.0]), 800, random_state=8)
     z, u = np.concatenate([d1.z, d2.z]), np.concatenate([d1.u, d2.u])
     errs = {}
     for lam in (1.0, 0.98):
@@ -195,7 +195,7 @@ def test_update_predict_and_batch_validation():
 
 
 def test_run_equals_batch_filter_and_can_keep_nothing():
-    d = simulate(thesis_plant(), 300, epsilon=0.1, rng=9)
+    d = simulate(thesis_plant(), 300, epsilon=0.1, random_state=9)
     d.z[[5, 77]] = np.nan
     f1, f2, f3 = (RobustPLID(3, psi="hampel", **OPTS) for _ in range(3))
     means, *_ = f1.batch_filter(d.z, d.u)

@@ -25,7 +25,7 @@ def _quiet(fn, *args):
 
 def _garbage(n, seed):
     """Ordinary data interleaved with absurd finite values and long garbage runs."""
-    d = simulate(thesis_plant(), n, rng=seed)
+    d = simulate(thesis_plant(), n, random_state=seed)
     z = d.z.copy()
     z[10:14] = [1e300, -1e300, 1e-300, -1e300]
     z[40:140] = np.where(np.arange(100) % 2, 1e300, -1e300)  # alternating, a long run
@@ -83,7 +83,7 @@ def test_robust_kalman_filter_survives_absurd_values():
 
 def test_deterministic_plid_with_tiny_R_keeps_P_psd_on_noise_free_data():
     """The known case: P collapses by 14 orders of magnitude and used to turn indefinite."""
-    d = simulate(thesis_plant(), 600, state_noise=0.0, noise_variance=0.0, rng=3)
+    d = simulate(thesis_plant(), 600, state_noise=0.0, noise_variance=0.0, random_state=3)
     f, g = (RobustPLID(3, R=1e-12, stochastic=False) for _ in range(2))
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # no re-initialisation at all
@@ -100,7 +100,7 @@ def test_deterministic_plid_with_tiny_R_keeps_P_psd_on_noise_free_data():
 @pytest.mark.parametrize("seed", [0, 1, 3])
 def test_compiled_path_floors_the_posterior_and_the_prior(seed):
     """Records whose posterior (seeds 0, 1) or prior (seed 3) needs the PSD floor."""
-    d = simulate(thesis_plant(), 600, state_noise=0.0, noise_variance=0.0, rng=seed)
+    d = simulate(thesis_plant(), 600, state_noise=0.0, noise_variance=0.0, random_state=seed)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # no re-initialisation at all
         _, covs, _, covs_p = RobustPLID(3, R=1e-12, stochastic=False).batch_filter(d.z, d.u)
@@ -147,7 +147,7 @@ def test_scaling_u_by_c_scales_b_by_one_over_c_exactly(c, stochastic, kernel):
     """u → c u with θb → θb / c is an exact symmetry once the b-blocks of x0, P0 and
     Q_θ scale by 1/c, 1/c², 1/c² and R_u by c²; c a power of two keeps it exact in floats."""
     n = 2
-    d = simulate(esr.tf_from_ab([-1.2, 0.5], [1.0, 0.4]), 200, epsilon=0.1, rng=4)
+    d = simulate(esr.tf_from_ab([-1.2, 0.5], [1.0, 0.4]), 200, epsilon=0.1, random_state=4)
     T = np.diag(np.r_[np.ones(2 * n), np.full(n, 1.0 / c)])
     rng = np.random.default_rng(0)
     A = rng.standard_normal((3 * n, 3 * n))
@@ -169,7 +169,7 @@ def test_scaling_u_by_c_scales_b_by_one_over_c_exactly(c, stochastic, kernel):
 def _stuck_data(seed):
     """Ordinary data, then a level shift of 1000 that a hard-rejecting filter never accepts."""
     rng = np.random.default_rng(seed)
-    d = simulate(esr.tf_from_ab([-0.5], [1.0]), 200, rng=seed)
+    d = simulate(esr.tf_from_ab([-0.5], [1.0]), 200, random_state=seed)
     z = d.z.copy()
     z[100:] += 1000.0
     z[120] = np.nan  # a missing sample neither extends nor breaks the run
@@ -198,7 +198,7 @@ def test_persistent_rejection_reinitialises_in_both_paths(max_rejections):
 
 
 def test_reinitialisation_keeps_sane_parameters_and_replaces_absurd_ones():
-    d = simulate(esr.tf_from_ab([-0.5], [1.0]), 300, rng=2)
+    d = simulate(esr.tf_from_ab([-0.5], [1.0]), 300, random_state=2)
     f = PLID(1, R=0.05, Q=0.01)
     _quiet(f.run, d.z[:200], d.u[:200])
     theta = f.theta.copy()

@@ -46,7 +46,7 @@ def test_compiled_batch_filter_equals_python_loop_up_to_rounding(options, gross)
     """The kernel (plain loops) and the Python path (BLAS) sum in different orders; least
     squares from P0 = 1e3, and more so through 20 % outliers of 1000, amplifies that."""
     eps = 0.2 if gross else 0.0
-    data = simulate(thesis_plant(), 600, epsilon=eps, magnitude=1000.0, rng=3)
+    data = simulate(thesis_plant(), 600, epsilon=eps, magnitude=1000.0, random_state=3)
     z = data.z.copy()
     z[::37] = np.nan  # missing samples
     if gross:
@@ -67,7 +67,7 @@ def test_compiled_batch_filter_equals_python_loop_up_to_rounding(options, gross)
 
 
 def test_norm_without_kernel_uses_the_python_loop():
-    data = simulate(thesis_plant(), 200, rng=0)
+    data = simulate(thesis_plant(), 200, random_state=0)
     fast, slow = RLS(3, psi=TukeyBiweight()), RLS(3, psi=TukeyBiweight())
     got, want = fast.batch_filter(data.z, data.u), _python_loop(slow, data.z, data.u)
     np.testing.assert_array_equal(got[0], want[0])
@@ -85,7 +85,7 @@ def test_incomplete_regressor_is_a_full_weight_non_step_in_both_paths():
 
 @pytest.mark.parametrize("options", OPTIONS[:3])
 def test_compiled_batch_filter_equals_python_loop_for_miso_with_delays(options):
-    data = simulate(thesis_plant(), 300, epsilon=0.1, magnitude=100.0, rng=4)
+    data = simulate(thesis_plant(), 300, epsilon=0.1, magnitude=100.0, random_state=4)
     z = data.z.copy()
     z[::41] = np.nan
     us = np.c_[data.u, np.sin(0.3 * np.arange(300))]

@@ -15,8 +15,8 @@ def test_robustid_simulate_is_the_function():
     assert robustid.simulate is simulate
     from robustid import simulate as imported
 
-    d = imported(thesis_plant(), 40, rng=3)
-    np.testing.assert_array_equal(d.z, robustid.simulate(thesis_plant(), 40, rng=3).z)
+    d = imported(thesis_plant(), 40, random_state=3)
+    np.testing.assert_array_equal(d.z, robustid.simulate(thesis_plant(), 40, random_state=3).z)
 
 
 def test_old_simulate_module_warns_and_stays_callable(monkeypatch):
@@ -31,15 +31,15 @@ def test_old_simulate_module_warns_and_stays_callable(monkeypatch):
         from robustid.simulate import thesis_plant as old_plant
     assert old_simulate is simulate and old_plant is thesis_plant
     assert robustid.simulate is old  # the import system's rebinding ...
-    d = robustid.simulate(thesis_plant(), 40, rng=3)  # ... keeps the call working
-    np.testing.assert_array_equal(d.z, simulate(thesis_plant(), 40, rng=3).z)
+    d = robustid.simulate(thesis_plant(), 40, random_state=3)  # ... keeps the call working
+    np.testing.assert_array_equal(d.z, simulate(thesis_plant(), 40, random_state=3).z)
 
 
 def test_simulation_is_seeded_and_follows_the_difference_equation():
-    d1 = simulate(thesis_plant(), 300, rng=7)
-    d2 = simulate(thesis_plant(), 300, rng=np.random.default_rng(7))
+    d1 = simulate(thesis_plant(), 300, random_state=7)
+    d2 = simulate(thesis_plant(), 300, random_state=np.random.default_rng(7))
     np.testing.assert_array_equal(d1.z, d2.z)
-    d = simulate(thesis_plant(), 300, state_noise=0.0, noise_variance=0.0, rng=1)
+    d = simulate(thesis_plant(), 300, state_noise=0.0, noise_variance=0.0, random_state=1)
     y, u = d.y, d.u
     # y[k+1] = 1.8 y[k] - 1.3 y[k-1] + 0.4 y[k-2] + u[k]
     np.testing.assert_allclose(
@@ -49,7 +49,7 @@ def test_simulation_is_seeded_and_follows_the_difference_equation():
 
 
 def test_input_variance_and_contamination_share():
-    d = simulate(thesis_plant(), 20000, epsilon=0.1, rng=2)
+    d = simulate(thesis_plant(), 20000, epsilon=0.1, random_state=2)
     assert np.var(d.u) == pytest.approx(2.0, rel=0.05)
     assert d.outliers.mean() == pytest.approx(0.1, abs=0.01)
     np.testing.assert_array_equal(d.v[d.outliers], 1000.0)
@@ -58,12 +58,12 @@ def test_input_variance_and_contamination_share():
 
 
 def test_symmetric_burst_and_start():
-    v, bad = contaminate(5000, noise="symmetric", epsilon=0.2, rng=3)
+    v, bad = contaminate(5000, noise="symmetric", epsilon=0.2, random_state=3)
     assert np.std(v[bad]) == pytest.approx(np.sqrt(0.02e6), rel=0.1)
     assert abs(np.mean(v[bad])) < 10.0
-    v, bad = contaminate(400, burst=(100, 200), rng=3)
+    v, bad = contaminate(400, burst=(100, 200), random_state=3)
     assert bad[100:200].all() and not bad[:100].any() and not bad[200:].any()
-    v, bad = contaminate(400, epsilon=0.5, outlier_start=100, rng=3)
+    v, bad = contaminate(400, epsilon=0.5, outlier_start=100, random_state=3)
     assert not bad[:100].any() and bad[100:].mean() > 0.35
 
 

@@ -58,3 +58,19 @@ def test_one_filter_catches_them_all():
             warnings.warn("x", cls, stacklevel=1)
         warnings.warn("not ours", UserWarning, stacklevel=1)
     assert [w.category for w in caught] == [OutlierWarning, DivergenceWarning, ConvergenceWarning]
+
+
+def test_no_public_callable_takes_rng():
+    """``random_state`` is the one name of a seed (statsmodels' and scikit-learn's)."""
+    import inspect as _inspect
+
+    for name in robustid.__all__:
+        obj = getattr(robustid, name)
+        members = vars(obj).values() if _inspect.ismodule(obj) else [obj]
+        for member in members:
+            if callable(member) and getattr(member, "__module__", "").startswith("robustid"):
+                try:
+                    params = _inspect.signature(member).parameters
+                except (TypeError, ValueError):
+                    continue
+                assert "rng" not in params, f"{name}: {member.__qualname__} takes rng"

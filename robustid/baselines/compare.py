@@ -58,7 +58,7 @@ class ComparisonResult:
     Examples
     --------
     >>> from robustid.simulation import intro_plant, simulate
-    >>> data = simulate(intro_plant(), 300, noise_variance=0.0, rng=0)
+    >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
     >>> result = compare(data.u, data.z, 1, truth=intro_plant())
     >>> result.histories["RLS"]["theta"].shape, result.table.index.name
     ((300, 2), 'estimator')
@@ -236,7 +236,7 @@ def compare(
     Examples
     --------
     >>> from robustid.simulation import intro_plant, simulate
-    >>> data = simulate(intro_plant(), 300, noise_variance=0.0, rng=0)
+    >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
     >>> result = compare(data.u, data.z, 1, truth=intro_plant())
     >>> bool((result.table["log10_error"] < -1).all())
     True

@@ -96,7 +96,7 @@ class RLS(ARXIdentifier):
     >>> import numpy as np
     >>> from robustid import RLS
     >>> from robustid.simulation import intro_plant, simulate
-    >>> data = simulate(intro_plant(), 500, noise_variance=0.0, rng=0)
+    >>> data = simulate(intro_plant(), 500, noise_variance=0.0, random_state=0)
     >>> rls = RLS(1)
     >>> _ = rls.batch_filter(data.z, data.u)
     >>> bool(np.allclose(rls.theta, [-0.8, 0.6], atol=0.05))
@@ -171,7 +171,7 @@ class RLS(ARXIdentifier):
         --------
         >>> import numpy as np
         >>> from robustid.simulation import intro_plant, simulate
-        >>> data = simulate(intro_plant(), 300, rng=0)
+        >>> data = simulate(intro_plant(), 300, random_state=0)
         >>> fast, slow = RLS(1, psi="huber"), RLS(1, psi="huber")
         >>> means = fast.batch_filter(data.z, data.u)[0]
         >>> ref = super(RLS, slow).batch_filter(data.z, data.u)[0]

@@ -147,7 +147,7 @@ class InitialGuess:
     >>> import numpy as np
     >>> from robustid.offline import initial_guess
     >>> from robustid.simulation import simulate, thesis_plant
-    >>> data = simulate(thesis_plant(), 1000, epsilon=0.2, magnitude=1000.0, rng=2)
+    >>> data = simulate(thesis_plant(), 1000, epsilon=0.2, magnitude=1000.0, random_state=2)
     >>> guess = initial_guess(data.u, data.z, 3, random_state=0)
     >>> bool(np.allclose(guess.a, [-1.8, 1.3, -0.4], atol=0.15)), guess.x0.shape
     (True, (9,))
@@ -603,7 +603,7 @@ def initial_guess(
     --------
     >>> import numpy as np
     >>> from robustid.simulation import simulate, thesis_plant
-    >>> data = simulate(thesis_plant(), 1000, epsilon=0.15, rng=0)
+    >>> data = simulate(thesis_plant(), 1000, epsilon=0.15, random_state=0)
     >>> guess = initial_guess(data.u, data.z, 3, random_state=0)
     >>> bool(np.allclose(guess.a, [-1.8, 1.3, -0.4], atol=0.15))
     True

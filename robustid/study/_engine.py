@@ -154,7 +154,9 @@ _RUNNERS = {"plid": _run_plid, "identify": _run_identify, "rls": _run_rls}
 def _trial(item: tuple) -> tuple[dict, np.ndarray]:
     """Run one (experiment, condition, estimator, seed, plant, samples) item."""
     experiment, ci, condition, estimator, seed, plant, n_samples = item
-    data = simulate(plant, n_samples, rng=np.random.default_rng([seed, ci]), **condition.simulation)
+    data = simulate(
+        plant, n_samples, random_state=np.random.default_rng([seed, ci]), **condition.simulation
+    )
     order = data.x.shape[1]
     start = time.perf_counter()
     with warnings.catch_warnings():
