@@ -1,4 +1,5 @@
-"""robustid's warnings share one base class and keep their standard kinds."""
+"""One vocabulary: robustid's warnings share one base class and keep their standard kinds;
+one name for a seed."""
 
 from __future__ import annotations
 
