@@ -236,7 +236,7 @@ class ResidualAnalysis:
                 self.xcorr_bound,
                 self.independent[j],
                 self.independence_pvalue[j],
-                f"cross-correlation with prewhitened {self._input(j)} (independence)",
+                f"cross-correlation with {self._input(j)}, prewhitened (independence)",
             )
         axes[-1].set_xlabel("lag (samples)")
         return fig
