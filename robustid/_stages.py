@@ -19,7 +19,6 @@ FLAG_SIGMAS = 4.0
 #: ``focus="auto"``: the output-error model replaces the noise model when the noise
 #: model's free-run simulation error on the estimation data is this many times larger.
 FOCUS_RATIO = 1.25
-RICCATI_ITERATIONS = 2000
 #: refine options of the output-error model (no state noise, ``R`` estimated)
 OUTPUT_ERROR = {"noise": "state", "Q": 0.0}
 
@@ -111,27 +110,3 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     if FOCUS_RATIO * e_oe < simulation_error(ml.params):
         return oe, OUTPUT_ERROR
     return ml, chosen
-
-
-def _kalman_gain(structure, theta, Q, R) -> np.ndarray | None:
-    """Steady-state predictor gain ``K = A P Cᵀ / (C P Cᵀ + R)`` of the state-noise model
-    (the Riccati recursion iterated to its fixed point; None if it does not settle)."""
-    n = structure.order
-    if R is None or Q is None:
-        return None
-    Qm = np.asarray(Q, dtype=float) * (np.eye(n) if np.ndim(Q) == 0 else 1.0)
-    if not np.any(Qm):
-        return np.zeros(n)
-    A = esr.shift_matrix(n)
-    A[:, n - 1] += structure.from_public(theta)[:n]
-    P = Qm.copy()
-    K = np.zeros(n)
-    for _ in range(RICCATI_ITERATIONS):
-        APc = A @ P[:, n - 1]
-        K_new = APc / (P[n - 1, n - 1] + R)
-        P = A @ P @ A.T + Qm - np.outer(K_new, APc)
-        if np.allclose(K_new, K, rtol=1e-10, atol=1e-12):
-            return K_new
-        K = K_new
-    return None
-

@@ -42,11 +42,12 @@ from ._scale import mad_scale
 from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
-from ._stages import RICCATI_ITERATIONS as RICCATI_ITERATIONS
-from ._stages import _flag, _kalman_gain, _refine, _rest_state
+from ._stages import _flag, _refine, _rest_state
 from ._validation import check_nonnegative, check_order, check_positive
 from .divergence import DivergenceWarning
 from .exceptions import RobustIDWarning
+from .likelihood._riccati import RICCATI_ITERATIONS as RICCATI_ITERATIONS
+from .likelihood._riccati import kalman_gain as _kalman_gain
 from .offline import METHODS
 from .offline.arx import ExcitationWarning, check_excitation, gross_screen
 from .offline.screen import model_screen

@@ -479,7 +479,7 @@ def test_plot_shows_the_final_model_and_plot_convergence_the_robust_pass():
     measured, simulated, flagged = ax_y.get_lines()
     assert flagged.get_xdata().size == result.outliers.sum()
     used = ~(result.outliers | result.missing)
-    ref = Model.compare(result, u, np.where(used, z, np.nan))
+    ref = Model.compare(result, u, np.where(used, z, np.nan), offset="model")
     np.testing.assert_allclose(simulated.get_ydata(), ref.y_hat)
     assert f"fit {ref.fit:.1f} %" in simulated.get_label() and ref.fit > 95.0
     assert simulated.get_xdata()[0] == 100.0 and ax_w.get_xlabel() == "time (s)"

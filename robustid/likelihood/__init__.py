@@ -95,6 +95,7 @@ from ._problem import (
     _vector,
 )
 from ._result import MLResult, _fallback, _result
+from ._riccati import kalman_gain
 
 __all__ = ["refine", "loglike", "MLResult", "ConvergenceWarning", "NOISE_MODELS"]
 
@@ -327,8 +328,6 @@ def _auto(u, y, st, theta0, *, outliers, Q, R, K0, **options) -> MLResult:
     optimiser's tolerance of the fit from ``theta0``."""
     if R is not None:
         raise ValueError("R must be None with noise='auto' (it is estimated)")
-    from .._stages import _kalman_gain
-
     fits = {}
     caught_all = []
     for form in ("state", "innovations"):
@@ -336,7 +335,7 @@ def _auto(u, y, st, theta0, *, outliers, Q, R, K0, **options) -> MLResult:
         extra = {"K0": K0} if form == "innovations" else {"Q": 1.0 if Q is None else Q}
         if form == "innovations" and K0 is None and fits["state"].converged:
             state = fits["state"]
-            gain = _kalman_gain(st, state.params, state.Q, state.R)
+            gain = kalman_gain(st, state.params, state.Q, state.R)
             if gain is not None:
                 start, extra = state.params, {"K0": gain}
         with warnings.catch_warnings(record=True) as caught:

@@ -172,7 +172,7 @@ class ExcitationWarning(RobustIDWarning, UserWarning):
     >>> u = np.sin(0.3 * np.arange(200))          # one line: supports order 1
     >>> with warnings.catch_warnings(record=True) as caught:
     ...     warnings.simplefilter("always")
-    ...     check_excitation(u, 3)
+    ...     _ = check_excitation(u, 3)
     >>> caught[0].category.__name__, "supports order 1" in str(caught[0].message)
     ('ExcitationWarning', True)
     """
