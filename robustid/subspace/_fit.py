@@ -1,0 +1,239 @@
+r"""The robust subspace start and the maximum-likelihood refinement of the state-space family.
+
+Robust start (:func:`robust_start`, spec §10)
+    1. Gross flags per output: :func:`robustid.offline.arx.gross_screen` of each column
+       (NaN entries are missing too).
+    2. The flagged entries are filled by linear interpolation of their output's unflagged
+       neighbours, the operating point is the mean of the filled record (mean removal) and
+       :func:`~._n4sid.n4sid` gives a first model.
+    3. ``ROUNDS`` times: the Kalman predictor of that model with the flags missing gives
+       the innovations; an unflagged entry whose innovation exceeds
+       ``CLEAN_CUTOFF`` (:mod:`robustid.offline.screen`'s 3.5) robust (MAD) standard
+       deviations of its output's innovations is flagged too; the flagged entries are
+       replaced by their one-step prediction and N4SID is run again.
+
+Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
+    The Gaussian likelihood of the unflagged entries under the predictor of
+    :mod:`._predictor` (a missing entry drops its row of ``C``), with a Huber bound ``c``
+    on the whitened innovations ``Λ^{-1/2} e[k]``: for a given ``Λ``, scipy's
+    ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
+    ``(A, B, C, D, K, y0, x0)`` in the *full* parametrisation, then ``Λ`` is re-estimated
+    from the innovations and the flags from the refined model (``OUTER`` times). The full
+    parametrisation keeps one code path for every ``p``; its ``n²`` non-identified
+    directions (a change of state basis) leave the criterion flat, which the
+    trust-region solver's damping absorbs. The Jacobian is a forward difference whose
+    ``P + 1`` models run as one batch through the samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.optimize
+
+from .._blas import one_blas_thread
+from .._scale import mad_scale
+from ..offline.arx import gross_screen
+from ..offline.screen import CLEAN_CUTOFF
+from ._model import StateSpaceModel
+from ._n4sid import n4sid
+from ._predictor import Patterns, innovations
+
+__all__ = ["ROUNDS", "OUTER", "gross_flags", "refine_ss", "robust_start"]
+
+#: Re-flag-and-refit rounds of the robust start after the first N4SID.
+ROUNDS = 2
+#: Outer rounds of the refinement (``Λ`` and flags re-estimated between them).
+OUTER = 2
+#: Window of the gross screen (that of :func:`robustid.offline.screen.model_screen`).
+SCREEN_WINDOW = 51
+
+
+def gross_flags(y: np.ndarray) -> np.ndarray:
+    """:func:`~robustid.offline.arx.gross_screen` of each output column; NaN: flagged.
+
+    Returns
+    -------
+    ndarray of bool, shape (N, p)
+    """
+    window = min(SCREEN_WINDOW, max(3, y.shape[0] // 5))
+    cols = [gross_screen(y[:, j], window) for j in range(y.shape[1])]
+    return np.column_stack(cols) | ~np.isfinite(y)
+
+
+def _interpolate(y: np.ndarray, missing: np.ndarray) -> np.ndarray:
+    out = y.copy()
+    t = np.arange(y.shape[0])
+    for j in range(y.shape[1]):
+        ok = ~missing[:, j]
+        out[~ok, j] = np.interp(t[~ok], t[ok], y[ok, j])
+    return out
+
+
+def model_flags(e: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """``flags`` plus the entries whose innovation exceeds ``CLEAN_CUTOFF`` robust standard
+    deviations of its output's unflagged innovations.
+
+    Returns
+    -------
+    ndarray of bool, shape (N, p)
+    """
+    scale = np.array([mad_scale(e[~flags[:, j], j], empty=np.inf) for j in range(e.shape[1])])
+    return flags | (np.abs(e) > CLEAN_CUTOFF * scale)
+
+
+def loglike(e: np.ndarray, obs: np.ndarray, pat: Patterns) -> float:
+    """Gaussian log-likelihood of the measured entries of the innovations ``e`` (N, p)."""
+    w = np.einsum("kij,kj->ki", pat.white, np.where(obs, e, 0.0))
+    return float(-0.5 * (obs.sum() * np.log(2.0 * np.pi) + pat.logdet.sum() + np.sum(w * w)))
+
+
+def _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, x0, dt, stage) -> StateSpaceModel:
+    """The model with its innovations, flags and log-likelihood on the estimation record."""
+    model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt, stage=stage)
+    e, _, obs, pat = model._one_step(u, y, flags, x0)
+    model.flags, model.residuals, model.x0 = flags, e, x0
+    model.llf = loglike(e, obs, pat)
+    model.nobs = int(np.any(obs, axis=1).sum())
+    return model
+
+
+@one_blas_thread
+def robust_start(u, y, order: int, *, feedthrough: bool = True, offset: bool = True,
+                 robust: bool = True, dt: float = 1.0) -> StateSpaceModel:
+    """The robust N4SID start (module docstring); ``robust=False``: plain N4SID on ``y``.
+
+    Parameters
+    ----------
+    u : ndarray, shape (N, m)
+    y : ndarray, shape (N, p)
+        NaN: missing.
+    order : int
+    feedthrough, offset : bool
+        Estimate ``D``; remove the operating point (means).
+    robust : bool
+        Flag and replace outliers (default).
+    dt : float
+
+    Returns
+    -------
+    StateSpaceModel
+    """
+    flags = gross_flags(y) if robust else ~np.isfinite(y)
+    filled = _interpolate(y, flags)
+    u0 = u.mean(axis=0) if offset else np.zeros(u.shape[1])
+    for r in range(ROUNDS + 1 if robust else 1):
+        y0 = filled.mean(axis=0) if offset else np.zeros(y.shape[1])
+        A, B, C, D, K, Lam, _ = n4sid(u - u0, filled - y0, order, feedthrough=feedthrough)
+        if r == ROUNDS or not robust:
+            break
+        model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt)
+        e, _, _, _ = model._one_step(u, y, flags, None)
+        flags = model_flags(e, flags)
+        filled = np.where(flags, np.nan_to_num(y) - e, y)
+    return _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, np.zeros(order), dt, "subspace")
+
+
+class _Packing:
+    """The vector ``φ = [A, B, C, (D), K, (y0), x0]`` of the refinement and back."""
+
+    def __init__(self, n, m, p, feedthrough, offset):
+        self.shapes = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m), "K": (n, p),
+                       "y0": (p,), "x0": (n,)}
+        self.free = [k for k in self.shapes if (k != "D" or feedthrough)
+                     and (k != "y0" or offset)]
+        self.p, self.m = p, m
+
+    def pack(self, values: dict) -> np.ndarray:
+        return np.concatenate([np.ravel(values[k]) for k in self.free])
+
+    def unpack(self, phi: np.ndarray, fixed: dict) -> dict:
+        """Batched: ``phi`` (b, P) → each matrix with a leading axis b."""
+        out, at = {}, 0
+        for k, shape in self.shapes.items():
+            if k in self.free:
+                size = int(np.prod(shape))
+                out[k] = phi[:, at : at + size].reshape(phi.shape[0], *shape)
+                at += size
+            else:
+                out[k] = np.broadcast_to(fixed[k], (phi.shape[0], *shape))
+        return out
+
+
+def _whitened(packing, fixed, phi, u1, y, obs, pat) -> np.ndarray:
+    """Whitened innovations of the measured entries, one row per model of the batch ``phi``.
+
+    ``u1`` is ``[u − u0, 1]``: ``y0`` enters as the feedthrough of a constant input.
+    """
+    v = packing.unpack(phi, fixed)
+    b = phi.shape[0]
+    B1 = np.concatenate([v["B"], np.zeros((b, v["B"].shape[1], 1))], axis=2)
+    D1 = np.concatenate([v["D"], v["y0"][:, :, None]], axis=2)
+    e, _ = innovations(v["A"], B1, v["C"], D1, v["K"], v["x0"], u1, y, pat.gain)
+    w = np.einsum("kij,bkj->bki", pat.white, e)
+    return np.clip(np.nan_to_num(w[:, obs], nan=1e50), -1e50, 1e50)
+
+
+def _jacobian(packing, fixed, phi, *data) -> np.ndarray:
+    """Forward differences of :func:`_whitened`, every perturbed model in one batch."""
+    h = 1e-7 * (1.0 + np.abs(phi))
+    batch = np.vstack([phi, phi + np.diag(h)])
+    w = _whitened(packing, fixed, batch, *data)
+    return ((w[1:] - w[0]) / h[:, None]).T
+
+
+@one_blas_thread
+def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
+              offset: bool = True, huber: float | None = 3.0,
+              maxiter: int = 50) -> StateSpaceModel:
+    """Maximum-likelihood refinement of ``model`` on ``(u, y)`` (module docstring).
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        The start (its ``flags`` are the first missing entries).
+    u : ndarray, shape (N, m)
+    y : ndarray, shape (N, p)
+    feedthrough, offset : bool
+        Free ``D``; free ``y0`` (else fixed at the start's).
+    huber : float or None
+        Bound ``c`` on the whitened innovations; None: plain Gaussian likelihood.
+    maxiter : int
+        Function evaluations per outer round.
+
+    Returns
+    -------
+    StateSpaceModel
+        ``stage="ml"``; a round whose innovations diverge is dropped (the previous
+        round's model, or the start, is returned).
+    """
+    n, (p, m) = model.order, model.shape
+    packing = _Packing(n, m, p, feedthrough, offset)
+    fixed = {"D": model.D, "y0": model.y0}
+    values = {k: getattr(model, k) for k in ("A", "B", "C", "D", "K", "y0")}
+    values["x0"] = model.x0
+    phi = packing.pack(values)
+    u1 = np.column_stack([u - model.u0, np.ones(u.shape[0])])
+    flags, Lam, best = model.flags, model.Lam, model
+    for _ in range(OUTER):
+        obs = ~flags
+        pat = Patterns(obs, Lam)
+        data = (u1, np.where(obs, y, 0.0), obs, pat)
+        res = scipy.optimize.least_squares(
+            lambda f: _whitened(packing, fixed, f[None], *data)[0], phi,
+            jac=lambda f: _jacobian(packing, fixed, f, *data), method="trf",
+            loss="linear" if huber is None else "huber", f_scale=huber or 1.0,
+            max_nfev=maxiter, x_scale="jac",
+        )
+        v = {k: a[0] for k, a in packing.unpack(res.x[None], fixed).items()}
+        trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,
+                                v["y0"], dt=model.dt)
+        e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
+        if not np.all(np.isfinite(e[obs])):
+            break
+        complete = np.all(obs, axis=1)
+        Lam = np.cov(e[complete], rowvar=False).reshape(p, p)
+        flags = model_flags(e, flags)
+        phi = res.x
+        best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
+                       flags, v["x0"], model.dt, "ml")
+    return best

@@ -1,0 +1,116 @@
+"""The public entry point of the state-space family: :func:`identify_ss`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._blas import one_blas_thread
+from .._validation import check_order
+from ._fit import refine_ss, robust_start
+from ._model import StateSpaceModel, as_io
+from ._n4sid import block_rows
+
+__all__ = ["identify_ss"]
+
+
+@one_blas_thread
+def identify_ss(
+    u,
+    y,
+    order: int,
+    *,
+    feedthrough: bool = True,
+    offset: bool = True,
+    robust: bool = True,
+    refine: str | None = "ml",
+    huber: float | None = 3.0,
+    dt: float | None = None,
+    maxiter: int = 50,
+) -> StateSpaceModel:
+    r"""Identify a state-space model with several inputs and outputs, robustly.
+
+    The innovations form ``x[k+1] = A x + B (u − u0) + K e``, ``y = C x + D (u − u0) + y0 + e``
+    (:class:`~robustid.subspace.StateSpaceModel`): a robust N4SID start (gross flags per
+    output, flagged entries replaced by their one-step prediction, model-based flags at
+    3.5 robust standard deviations of each output's innovations), then the
+    maximum-likelihood (prediction-error) refinement with the flagged entries missing and a
+    Huber bound on the whitened innovations (:mod:`robustid.subspace`).
+
+    Parameters
+    ----------
+    u : array_like or pandas object, shape (N,) or (N, m)
+        Inputs (finite).
+    y : array_like or pandas object, shape (N,) or (N, p)
+        Outputs (NaN: missing entry).
+    order : int
+        State dimension ``n >= 1``.
+    feedthrough : bool
+        Estimate ``D`` (default: the input may act within the sample); False: ``D = 0``.
+    offset : bool
+        Estimate the operating point ``(u0, y0)`` (means; ``y0`` refined); False: zero.
+    robust : bool
+        Flag and replace outliers (default); False: plain N4SID and Gaussian likelihood on
+        every sample.
+    refine : {"ml", None}
+        Maximum-likelihood refinement (default) or the subspace start alone.
+    huber : float or None
+        Huber bound on the whitened innovations in the refinement (``robust`` only).
+    dt : float, optional
+        Sample time (default: 1, or the step of a pandas time index).
+    maxiter : int
+        Function evaluations per round of the refinement.
+
+    Returns
+    -------
+    StateSpaceModel
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid import identify_ss
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.normal(size=(600, 2))
+    >>> y = np.zeros((600, 2))
+    >>> for k in range(1, 600):
+    ...     y[k] = [0.8 * y[k - 1, 0] + u[k - 1, 0], 0.5 * y[k - 1, 1] + u[k - 1, 1]]
+    >>> y[::25] += 50.0                                   # 4 % gross outliers
+    >>> model = identify_ss(u, y + 0.05 * rng.normal(size=y.shape), 2)
+    >>> np.round(np.sort(np.linalg.eigvals(model.A).real), 2)
+    array([0.5, 0.8])
+    >>> model.compare(u[:300], y[:300]).fit.round(0)   # the outliers score against it
+    array([60., 63.])
+    """
+    u_arr, y_arr = as_io(u, y)
+    n = check_order(order)
+    N, m = u_arr.shape
+    p = y_arr.shape[1]
+    i = block_rows(n)
+    need = 2 * i + 2 * (m + p) * i
+    if N < need:
+        raise ValueError(
+            f"y {y_arr.shape} and u {u_arr.shape}: order {n} needs at least {need} samples "
+            f"(block Hankel matrices of {i} block rows)"
+        )
+    if n > p * i:
+        raise ValueError(f"order must be <= {p * i} for y of shape {y_arr.shape}, got {n}")
+    if refine not in ("ml", None):
+        raise ValueError(f"refine must be 'ml' or None, got {refine!r}")
+    if dt is None:
+        index = getattr(y, "index", None)
+        dt = _index_step(index)
+    model = robust_start(u_arr, y_arr, n, feedthrough=feedthrough, offset=offset,
+                         robust=robust, dt=dt)
+    if refine == "ml":
+        model = refine_ss(model, u_arr, y_arr, feedthrough=feedthrough, offset=offset,
+                          huber=huber if robust else None, maxiter=maxiter)
+    return model
+
+
+def _index_step(index) -> float:
+    """The step of a regular pandas time index (seconds), else 1."""
+    if index is None or len(index) < 2:
+        return 1.0
+    from .._data import regular_grid
+
+    step, _ = regular_grid(index)
+    return 1.0 if step is None else float(step)

@@ -1,0 +1,300 @@
+"""The state-space result: :class:`StateSpaceModel` (innovations form, several outputs)."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .._validation import as_real_array
+from ..validation import fit_percent
+from ._predictor import Patterns, free_run, innovations, observability
+
+__all__ = ["SSCompareResult", "StateSpaceModel", "as_io"]
+
+
+def as_io(u, y, m: int | None = None, p: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``u`` and ``y`` (arrays, Series or DataFrames) as float arrays (N, m) and (N, p).
+
+    A ValueError names the argument and the shapes when they do not match (each other, or
+    the model's ``m`` inputs and ``p`` outputs); ``u`` must be finite, ``y`` may hold NaN
+    (missing entries).
+    """
+    index = [obj.index for obj in (u, y) if hasattr(obj, "index") and hasattr(obj, "iloc")]
+    if len(index) == 2 and not index[0].equals(index[1]):
+        raise ValueError("u and y are pandas objects with different indexes: align them first")
+    arrays = []
+    for value, name, width in ((u, "u", m), (y, "y", p)):
+        a = as_real_array(value, name, "a numeric array of shape (N,) or (N, d)")
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.ndim != 2:
+            raise ValueError(f"{name} must have shape (N,) or (N, d), got {a.shape}")
+        if width is not None and a.shape[1] != width:
+            raise ValueError(f"{name} must have {width} column(s) for this model, got {a.shape}")
+        arrays.append(a)
+    u_arr, y_arr = arrays
+    if u_arr.shape[0] != y_arr.shape[0]:
+        raise ValueError(
+            f"u and y must have the same number of samples, got u {u_arr.shape} and "
+            f"y {y_arr.shape}"
+        )
+    if not np.all(np.isfinite(u_arr)):
+        raise ValueError("u must be finite (no NaN or inf)")
+    if np.any(np.isinf(y_arr)):
+        raise ValueError("y must be finite or NaN (missing), got inf")
+    return u_arr, y_arr
+
+
+class SSCompareResult(NamedTuple):
+    """What :meth:`StateSpaceModel.compare` returns.
+
+    Attributes
+    ----------
+    fit : ndarray, shape (p,)
+        MATLAB's NRMSE fit per output (:func:`robustid.validation.fit_percent`), percent.
+    y_hat : ndarray, shape (N, p)
+        The model's free-run output.
+    x0 : ndarray, shape (n,)
+        The least-squares initial state.
+    """
+
+    fit: np.ndarray
+    y_hat: np.ndarray
+    x0: np.ndarray
+
+
+class StateSpaceModel:
+    r"""A linear plant in innovations form with an operating point, several outputs.
+
+    .. math::
+
+        x[k+1] &= A x[k] + B (u[k] - u_0) + K e[k] \\
+        y[k]   &= C x[k] + D (u[k] - u_0) + y_0 + e[k], \qquad \operatorname{cov} e = Λ
+
+    Parameters
+    ----------
+    A, B, C, D, K, Lam : array_like
+        Shapes (n, n), (n, m), (p, n), (p, m), (n, p), (p, p).
+    u0, y0 : array_like, shapes (m,), (p,)
+        Operating point.
+    dt : float
+        Sample time.
+    flags : ndarray of bool, shape (N, p), optional
+        Output entries of the estimation record treated as outliers (missing).
+    residuals : ndarray, shape (N, p), optional
+        Innovations on the estimation record (also at flagged entries).
+    loglike : float, optional
+        Gaussian log-likelihood of the unflagged entries.
+    nobs : int, optional
+        Samples of the estimation record with at least one unflagged entry.
+    stage : str
+        ``"subspace"`` (the start) or ``"ml"`` (refined).
+
+    Attributes
+    ----------
+    n_params : int
+        Free parameters: ``n (m + 2p) + p m`` (``A, B, C, K, D`` up to a change of state
+        basis), ``p`` operating-point outputs and ``p (p + 1) / 2`` of ``Λ``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> model = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], [[0.2]], [[0.01]])
+    >>> model.simulate(np.ones(4)).ravel().tolist()
+    [0.0, 1.0, 1.5, 1.75]
+    >>> np.round(model.frequency_response([0.0]).ravel().real, 3)
+    array([2.])
+    """
+
+    def __init__(self, A, B, C, D, K, Lam, u0=None, y0=None, *, dt: float = 1.0, flags=None,
+                 residuals=None, loglike: float = math.nan, nobs: int = 0,
+                 stage: str = "subspace"):
+        self.A, self.B, self.C, self.D, self.K, self.Lam = (
+            np.atleast_2d(np.asarray(v, dtype=float)) for v in (A, B, C, D, K, Lam)
+        )
+        n, m, p = self.A.shape[0], self.B.shape[1], self.C.shape[0]
+        self.u0 = np.zeros(m) if u0 is None else np.asarray(u0, dtype=float).reshape(m)
+        self.y0 = np.zeros(p) if y0 is None else np.asarray(y0, dtype=float).reshape(p)
+        self.dt = float(dt)
+        self.flags = flags
+        self.residuals = residuals
+        self.llf = float(loglike)
+        self.nobs = int(nobs)
+        self.stage = stage
+        self.n_params = n * (m + 2 * p) + p * m + p + p * (p + 1) // 2
+
+    # ----------------------------------------------------------------------------------
+    # sizes and python-control views
+
+    @property
+    def order(self) -> int:
+        """State dimension ``n``."""
+        return self.A.shape[0]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(p, m)``: outputs and inputs."""
+        return self.C.shape[0], self.B.shape[1]
+
+    @property
+    def ss(self):
+        """``control.StateSpace(A, B, C, D, dt)`` of the deviations from the operating point."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, self.dt)
+
+    @property
+    def tf(self):
+        """The p×m ``control.TransferFunction`` of :attr:`ss`."""
+        import control
+
+        return control.ss2tf(self.ss)
+
+    def frequency_response(self, omega) -> np.ndarray:
+        """``G(e^{iω}) = C (e^{iω} I − A)⁻¹ B + D`` at ``omega`` (rad/sample).
+
+        Parameters
+        ----------
+        omega : array_like, shape (L,)
+
+        Returns
+        -------
+        ndarray of complex, shape (L, p, m)
+        """
+        w = np.atleast_1d(np.asarray(omega, dtype=float))
+        z = np.exp(1j * w)[:, None, None]
+        n = self.order
+        M = z * np.eye(n) - self.A
+        return self.C @ np.linalg.solve(M, np.broadcast_to(self.B, (w.size, *self.B.shape))) \
+            + self.D
+
+    # ----------------------------------------------------------------------------------
+    # simulation, prediction, fit
+
+    def simulate(self, u, x0=None) -> np.ndarray:
+        """Free-run output from the inputs alone.
+
+        Parameters
+        ----------
+        u : array_like, shape (N,) or (N, m)
+        x0 : array_like (n,), optional
+            Initial state (default zeros).
+
+        Returns
+        -------
+        ndarray, shape (N, p)
+        """
+        p, m = self.shape
+        u, _ = as_io(u, np.zeros(np.shape(u)[0]), m, None)
+        x0 = np.zeros(self.order) if x0 is None else np.asarray(x0, float).reshape(self.order)
+        return free_run(self.A, self.B, self.C, self.D, x0, u - self.u0) + self.y0
+
+    def _one_step(self, u, y, flags, x0):
+        """Innovations and predicted states on the deviations (NaN or flagged: missing)."""
+        obs = np.isfinite(y) if flags is None else np.isfinite(y) & ~flags
+        yd = np.where(np.isfinite(y), y - self.y0, 0.0)  # the gain ignores unobserved ones
+        pat = Patterns(obs, self.Lam)
+        x0 = np.zeros(self.order) if x0 is None else np.asarray(x0, float).reshape(self.order)
+        e, X = innovations(*(M[None] for M in (self.A, self.B, self.C, self.D, self.K)),
+                           x0[None], u - self.u0, yd, pat.gain)
+        return e[0], X[0], obs, pat
+
+    def predict(self, u, y, horizon: int = 1, x0=None) -> np.ndarray:
+        """``horizon``-step prediction by the Kalman predictor (NaN entries of ``y``: missing).
+
+        Parameters
+        ----------
+        u : array_like, shape (N,) or (N, m)
+        y : array_like, shape (N,) or (N, p)
+        horizon : int >= 1
+        x0 : array_like (n,), optional
+            Predicted initial state (default zeros).
+
+        Returns
+        -------
+        ndarray, shape (N, p)
+            ``ŷ[k | k − horizon]`` (the first ``horizon − 1`` samples from the start alone).
+        """
+        p, m = self.shape
+        if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
+            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+        u, y = as_io(u, y, m, p)
+        ud = u - self.u0
+        _, X, _, _ = self._one_step(u, y, None, x0)
+        for _ in range(horizon - 1):  # X[k] ← A X[k−1] + B u[k−1]: one step less of data
+            X = np.vstack([X[:1], X[:-1] @ self.A.T + ud[:-1] @ self.B.T])
+        return X @ self.C.T + ud @ self.D.T + self.y0
+
+    def initial_state(self, u, y) -> np.ndarray:
+        """Least-squares initial state of the free run on ``(u, y)`` (NaN entries skipped).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        p, m = self.shape
+        u, y = as_io(u, y, m, p)
+        r = y - self.simulate(u)
+        ok = np.isfinite(r)
+        O = observability(self.A, self.C, y.shape[0])
+        return np.linalg.lstsq(O[ok], r[ok], rcond=None)[0]
+
+    def compare(self, u, y) -> SSCompareResult:
+        """MATLAB's ``compare``: NRMSE fit per output of the free run, initial state by
+        least squares (:meth:`initial_state`).
+
+        Parameters
+        ----------
+        u : array_like, shape (N,) or (N, m)
+        y : array_like, shape (N,) or (N, p)
+
+        Returns
+        -------
+        SSCompareResult
+        """
+        x0 = self.initial_state(u, y)
+        y_hat = self.simulate(u, x0)
+        _, y = as_io(u, y, *self.shape[::-1])
+        return SSCompareResult(np.atleast_1d(fit_percent(y, y_hat)), y_hat, x0)
+
+    # ----------------------------------------------------------------------------------
+    # likelihood figures
+
+    @property
+    def aic(self) -> float:
+        """``−2 ℓ + 2 n_params``."""
+        return -2.0 * self.llf + 2.0 * self.n_params
+
+    @property
+    def bic(self) -> float:
+        """``−2 ℓ + n_params log nobs``."""
+        return -2.0 * self.llf + self.n_params * math.log(max(self.nobs, 1))
+
+    @property
+    def loglike(self) -> float:
+        """Gaussian log-likelihood of the unflagged entries of the estimation record."""
+        return self.llf
+
+    # ----------------------------------------------------------------------------------
+    # serialisation
+
+    _MATRICES = ("A", "B", "C", "D", "K", "Lam", "u0", "y0")
+
+    def to_dict(self) -> dict:
+        """The model as plain lists and numbers (JSON-ready; flags and residuals left out)."""
+        out = {k: getattr(self, k).tolist() for k in self._MATRICES}
+        out.update(dt=self.dt, loglike=self.llf, nobs=self.nobs, stage=self.stage)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StateSpaceModel:
+        """Inverse of :meth:`to_dict`."""
+        return cls(*(d[k] for k in cls._MATRICES), dt=d["dt"], loglike=d["loglike"],
+                   nobs=d["nobs"], stage=d["stage"])
+
+    def __repr__(self) -> str:
+        p, m = self.shape
+        return (f"StateSpaceModel(order={self.order}, outputs={p}, inputs={m}, "
+                f"stage={self.stage!r}, loglike={self.llf:.6g})")

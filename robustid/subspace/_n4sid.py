@@ -1,0 +1,131 @@
+r"""N4SID: the subspace start of the state-space family (:func:`n4sid`).
+
+Van Overschee & De Moor's N4SID [1]_ (their algorithm 2, weights ``W1 = W2 = I``): the
+oblique projection of the future outputs along the future inputs onto the past data,
+
+.. math:: O_i = Y_f /_{U_f} W_p, \qquad W_p = [U_p; Y_p],
+
+its SVD gives the extended observability matrix ``Γ_i`` and the Kalman-filter state
+sequences ``X_i = Γ_i^† O_i``, ``X_{i+1} = Γ_{i-1}^† O_{i-1}``; one least-squares regression
+
+.. math:: [X_{i+1}; Y_{i|i}] = [A\ B; C\ D] [X_i; U_{i|i}] + [ρ_w; ρ_v]
+
+gives ``A, B, C, D`` and, as the residuals of the state sequence of a Kalman filter are
+``ρ_w ≈ K e`` and ``ρ_v ≈ e``, the innovations form's ``Λ = cov ρ_v`` and
+``K = cov(ρ_w, ρ_v) Λ⁻¹`` (the steady-state Riccati solution when this predictor is not
+stable). N4SID rather than MOESP: its state sequence gives ``K`` and ``Λ`` without a
+second (Riccati) step, and it is the method of the independent reference the tests use
+(``nfoursid``).
+
+References
+----------
+.. [1] P. Van Overschee, B. De Moor, *Subspace Identification for Linear Systems*,
+   Kluwer, 1996, ch. 4.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["block_rows", "n4sid"]
+
+
+def block_rows(order: int) -> int:
+    """Block rows of the past and future Hankel matrices: ``max(2 n, 10)`` (the peers')."""
+    return max(2 * order, 10)
+
+
+def _hankel(x: np.ndarray, start: int, rows: int, cols: int) -> np.ndarray:
+    """Block Hankel matrix of ``x`` (N, d): block row ``r`` is ``x[start + r : … + cols].T``.
+
+    Returns
+    -------
+    ndarray, shape (rows * d, cols)
+    """
+    idx = start + np.arange(rows)[:, None] + np.arange(cols)
+    return np.swapaxes(x[idx], 1, 2).reshape(rows * x.shape[1], cols)
+
+
+def _oblique(Yf: np.ndarray, Wp: np.ndarray, Uf: np.ndarray) -> np.ndarray:
+    """``Y_f /_{U_f} W_p``: the ``W_p`` part of the regression of ``Y_f`` on ``[W_p; U_f]``."""
+    Z = np.vstack([Wp, Uf])
+    coef = np.linalg.lstsq(Z.T, Yf.T, rcond=None)[0]
+    return coef[: Wp.shape[0]].T @ Wp
+
+
+def _gain(A, C, Q, R, S) -> tuple[np.ndarray, np.ndarray]:
+    """``K`` and ``Λ`` of the residual covariances (see the module docstring)."""
+    Lam = R
+    K = np.linalg.solve(R, S.T).T
+    if np.max(np.abs(np.linalg.eigvals(A - K @ C))) < 1.0:
+        return K, Lam
+    try:
+        P = scipy.linalg.solve_discrete_are(A.T, C.T, Q, R, s=S)
+    except (np.linalg.LinAlgError, ValueError):
+        return np.zeros_like(K), Lam
+    Lam = C @ P @ C.T + R
+    return np.linalg.solve(Lam, (A @ P @ C.T + S).T).T, Lam
+
+
+def n4sid(u, y, order: int, *, feedthrough: bool = True, rows: int | None = None):
+    r"""N4SID estimate of the innovations form (see the module docstring).
+
+    Parameters
+    ----------
+    u : ndarray, shape (N, m)
+        Inputs (deviations from the operating point).
+    y : ndarray, shape (N, p)
+        Outputs, finite (deviations from the operating point).
+    order : int
+        State dimension ``n``.
+    feedthrough : bool
+        Estimate ``D`` (default); False: ``D = 0``.
+    rows : int, optional
+        Block rows ``i`` of the past and of the future (default :func:`block_rows`).
+
+    Returns
+    -------
+    A, B, C, D, K, Lam : ndarray
+        Shapes (n, n), (n, m), (p, n), (p, m), (n, p), (p, p).
+    singular_values : ndarray, shape (i p,)
+        Of the oblique projection (the order's evidence).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.normal(size=(500, 1))
+    >>> y = np.zeros((500, 1))
+    >>> for k in range(1, 500):
+    ...     y[k] = 0.9 * y[k - 1] + u[k - 1]
+    >>> A, B, C, D, K, Lam, sv = n4sid(u, y + 0.01 * rng.normal(size=y.shape), 1)
+    >>> round(float(A[0, 0]), 2), round(float(C @ B), 2)
+    (0.9, 1.0)
+    """
+    N, m = u.shape
+    p = y.shape[1]
+    n = order
+    i = block_rows(n) if rows is None else rows
+    j = N - 2 * i + 1
+    Up, Uf = _hankel(u, 0, i, j), _hankel(u, i, i, j)
+    Yp, Yf = _hankel(y, 0, i, j), _hankel(y, i, i, j)
+    O = _oblique(Yf, np.vstack([Up, Yp]), Uf)
+    Wp1 = np.vstack([_hankel(u, 0, i + 1, j), _hankel(y, 0, i + 1, j)])
+    O1 = _oblique(_hankel(y, i + 1, i - 1, j), Wp1, _hankel(u, i + 1, i - 1, j))
+    U, s, _ = np.linalg.svd(O, full_matrices=False)
+    gamma = U[:, :n] * np.sqrt(s[:n])
+    X = np.linalg.pinv(gamma) @ O
+    X1 = np.linalg.pinv(gamma[:-p]) @ O1
+    Ui, Yi = u[i : i + j].T, y[i : i + j].T
+    XU = np.vstack([X, Ui])
+    AB = np.linalg.lstsq(XU.T, X1.T, rcond=None)[0].T
+    Z = XU if feedthrough else X
+    CD = np.linalg.lstsq(Z.T, Yi.T, rcond=None)[0].T
+    res = np.vstack([X1 - AB @ XU, Yi - CD @ Z])
+    A, B = AB[:, :n], AB[:, n:]
+    C = CD[:, :n]
+    D = CD[:, n:] if feedthrough else np.zeros((p, m))
+    cov = res @ res.T / j
+    K, Lam = _gain(A, C, cov[:n, :n], cov[n:, n:], cov[:n, n:])
+    return A, B, C, D, K, Lam, s
