@@ -173,7 +173,12 @@ def _whitened(packing, fixed, phi, u1, y, obs, pat) -> np.ndarray:
     return np.clip(np.nan_to_num(w[:, obs], nan=1e50), -1e50, 1e50)
 
 
-def _jacobian(packing, fixed, phi, *data) -> np.ndarray:
+def _residual(phi, packing, fixed, *data) -> np.ndarray:
+    """:func:`_whitened` of one model ``phi`` (P,): the residual vector of the criterion."""
+    return _whitened(packing, fixed, phi[None], *data)[0]
+
+
+def _jacobian(phi, packing, fixed, *data) -> np.ndarray:
     """Forward differences of :func:`_whitened`, every perturbed model in one batch."""
     h = 1e-7 * (1.0 + np.abs(phi))
     batch = np.vstack([phi, phi + np.diag(h)])
@@ -219,8 +224,7 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         pat = Patterns(obs, Lam)
         data = (u1, np.where(obs, y, 0.0), obs, pat)
         res = scipy.optimize.least_squares(
-            lambda f: _whitened(packing, fixed, f[None], *data)[0], phi,
-            jac=lambda f: _jacobian(packing, fixed, f, *data), method="trf",
+            _residual, phi, jac=_jacobian, args=(packing, fixed, *data), method="trf",
             loss="linear" if huber is None else "huber", f_scale=huber or 1.0,
             max_nfev=maxiter, x_scale="jac",
         )

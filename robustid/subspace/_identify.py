@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .._blas import one_blas_thread
 from .._validation import check_order
 from ._fit import refine_ss, robust_start
