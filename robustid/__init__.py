@@ -26,6 +26,8 @@ _LAZY = {
     "initial_guess": "offline",
     "identify": "identification",
     "identify_many": "streams",
+    "identify_ss": "subspace",
+    "StateSpaceModel": "subspace",
     "Identification": "identification",
     "OutlierWarning": "identification",
     "Model": "results",

@@ -71,12 +71,14 @@ def identify_ss(
     >>> y = np.zeros((600, 2))
     >>> for k in range(1, 600):
     ...     y[k] = [0.8 * y[k - 1, 0] + u[k - 1, 0], 0.5 * y[k - 1, 1] + u[k - 1, 1]]
-    >>> y[::25] += 50.0                                   # 4 % gross outliers
-    >>> model = identify_ss(u, y + 0.05 * rng.normal(size=y.shape), 2)
+    >>> y += 0.05 * rng.normal(size=y.shape)
+    >>> spiked = y.copy()
+    >>> spiked[::25] += 50.0                              # 4 % gross outliers
+    >>> model = identify_ss(u, spiked, 2)
     >>> np.round(np.sort(np.linalg.eigvals(model.A).real), 2)
     array([0.5, 0.8])
-    >>> model.compare(u[:300], y[:300]).fit.round(0)   # the outliers score against it
-    array([60., 63.])
+    >>> model.compare(u, y).fit.round(0)                  # per output, on the clean record
+    array([97., 96.])
     """
     u_arr, y_arr = as_io(u, y)
     n = check_order(order)

@@ -100,7 +100,7 @@ def n4sid(u, y, order: int, *, feedthrough: bool = True, rows: int | None = None
     >>> for k in range(1, 500):
     ...     y[k] = 0.9 * y[k - 1] + u[k - 1]
     >>> A, B, C, D, K, Lam, sv = n4sid(u, y + 0.01 * rng.normal(size=y.shape), 1)
-    >>> round(float(A[0, 0]), 2), round(float(C @ B), 2)
+    >>> round(float(A[0, 0]), 2), round(float((C @ B)[0, 0]), 2)
     (0.9, 1.0)
     """
     N, m = u.shape
