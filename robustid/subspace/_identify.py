@@ -91,8 +91,6 @@ def identify_ss(
             f"y {y_arr.shape} and u {u_arr.shape}: order {n} needs at least {need} samples "
             f"(block Hankel matrices of {i} block rows)"
         )
-    if n > p * i:
-        raise ValueError(f"order must be <= {p * i} for y of shape {y_arr.shape}, got {n}")
     if refine not in ("ml", None):
         raise ValueError(f"refine must be 'ml' or None, got {refine!r}")
     if dt is None:

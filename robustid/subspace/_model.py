@@ -153,7 +153,7 @@ class StateSpaceModel:
         return control.ss2tf(self.ss)
 
     def frequency_response(self, omega) -> np.ndarray:
-        """``G(e^{iω}) = C (e^{iω} I − A)⁻¹ B + D`` at ``omega`` (rad/sample).
+        """``G(e^{iω dt}) = C (e^{iω dt} I − A)⁻¹ B + D`` at ``omega`` (rad per time unit).
 
         Parameters
         ----------
@@ -164,11 +164,10 @@ class StateSpaceModel:
         ndarray of complex, shape (L, p, m)
         """
         w = np.atleast_1d(np.asarray(omega, dtype=float))
-        z = np.exp(1j * w)[:, None, None]
-        n = self.order
-        M = z * np.eye(n) - self.A
-        return self.C @ np.linalg.solve(M, np.broadcast_to(self.B, (w.size, *self.B.shape))) \
-            + self.D
+        z = np.exp(1j * w * self.dt)[:, None, None]
+        M = z * np.eye(self.order) - self.A
+        B = np.broadcast_to(self.B, (w.size, *self.B.shape))
+        return self.C @ np.linalg.solve(M, B) + self.D
 
     # ----------------------------------------------------------------------------------
     # simulation, prediction, fit

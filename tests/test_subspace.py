@@ -1,0 +1,236 @@
+"""The state-space family (robustid.subspace): robust N4SID start, ML refinement, result API.
+
+Short records and few seeds: each fit takes a few seconds on a loaded machine.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import robustid
+from robustid.subspace import StateSpaceModel, identify_ss, n4sid, robust_start
+
+# a 2-output, 2-input plant of order 4 with direct feedthrough: modes z² − 1.2 z + 0.6
+# and z² − 0.5 z + 0.4, both outputs seeing both modes
+A = np.array([[1.2, -0.6, 0, 0], [1, 0, 0, 0], [0, 0, 0.5, -0.4], [0, 0, 1, 0]])
+B = np.array([[1, 0.3], [0, 0], [0.4, 1], [0, 0]])
+C = np.array([[1, 0.5, 0.8, 0], [0.3, 0, 1, 0.6]])
+D = np.array([[0.5, 0], [0, 0.3]])
+PLANT = StateSpaceModel(A, B, C, D, np.zeros((4, 2)), np.eye(2))
+OMEGA = np.linspace(0.0, np.pi, 256)  # a grid of the upper unit circle
+U0, Y0 = np.array([0.5, -0.2]), np.array([1.0, 2.0])
+
+
+def fr_error(H, G=None) -> np.ndarray:
+    """Relative 2-norm error per channel over the grid, shape (p, m)."""
+    G = PLANT.frequency_response(OMEGA) if G is None else G
+    return np.linalg.norm(H - G, axis=0) / np.linalg.norm(G, axis=0)
+
+
+@functools.cache
+def record(seed: int, eps: float = 0.0, N: int = 1000, offset: bool = True):
+    """White inputs, 10 % (of the output's sd) white output noise, spikes of ±10 sd in a
+    fraction ``eps`` of the entries of each output (independently)."""
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(N, 2))
+    y = PLANT.simulate(u)
+    sd = y.std(axis=0)
+    y = y + 0.1 * sd * rng.normal(size=y.shape)
+    spikes = rng.random(y.shape) < eps
+    y = y + spikes * rng.choice([-1.0, 1.0], size=y.shape) * 10.0 * sd
+    if offset:
+        return u + U0, y + Y0, spikes  # y = y0 + G (u − u0)
+    return u, y, spikes
+
+
+# --------------------------------------------------------------------------------------
+# (a) clean data
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_clean_mimo_frequency_response_within_5_percent(seed):
+    u, y, _ = record(seed)
+    model = identify_ss(u, y, 4)
+    assert model.stage == "ml"
+    err = fr_error(model.frequency_response(OMEGA))
+    assert np.all(err <= 0.05), err
+
+
+# --------------------------------------------------------------------------------------
+# (b) against an independent N4SID
+
+
+def test_start_agrees_with_nfoursid_on_clean_data():
+    nfoursid = pytest.importorskip("nfoursid.nfoursid")
+    u, y, _ = record(2, offset=False)
+    df = pd.DataFrame(np.hstack([u, y]), columns=["u1", "u2", "y1", "y2"])
+    ref = nfoursid.NFourSID(df, output_columns=["y1", "y2"], input_columns=["u1", "u2"],
+                            num_block_rows=10)
+    ref.subspace_identification()
+    ss, _ = ref.system_identification(rank=4)
+    theirs = StateSpaceModel(ss.a, ss.b, ss.c, ss.d, np.zeros((4, 2)), np.eye(2))
+    ours = robust_start(u, y, 4, robust=False, offset=False)
+    G_theirs = theirs.frequency_response(OMEGA)
+    e_ours, e_theirs = fr_error(ours.frequency_response(OMEGA)), fr_error(G_theirs)
+    # the same estimate to within the noise: both near the plant, each near the other
+    assert np.all(e_theirs <= 0.05) and np.all(e_ours <= 0.05), (e_ours, e_theirs)
+    assert np.all(fr_error(ours.frequency_response(OMEGA), G_theirs) <= 0.05)
+
+
+# --------------------------------------------------------------------------------------
+# (c) 10 % spikes on each output
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_spikes_robust_fit_within_5_percent_where_plain_start_breaks(seed):
+    u, y, spikes = record(seed, eps=0.10)
+    plain = identify_ss(u, y, 4, robust=False, refine=None)
+    robust = identify_ss(u, y, 4)
+    err_plain = fr_error(plain.frequency_response(OMEGA))
+    err_robust = fr_error(robust.frequency_response(OMEGA))
+    assert np.all(err_robust <= 0.05), err_robust
+    assert np.max(err_plain) > 0.2, err_plain  # the non-robust N4SID breaks
+    # the flags are the spikes (per output entry), a few noise samples at most beside them
+    assert np.all(robust.flags[spikes])
+    assert np.mean(robust.flags[~spikes]) < 0.01
+    # the robust start alone is already within the bound
+    start = identify_ss(u, y, 4, refine=None)
+    assert np.all(fr_error(start.frequency_response(OMEGA)) <= 0.05)
+
+
+# --------------------------------------------------------------------------------------
+# (d) p = 1 agrees with the transfer-function route
+
+
+def test_siso_agrees_with_identify():
+    rng = np.random.default_rng(3)
+    N = 800
+    u = rng.normal(size=N)
+    y = np.zeros(N)
+    for k in range(2, N):
+        y[k] = 1.5 * y[k - 1] - 0.7 * y[k - 2] + u[k - 1] + 0.5 * u[k - 2]
+    y = y + 0.1 * y.std() * rng.normal(size=N) + 3.0
+    ss_model = identify_ss(u, y, 2, feedthrough=False)
+    tf_model = robustid.identify(u, y, 2, delay=1, random_state=0)
+    z = np.exp(1j * OMEGA)
+    G_tf = np.array([tf_model.tf(zk) for zk in z]).reshape(-1, 1, 1)
+    G_true = ((z**-1 + 0.5 * z**-2) / (1 - 1.5 * z**-1 + 0.7 * z**-2)).reshape(-1, 1, 1)
+    G_ss = ss_model.frequency_response(OMEGA)
+    assert fr_error(G_ss, G_tf)[0, 0] <= 0.03
+    assert fr_error(G_ss, G_true)[0, 0] <= 0.03
+    assert ss_model.y0[0] == pytest.approx(np.mean(y), abs=0.2)
+
+
+# --------------------------------------------------------------------------------------
+# result API
+
+
+@functools.cache
+def fitted():
+    u, y, _ = record(0)
+    return identify_ss(u, y, 4), u, y
+
+
+def test_python_control_views():
+    model, _, _ = fitted()
+    assert model.ss.dt == 1.0 and model.ss.nstates == 4
+    tf = model.tf
+    assert (tf.noutputs, tf.ninputs) == (2, 2)
+    z = np.exp(1j * 0.3)
+    assert np.allclose(tf(z), model.frequency_response([0.3])[0], atol=1e-6)
+
+
+def test_simulate_predict_compare():
+    model, u, y = fitted()
+    res = model.compare(u, y)
+    assert res.fit.shape == (2,) and np.all(res.fit > 85.0)
+    assert res.y_hat.shape == y.shape
+    # the operating point is in the simulated output
+    assert np.allclose(model.simulate(u, res.x0).mean(axis=0), y.mean(axis=0), atol=0.2)
+    one = model.predict(u, y)
+    assert robustid.fit_percent(y, one).min() > res.fit.min() - 1.0
+    three = model.predict(u, y, horizon=3)
+    assert np.all(robustid.fit_percent(y, three) <= robustid.fit_percent(y, one) + 0.5)
+    # a missing entry is predicted like a flagged one: its row of C is dropped
+    y_gap = y.copy()
+    y_gap[100:110, 0] = np.nan
+    p_gap = model.predict(u, y_gap)
+    assert np.all(np.isfinite(p_gap))
+    assert np.allclose(p_gap[:100], one[:100])
+
+
+def test_residuals_and_criteria():
+    model, u, y = fitted()
+    e = model.residuals
+    assert e.shape == y.shape
+    assert np.allclose(np.cov(e[~model.flags.any(axis=1)], rowvar=False), model.Lam, rtol=0.1)
+    assert model.nobs == y.shape[0] - np.all(model.flags, axis=1).sum()
+    assert model.aic == pytest.approx(-2 * model.loglike + 2 * model.n_params)
+    assert model.bic > model.aic
+    # the refinement does not lower the likelihood of its start
+    start = identify_ss(u, y, 4, refine=None)
+    assert model.loglike >= start.loglike - 1.0
+
+
+def test_to_dict_round_trip():
+    model, u, _ = fitted()
+    back = StateSpaceModel.from_dict(json.loads(json.dumps(model.to_dict())))
+    assert np.allclose(back.simulate(u), model.simulate(u))
+    assert back.loglike == model.loglike
+
+
+def test_pandas_input_and_missing_output():
+    u, y, _ = record(1, N=600)
+    y = y.copy()
+    y[50:60, 1] = np.nan
+    idx = pd.timedelta_range(0, periods=600, freq="100ms")
+    model = identify_ss(pd.DataFrame(u, index=idx), pd.DataFrame(y, index=idx), 4,
+                        refine=None)
+    assert model.dt == pytest.approx(0.1)
+    assert np.all(model.flags[50:60, 1])
+    assert np.max(fr_error(model.frequency_response(OMEGA / 0.1))) <= 0.1
+
+
+def test_n4sid_recovers_first_order_plant_exactly():
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(400, 1))
+    y = np.zeros((400, 1))
+    for k in range(1, 400):
+        y[k] = 0.7 * y[k - 1] + 2.0 * u[k - 1] + 0.5 * u[k]
+    A_, B_, C_, D_, _, _, sv = n4sid(u, y, 1)
+    assert A_[0, 0] == pytest.approx(0.7, abs=1e-8)
+    assert (C_ @ B_)[0, 0] == pytest.approx(2.0 + 0.7 * 0.5, abs=1e-6)  # G = D + C B z⁻¹ + …
+    assert D_[0, 0] == pytest.approx(0.5, abs=1e-8)
+    assert sv[1] < 1e-8 * sv[0]  # one state: one nonzero singular value
+
+
+# --------------------------------------------------------------------------------------
+# (e) bad input
+
+
+def test_bad_input():
+    u, y, _ = record(0)
+    with pytest.raises(ValueError, match=r"u and y must have the same number.*\(1000, 2\)"):
+        identify_ss(u[:-5], y, 4)
+    with pytest.raises(ValueError, match="order must be an integer >= 1, got 0"):
+        identify_ss(u, y, 0)
+    with pytest.raises(TypeError, match="order must be an integer"):
+        identify_ss(u, y, 2.5)
+    with pytest.raises(ValueError, match=r"y \(60, 2\) and u \(60, 2\): order 4 needs"):
+        identify_ss(u[:60], y[:60], 4)
+    with pytest.raises(ValueError, match="refine must be"):
+        identify_ss(u, y, 4, refine="pem")
+    with pytest.raises(ValueError, match=r"y must have shape \(N,\) or \(N, d\)"):
+        identify_ss(u, y[:, :, None], 4)
+    with pytest.raises(ValueError, match="u must be finite"):
+        identify_ss(np.where(np.arange(1000)[:, None] == 3, np.nan, u), y, 4)
+    model, _, _ = fitted()
+    with pytest.raises(ValueError, match=r"u must have 2 column\(s\) for this model"):
+        model.simulate(u[:, :1])
+    with pytest.raises(ValueError, match="horizon must be an integer >= 1"):
+        model.predict(u, y, horizon=0)
