@@ -6,15 +6,20 @@ Robust start (:func:`robust_start`, spec §10)
     2. The flagged entries are filled by linear interpolation of their output's unflagged
        neighbours, the operating point is the mean of the filled record (mean removal) and
        :func:`~._n4sid.n4sid` gives a first model.
-    3. ``ROUNDS`` times: the Kalman predictor of that model with the flags missing gives
-       the innovations; an unflagged entry whose innovation exceeds
-       ``CLEAN_CUTOFF`` (:mod:`robustid.offline.screen`'s 3.5) robust (MAD) standard
-       deviations of its output's innovations is flagged too; the flagged entries are
-       replaced by their one-step prediction and N4SID is run again.
+    3. ``ROUNDS`` times: the flagged entries are replaced by their one-step prediction
+       (the Kalman predictor of the last model with the flags missing) and N4SID is run
+       again. The start keeps the gross flags: flags judged against the start's own
+       innovations, replaced by its own predictions, would confirm its errors (on the
+       clean CD-player-arm record 1 % such flags cost 13 fit points); they are the
+       refinement's job.
 
 Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
     The Gaussian likelihood of the unflagged entries under the predictor of
-    :mod:`._predictor` (a missing entry drops its row of ``C``), with a Huber bound ``c``
+    :mod:`._predictor` (a missing entry drops its row of ``C``), the flags those of the
+    start plus the entries whose innovation exceeds ``CLEAN_CUTOFF``
+    (:mod:`robustid.offline.screen`'s 3.5) robust (MAD) standard deviations of its
+    output's innovations (:func:`model_flags`, after the start and after each round), with
+    a Huber bound ``c``
     on the whitened innovations ``Λ^{-1/2} e[k]``: for a given ``Λ``, scipy's
     ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
     ``(A, B, C, D, K, y0, x0)`` in the *full* parametrisation, then ``Λ`` is re-estimated
@@ -128,7 +133,6 @@ def robust_start(u, y, order: int, *, feedthrough: bool = True, offset: bool = T
             break
         model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt)
         e, _, _, _ = model._one_step(u, y, flags, None)
-        flags = model_flags(e, flags)
         filled = np.where(flags, np.nan_to_num(y) - e, y)
     return _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, np.zeros(order), dt, "subspace")
 
@@ -218,7 +222,7 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
     values["x0"] = model.x0
     phi = packing.pack(values)
     u1 = np.column_stack([u - model.u0, np.ones(u.shape[0])])
-    flags, Lam, best = model.flags, model.Lam, model
+    flags, Lam, best = model_flags(model.residuals, model.flags), model.Lam, model
     for _ in range(OUTER):
         obs = ~flags
         pat = Patterns(obs, Lam)

@@ -5,15 +5,19 @@ oblique projection of the future outputs along the future inputs onto the past d
 
 .. math:: O_i = Y_f /_{U_f} W_p, \qquad W_p = [U_p; Y_p],
 
-its SVD gives the extended observability matrix ``Γ_i`` and the Kalman-filter state
-sequences ``X_i = Γ_i^† O_i``, ``X_{i+1} = Γ_{i-1}^† O_{i-1}``; one least-squares regression
+its SVD gives the extended observability matrix ``Γ_i = U_1 S_1^{1/2}`` and the
+Kalman-filter state sequence ``X_i = Γ_i^† O_i = S_1^{1/2} V_1ᵀ``; one least-squares
+regression of that sequence shifted by one sample on itself,
 
-.. math:: [X_{i+1}; Y_{i|i}] = [A\ B; C\ D] [X_i; U_{i|i}] + [ρ_w; ρ_v]
+.. math:: [X_{k+1}; y_k] = [A\ B; C\ D] [X_k; u_k] + [ρ_w; ρ_v]
 
 gives ``A, B, C, D`` and, as the residuals of the state sequence of a Kalman filter are
 ``ρ_w ≈ K e`` and ``ρ_v ≈ e``, the innovations form's ``Λ = cov ρ_v`` and
 ``K = cov(ρ_w, ρ_v) Λ⁻¹`` (the steady-state Riccati solution when this predictor is not
-stable). N4SID rather than MOESP: its state sequence gives ``K`` and ``Λ`` without a
+stable). The shifted sequence (as ``nfoursid`` does) rather than a second projection
+``X_{i+1} = Γ_{i-1}^† O_{i-1}``: the two projections' states need not share a basis when
+the order is below the plant's (on the CD-player arm at order 5 they gave an unstable
+``A``). N4SID rather than MOESP: its state sequence gives ``K`` and ``Λ`` without a
 second (Riccati) step, and it is the method of the independent reference the tests use
 (``nfoursid``).
 
@@ -111,16 +115,13 @@ def n4sid(u, y, order: int, *, feedthrough: bool = True, rows: int | None = None
     Up, Uf = _hankel(u, 0, i, j), _hankel(u, i, i, j)
     Yp, Yf = _hankel(y, 0, i, j), _hankel(y, i, i, j)
     O = _oblique(Yf, np.vstack([Up, Yp]), Uf)
-    Wp1 = np.vstack([_hankel(u, 0, i + 1, j), _hankel(y, 0, i + 1, j)])
-    O1 = _oblique(_hankel(y, i + 1, i - 1, j), Wp1, _hankel(u, i + 1, i - 1, j))
-    U, s, _ = np.linalg.svd(O, full_matrices=False)
-    gamma = U[:, :n] * np.sqrt(s[:n])
-    X = np.linalg.pinv(gamma) @ O
-    X1 = np.linalg.pinv(gamma[:-p]) @ O1
-    Ui, Yi = u[i : i + j].T, y[i : i + j].T
-    XU = np.vstack([X, Ui])
+    _, s, Vt = np.linalg.svd(O, full_matrices=False)
+    X = np.sqrt(s[:n])[:, None] * Vt[:n]  # Γ_i^† O_i with Γ_i = U_1 S_1^(1/2)
+    X0, X1 = X[:, :-1], X[:, 1:]  # one sequence, shifted: one state basis
+    Ui, Yi = u[i : i + j - 1].T, y[i : i + j - 1].T
+    XU = np.vstack([X0, Ui])
     AB = np.linalg.lstsq(XU.T, X1.T, rcond=None)[0].T
-    Z = XU if feedthrough else X
+    Z = XU if feedthrough else X0
     CD = np.linalg.lstsq(Z.T, Yi.T, rcond=None)[0].T
     res = np.vstack([X1 - AB @ XU, Yi - CD @ Z])
     A, B = AB[:, :n], AB[:, n:]
