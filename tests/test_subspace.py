@@ -13,7 +13,8 @@ import pandas as pd
 import pytest
 
 import robustid
-from robustid.subspace import StateSpaceModel, identify_ss, n4sid, robust_start
+from robustid.subspace import StateSpaceModel, identify_ss, n4sid, refine_ss, robust_start
+from robustid.subspace._predictor import Patterns
 
 # a 2-output, 2-input plant of order 4 with direct feedthrough: modes z² − 1.2 z + 0.6
 # and z² − 0.5 z + 0.4, both outputs seeing both modes
@@ -101,6 +102,29 @@ def test_spikes_robust_fit_within_5_percent_where_plain_start_breaks(seed):
     # the robust start alone is already within the bound
     start = identify_ss(u, y, 4, refine=None)
     assert np.all(fr_error(start.frequency_response(OMEGA)) <= 0.05)
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_spikes_within_005_dex_of_ml_knowing_the_outliers(seed):
+    """The efficiency reference of spec §9: Gaussian ML with the true spike positions
+    missing (no Huber bound, no flags of its own), from the same start."""
+    u, y, spikes = record(seed, eps=0.10)
+    robust = identify_ss(u, y, 4)
+    reference = refine_ss(robust_start(u, y, 4), u, y, outliers=spikes, huber=None)
+    gap = np.log10(fr_error(robust.frequency_response(OMEGA))
+                   / fr_error(reference.frequency_response(OMEGA)))
+    assert np.all(np.abs(gap) <= 0.05), gap
+
+
+def test_missing_entry_drops_its_row_of_C():
+    Lam = np.array([[2.0, 0.5], [0.5, 1.0]])
+    obs = np.array([[True, True], [True, False], [False, False]])
+    pat = Patterns(obs, Lam)
+    assert np.allclose(pat.gain[0], np.eye(2))  # all measured: E[e | e] = e
+    assert np.allclose(pat.gain[1], [[1.0, 0.0], [0.25, 0.0]])  # Λ[:, 0] / Λ[0, 0]
+    assert np.allclose(pat.gain[2], 0.0) and pat.logdet[2] == 0.0
+    assert pat.logdet[1] == pytest.approx(np.log(2.0))
+    assert np.allclose(pat.white[1], [[2.0**-0.5, 0.0], [0.0, 0.0]])
 
 
 # --------------------------------------------------------------------------------------

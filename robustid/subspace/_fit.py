@@ -193,7 +193,7 @@ def _jacobian(phi, packing, fixed, *data) -> np.ndarray:
 @one_blas_thread
 def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
               offset: bool = True, huber: float | None = 3.0,
-              maxiter: int = 50) -> StateSpaceModel:
+              maxiter: int = 50, outliers=None) -> StateSpaceModel:
     """Maximum-likelihood refinement of ``model`` on ``(u, y)`` (module docstring).
 
     Parameters
@@ -208,6 +208,10 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         Bound ``c`` on the whitened innovations; None: plain Gaussian likelihood.
     maxiter : int
         Function evaluations per outer round.
+    outliers : array_like of bool, shape (N, p), optional
+        Known outlier entries: these alone are missing (no model-based flags; with
+        ``huber=None`` the efficiency reference of spec §9). Default: the start's flags
+        and the model-based ones.
 
     Returns
     -------
@@ -222,7 +226,12 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
     values["x0"] = model.x0
     phi = packing.pack(values)
     u1 = np.column_stack([u - model.u0, np.ones(u.shape[0])])
-    flags, Lam, best = model_flags(model.residuals, model.flags), model.Lam, model
+    screen = outliers is None
+    if screen:
+        flags = model_flags(model.residuals, model.flags)
+    else:
+        flags = np.asarray(outliers, dtype=bool).reshape(y.shape) | ~np.isfinite(y)
+    Lam, best = model.Lam, model
     for _ in range(OUTER):
         obs = ~flags
         pat = Patterns(obs, Lam)
@@ -240,7 +249,8 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
             break
         complete = np.all(obs, axis=1)
         Lam = np.cov(e[complete], rowvar=False).reshape(p, p)
-        flags = model_flags(e, flags)
+        if screen:
+            flags = model_flags(e, flags)
         phi = res.x
         best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
                        flags, v["x0"], model.dt, "ml")
