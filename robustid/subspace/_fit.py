@@ -49,6 +49,9 @@ __all__ = ["ROUNDS", "OUTER", "gross_flags", "refine_ss", "robust_start"]
 ROUNDS = 2
 #: Outer rounds of the refinement (``Λ`` and flags re-estimated between them).
 OUTER = 2
+#: Relative decrease of the criterion that ends a round: 1e-6 of ``Σ ρ`` (about ``N`` at
+#: the optimum) is a change of the log-likelihood far below its sampling spread (~1).
+FTOL = 1e-6
 #: Window of the gross screen (that of :func:`robustid.offline.screen.model_screen`).
 SCREEN_WINDOW = 51
 
@@ -239,7 +242,7 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         res = scipy.optimize.least_squares(
             _residual, phi, jac=_jacobian, args=(packing, fixed, *data), method="trf",
             loss="linear" if huber is None else "huber", f_scale=huber or 1.0,
-            max_nfev=maxiter, x_scale="jac",
+            max_nfev=maxiter, x_scale="jac", ftol=FTOL,
         )
         v = {k: a[0] for k, a in packing.unpack(res.x[None], fixed).items()}
         trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,

@@ -8,12 +8,15 @@ the state is propagated by ``A x + B u`` alone). The gain stays the steady-state
 exact filter's gain grows after a gap, this predictor's does not (a small loss of
 efficiency next to gaps, none elsewhere).
 
-Every function takes a leading batch axis on the matrices, so that the ``P + 1`` models of
-a forward-difference Jacobian run in one pass over the samples.
+:func:`innovations` takes a leading batch axis on the matrices, so that the ``P + 1``
+models of a forward-difference Jacobian run in one call; its loop is compiled (numba,
+cached): in numpy the per-sample overhead made a 3-input order-6 refinement on 4000
+samples 100 times the SISO ``identify``.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 __all__ = ["Patterns", "free_run", "innovations", "observability"]
@@ -78,26 +81,54 @@ def innovations(A, B, C, D, K, x0, u, y, gain) -> tuple[np.ndarray, np.ndarray]:
     e : ndarray, shape (b, N, p)
         Innovations (also at the missing entries: the prediction error of the value there).
     x : ndarray, shape (b, N, n)
-        Predicted states ``x̂[k|k−1]``.
+        Predicted states ``x̂[k|k−1]`` (a diverging predictor's held at ``±1e50``).
     """
+    args = [np.ascontiguousarray(v, dtype=float) for v in (A, B, C, D, K, x0, u, y, gain)]
+    b, n = args[5].shape
+    N, p = args[7].shape
+    e, X = np.empty((b, N, p)), np.empty((b, N, n))
+    _innovations_kernel(*args, e, X)
+    return e, X
+
+
+@numba.njit(cache=True)
+def _innovations_kernel(A, B, C, D, K, x0, u, y, gain, e, X):  # pragma: no cover - compiled
+    """The loop of :func:`innovations`, model by model (compiled)."""
     b, n = x0.shape
-    N = y.shape[0]
-    Bu = np.einsum("bnm,km->kbn", B, u)
-    r = y[:, None, :] - np.einsum("bpm,km->kbp", D, u)
-    e = np.empty((N, b, y.shape[1]))
-    X = np.empty((N, b, n))
-    x = x0.copy()
-    At, Ct, Kt = (np.swapaxes(M, 1, 2) for M in (A, C, K))
-    GT = np.swapaxes(gain, 1, 2)
+    N, p = y.shape
+    m = u.shape[1]
     big = 1e50
-    for k in range(N):
-        X[k] = x
-        ek = r[k] - (x[:, None, :] @ Ct)[:, 0]
-        e[k] = ek
-        x = (x[:, None, :] @ At)[:, 0] + Bu[k] + ((ek @ GT[k])[:, None, :] @ Kt)[:, 0]
-        if k % 64 == 63 and not np.all(np.abs(x) < big):  # a diverging predictor
-            x = np.clip(np.nan_to_num(x, nan=big), -big, big)
-    return np.swapaxes(e, 0, 1), np.swapaxes(X, 0, 1)
+    x = np.empty(n)
+    xn = np.empty(n)
+    v = np.empty(p)
+    for j in range(b):
+        x[:] = x0[j]
+        for k in range(N):
+            X[j, k] = x
+            for i in range(p):
+                r = y[k, i]
+                for c in range(n):
+                    r -= C[j, i, c] * x[c]
+                for c in range(m):
+                    r -= D[j, i, c] * u[k, c]
+                e[j, k, i] = r
+            for i in range(p):  # v = G_k e_k
+                acc = 0.0
+                for c in range(p):
+                    acc += gain[k, i, c] * e[j, k, c]
+                v[i] = acc
+            for i in range(n):
+                acc = 0.0
+                for c in range(n):
+                    acc += A[j, i, c] * x[c]
+                for c in range(m):
+                    acc += B[j, i, c] * u[k, c]
+                for c in range(p):
+                    acc += K[j, i, c] * v[c]
+                if not abs(acc) < big:  # a diverging predictor (or NaN): held at the bound
+                    acc = -big if acc < 0.0 else big
+                xn[i] = acc
+            x[:] = xn
 
 
 def free_run(A, B, C, D, x0, u) -> np.ndarray:
