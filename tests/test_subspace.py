@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from _daisy import DAISY, has_record
 
 import robustid
 from robustid.subspace import StateSpaceModel, identify_ss, n4sid, refine_ss, robust_start
@@ -81,6 +82,20 @@ def test_start_agrees_with_nfoursid_on_clean_data():
     # the same estimate to within the noise: both near the plant, each near the other
     assert np.all(e_theirs <= 0.05) and np.all(e_ours <= 0.05), (e_ours, e_theirs)
     assert np.all(fr_error(ours.frequency_response(OMEGA), G_theirs) <= 0.05)
+
+
+def test_start_agrees_with_nfoursid_on_the_cd_player_arm():
+    """The README's protocol on the real two-output record: the README's nfoursid fit
+    (70.8 / 80.4) and robustid's start on clean data within a point per output."""
+    if not has_record("CD_player_arm"):
+        pytest.skip("CD_player_arm.dat is absent")
+    rec = np.loadtxt(DAISY / "CD_player_arm.dat")
+    cut = int(round(rec.shape[0] * 2 / 3))
+    model = identify_ss(rec[:cut, :2], rec[:cut, 2:], 5, refine=None)
+    u, y = rec[cut:, :2], rec[cut:, 2:]
+    dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam)
+    fit = dev.compare(u - u.mean(axis=0), y - y.mean(axis=0)).fit
+    assert np.all(np.abs(fit - [70.8, 80.4]) <= 1.0), fit
 
 
 # --------------------------------------------------------------------------------------

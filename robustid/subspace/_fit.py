@@ -97,9 +97,9 @@ def loglike(e: np.ndarray, obs: np.ndarray, pat: Patterns) -> float:
 
 def _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, x0, dt, stage) -> StateSpaceModel:
     """The model with its innovations, flags and log-likelihood on the estimation record."""
-    model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt, stage=stage)
+    model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt, stage=stage, x0=x0)
     e, _, obs, pat = model._one_step(u, y, flags, x0)
-    model.flags, model.residuals, model.x0 = flags, e, x0
+    model.flags, model.residuals = flags, e
     model.llf = loglike(e, obs, pat)
     model.nobs = int(np.any(obs, axis=1).sum())
     return model
@@ -251,7 +251,8 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         if not np.all(np.isfinite(e[obs])):
             break
         complete = np.all(obs, axis=1)
-        Lam = np.cov(e[complete], rowvar=False).reshape(p, p)
+        if complete.sum() > 2 * p:  # else Λ of the previous round stays
+            Lam = np.cov(e[complete], rowvar=False).reshape(p, p)
         if screen:
             flags = model_flags(e, flags)
         phi = res.x

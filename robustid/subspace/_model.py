@@ -91,6 +91,8 @@ class StateSpaceModel:
         Samples of the estimation record with at least one unflagged entry.
     stage : str
         ``"subspace"`` (the start) or ``"ml"`` (refined).
+    x0 : array_like (n,), optional
+        Initial state on the estimation record (default zeros).
 
     Attributes
     ----------
@@ -110,7 +112,7 @@ class StateSpaceModel:
 
     def __init__(self, A, B, C, D, K, Lam, u0=None, y0=None, *, dt: float = 1.0, flags=None,
                  residuals=None, loglike: float = math.nan, nobs: int = 0,
-                 stage: str = "subspace"):
+                 stage: str = "subspace", x0=None):
         self.A, self.B, self.C, self.D, self.K, self.Lam = (
             np.atleast_2d(np.asarray(v, dtype=float)) for v in (A, B, C, D, K, Lam)
         )
@@ -123,6 +125,7 @@ class StateSpaceModel:
         self.llf = float(loglike)
         self.nobs = int(nobs)
         self.stage = stage
+        self.x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
         self.n_params = n * (m + 2 * p) + p * m + p + p * (p + 1) // 2
 
     # ----------------------------------------------------------------------------------
