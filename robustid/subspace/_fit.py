@@ -258,4 +258,38 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         phi = res.x
         best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
                        flags, v["x0"], model.dt, "ml")
+        best.cov = _plant_cov(packing, res, huber)
     return best
+
+
+def _plant_cov(packing: _Packing, res, huber) -> np.ndarray:
+    """Covariance of ``[vec A, vec B, vec C, vec D]`` from the last round's Jacobian.
+
+    ``κ (JᵀJ)⁺``, ``κ`` the Huber factor ``mean ψ² / (mean ψ')²`` of the whitened
+    innovations (1 for the Gaussian criterion). The pseudo-inverse drops the ``n²`` smallest
+    eigenvalues of ``JᵀJ``: the directions of a change of state basis are not identified
+    (flat up to the rounding of the differences), and the frequency response, the only
+    quantity :meth:`StateSpaceModel.frequency_band` reads from it, does not move along them.
+    A fixed ``D`` gets zero rows.
+    """
+    from ..likelihood._problem import _huber_factor
+
+    J = res.jac
+    w, V = np.linalg.eigh(J.T @ J)
+    n = packing.shapes["A"][0]
+    w_inv = np.zeros_like(w)
+    w_inv[n * n :] = 1.0 / w[n * n :]  # the n² smallest: the change of basis, flat
+    cov = _huber_factor(res.fun, huber) * (V * w_inv) @ V.T
+    sizes = {k: int(np.prod(packing.shapes[k])) for k in packing.shapes}
+    at, idx = 0, []
+    for k in packing.free:
+        if k in ("A", "B", "C", "D"):
+            idx.append(np.arange(at, at + sizes[k]))
+        elif k == "K" and "D" not in packing.free:
+            idx.append(np.full(sizes["D"], -1))  # D fixed at 0: no variance
+        at += sizes[k]
+    idx = np.concatenate(idx)
+    out = np.zeros((idx.size, idx.size))
+    keep = idx >= 0
+    out[np.ix_(keep, keep)] = cov[np.ix_(idx[keep], idx[keep])]
+    return out

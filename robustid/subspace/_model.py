@@ -96,6 +96,9 @@ class StateSpaceModel:
 
     Attributes
     ----------
+    cov : ndarray (n² + n m + p n + p m, same) or None
+        Covariance of ``[vec A, vec B, vec C, vec D]`` after the refinement (singular: a
+        change of state basis is not identified), None for a subspace start.
     n_params : int
         Free parameters: ``n (m + 2p) + p m`` (``A, B, C, K, D`` up to a change of state
         basis), ``p`` operating-point outputs and ``p (p + 1) / 2`` of ``Λ``.
@@ -126,6 +129,7 @@ class StateSpaceModel:
         self.nobs = int(nobs)
         self.stage = stage
         self.x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+        self.cov = None
         self.n_params = n * (m + 2 * p) + p * m + p + p * (p + 1) // 2
 
     # ----------------------------------------------------------------------------------
@@ -171,6 +175,53 @@ class StateSpaceModel:
         M = z * np.eye(self.order) - self.A
         B = np.broadcast_to(self.B, (w.size, *self.B.shape))
         return self.C @ np.linalg.solve(M, B) + self.D
+
+    def frequency_band(self, omega, alpha: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+        """``|G|`` with a ``(1 − alpha)`` band by the delta method on :attr:`cov`.
+
+        The gradient of ``|G_ij(e^{iω dt})|`` with respect to ``[vec A, vec B, vec C, vec D]``
+        is taken by forward differences; the frequency response does not depend on the
+        state basis, so the band is that of an identifiable quantity.
+
+        Parameters
+        ----------
+        omega : array_like, shape (L,)
+            Frequencies, rad per time unit.
+        alpha : float in (0, 1)
+
+        Returns
+        -------
+        magnitude : ndarray, shape (L, p, m)
+        bounds : ndarray, shape (2, L, p, m)
+            Lower and upper bounds (the lower one clipped at 0).
+
+        Raises
+        ------
+        ValueError
+            Without a covariance (a subspace start: ``refine=None``).
+        """
+        if self.cov is None:
+            raise ValueError("the model has no parameter covariance: refine it (refine='ml')")
+        if not 0.0 < alpha < 1.0:
+            raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
+        from scipy.stats import norm
+
+        mats = (self.A, self.B, self.C, self.D)
+        theta = np.concatenate([M.ravel() for M in mats])
+        h = 1e-7 * (1.0 + np.abs(theta))
+        mag = np.abs(self.frequency_response(omega))
+        grad = np.empty((theta.size, *mag.shape))
+        for k in range(theta.size):
+            t = theta.copy()
+            t[k] += h[k]
+            parts = np.split(t, np.cumsum([M.size for M in mats])[:-1])
+            other = StateSpaceModel(*(a.reshape(M.shape) for a, M in zip(parts, mats,
+                                                                       strict=True)),
+                                    self.K, self.Lam, dt=self.dt)
+            grad[k] = (np.abs(other.frequency_response(omega)) - mag) / h[k]
+        sd = np.sqrt(np.einsum("k...,kl,l...->...", grad, self.cov, grad).clip(0.0))
+        zq = norm.ppf(1.0 - alpha / 2.0)
+        return mag, np.stack([np.clip(mag - zq * sd, 0.0, None), mag + zq * sd])
 
     # ----------------------------------------------------------------------------------
     # simulation, prediction, fit
