@@ -154,7 +154,7 @@ def test_siso_agrees_with_identify():
     for k in range(2, N):
         y[k] = 1.5 * y[k - 1] - 0.7 * y[k - 2] + u[k - 1] + 0.5 * u[k - 2]
     y = y + 0.1 * y.std() * rng.normal(size=N) + 3.0
-    ss_model = identify_ss(u, y, 2, feedthrough=False)
+    ss_model = identify_ss(u, y, 2, delay=1)
     tf_model = robustid.identify(u, y, 2, delay=1, random_state=0)
     z = np.exp(1j * OMEGA)
     G_tf = np.array([tf_model.tf(zk) for zk in z]).reshape(-1, 1, 1)
@@ -163,6 +163,28 @@ def test_siso_agrees_with_identify():
     assert fr_error(G_ss, G_tf)[0, 0] <= 0.03
     assert fr_error(G_ss, G_true)[0, 0] <= 0.03
     assert ss_model.y0[0] == pytest.approx(np.mean(y), abs=0.2)
+
+
+def test_delays_per_input_feedthrough_and_dead_time():
+    """A MISO plant with ``nk = (0, 3)``: input 1 acts within the sample, input 2 after
+    three samples; ``delay=(0, 3)`` recovers both channels, and the python-control
+    realisation (with its chain of delay states) has the same frequency response."""
+    rng = np.random.default_rng(5)
+    N = 800
+    u = rng.normal(size=(N, 2))
+    y = np.zeros(N)
+    for k in range(3, N):
+        y[k] = 0.7 * y[k - 1] + 0.8 * u[k, 0] + 0.5 * u[k - 3, 1]
+    y = y + 0.05 * y.std() * rng.normal(size=N)
+    model = identify_ss(u, y, 1, delay=(0, 3))
+    z = np.exp(1j * OMEGA)
+    G_true = np.stack([0.8 / (1 - 0.7 / z), 0.5 * z**-3 / (1 - 0.7 / z)], axis=-1)[:, None, :]
+    assert np.all(fr_error(model.frequency_response(OMEGA), G_true) <= 0.05)
+    assert model.D[0, 1] == 0.0 and model.input_delay.tolist() == [0, 2]
+    assert model.ss.nstates == 3
+    assert np.allclose(model.tf(z[40]), model.frequency_response(OMEGA[40:41])[0], atol=1e-8)
+    back = StateSpaceModel.from_dict(json.loads(json.dumps(model.to_dict())))
+    assert np.allclose(back.simulate(u), model.simulate(u))
 
 
 # --------------------------------------------------------------------------------------
@@ -285,6 +307,13 @@ def test_bad_input():
         identify_ss(u, y[:, :, None], 4)
     with pytest.raises(ValueError, match="u must be finite"):
         identify_ss(np.where(np.arange(1000)[:, None] == 3, np.nan, u), y, 4)
+    with pytest.raises(ValueError, match=r"delay must be one integer or 2 \(one per input\), "
+                       r"got shape \(3,\)"):
+        identify_ss(u, y, 4, delay=[0, 1, 1])
+    with pytest.raises(ValueError, match="delay must be >= 0"):
+        identify_ss(u, y, 4, delay=-1)
+    with pytest.raises(TypeError, match="delay must be an integer"):
+        identify_ss(u, y, 4, delay=0.5)
     model, _, _ = fitted()
     with pytest.raises(ValueError, match=r"u must have 2 column\(s\) for this model"):
         model.simulate(u[:, :1])

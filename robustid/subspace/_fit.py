@@ -95,9 +95,10 @@ def loglike(e: np.ndarray, obs: np.ndarray, pat: Patterns) -> float:
     return float(-0.5 * (obs.sum() * np.log(2.0 * np.pi) + pat.logdet.sum() + np.sum(w * w)))
 
 
-def _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, x0, dt, stage) -> StateSpaceModel:
+def _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, x0, dt, stage, delay) -> StateSpaceModel:
     """The model with its innovations, flags and log-likelihood on the estimation record."""
-    model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt, stage=stage, x0=x0)
+    model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt, stage=stage, x0=x0,
+                            delay=delay)
     e, _, obs, pat = model._one_step(u, y, flags, x0)
     model.flags, model.residuals = flags, e
     model.llf = loglike(e, obs, pat)
@@ -106,7 +107,7 @@ def _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, x0, dt, stage) -> StateSpac
 
 
 @one_blas_thread
-def robust_start(u, y, order: int, *, feedthrough: bool = True, offset: bool = True,
+def robust_start(u, y, order: int, *, delay=0, offset: bool = True,
                  robust: bool = True, dt: float = 1.0) -> StateSpaceModel:
     """The robust N4SID start (module docstring); ``robust=False``: plain N4SID on ``y``.
 
@@ -116,8 +117,10 @@ def robust_start(u, y, order: int, *, feedthrough: bool = True, offset: bool = T
     y : ndarray, shape (N, p)
         NaN: missing.
     order : int
-    feedthrough, offset : bool
-        Estimate ``D``; remove the operating point (means).
+    delay : int or array_like of int (m,)
+        ``nk`` per input (:class:`StateSpaceModel`): 0 estimates ``D[:, j]``.
+    offset : bool
+        Remove the operating point (means).
     robust : bool
         Flag and replace outliers (default).
     dt : float
@@ -129,47 +132,61 @@ def robust_start(u, y, order: int, *, feedthrough: bool = True, offset: bool = T
     flags = gross_flags(y) if robust else ~np.isfinite(y)
     filled = _interpolate(y, flags)
     u0 = u.mean(axis=0) if offset else np.zeros(u.shape[1])
+    model = StateSpaceModel(np.eye(order), np.zeros((order, u.shape[1])),
+                            np.zeros((y.shape[1], order)), np.zeros((y.shape[1], u.shape[1])),
+                            np.zeros((order, y.shape[1])), np.eye(y.shape[1]), u0,
+                            delay=delay)
+    ud = model._deviations(u)
     for r in range(ROUNDS + 1 if robust else 1):
         y0 = filled.mean(axis=0) if offset else np.zeros(y.shape[1])
-        A, B, C, D, K, Lam, _ = n4sid(u - u0, filled - y0, order, feedthrough=feedthrough)
+        A, B, C, D, K, Lam, _ = n4sid(ud, filled - y0, order, feedthrough=model.delay == 0)
         if r == ROUNDS or not robust:
             break
-        model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt)
+        model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt, delay=model.delay)
         e, _, _, _ = model._one_step(u, y, flags, None)
         filled = np.where(flags, np.nan_to_num(y) - e, y)
-    return _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, np.zeros(order), dt, "subspace")
+    return _finish(A, B, C, D, K, Lam, u0, y0, u, y, flags, np.zeros(order), dt, "subspace",
+                   model.delay)
 
 
 class _Packing:
     """The vector ``φ = [A, B, C, (D), K, (y0), x0]`` of the refinement and back."""
 
     def __init__(self, n, m, p, feedthrough, offset):
+        self.d_free = np.asarray(feedthrough, dtype=bool)  # the free columns of D, (m,)
         self.shapes = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m), "K": (n, p),
                        "y0": (p,), "x0": (n,)}
-        self.free = [k for k in self.shapes if (k != "D" or feedthrough)
-                     and (k != "y0" or offset)]
-        self.p, self.m = p, m
+        self.sizes = {k: int(np.prod(v)) for k, v in self.shapes.items()}
+        self.sizes["D"] = p * int(self.d_free.sum())
+        self.free = [k for k in self.shapes if self.sizes[k] and (k != "y0" or offset)]
 
     def pack(self, values: dict) -> np.ndarray:
-        return np.concatenate([np.ravel(values[k]) for k in self.free])
+        parts = {**values, "D": values["D"][:, self.d_free]}
+        return np.concatenate([np.ravel(parts[k]) for k in self.free])
 
     def unpack(self, phi: np.ndarray, fixed: dict) -> dict:
         """Batched: ``phi`` (b, P) → each matrix with a leading axis b."""
         out, at = {}, 0
+        b = phi.shape[0]
         for k, shape in self.shapes.items():
+            if k in fixed:
+                out[k] = np.broadcast_to(fixed[k], (b, *shape))
             if k in self.free:
-                size = int(np.prod(shape))
-                out[k] = phi[:, at : at + size].reshape(phi.shape[0], *shape)
-                at += size
-            else:
-                out[k] = np.broadcast_to(fixed[k], (phi.shape[0], *shape))
+                block = phi[:, at : at + self.sizes[k]]
+                at += self.sizes[k]
+                if k == "D":
+                    out[k] = out[k].copy()
+                    out[k][:, :, self.d_free] = block.reshape(b, shape[0], -1)
+                else:
+                    out[k] = block.reshape(b, *shape)
         return out
 
 
 def _whitened(packing, fixed, phi, u1, y, obs, pat) -> np.ndarray:
     """Whitened innovations of the measured entries, one row per model of the batch ``phi``.
 
-    ``u1`` is ``[u − u0, 1]``: ``y0`` enters as the feedthrough of a constant input.
+    ``u1`` is ``[model._deviations(u), 1]``: ``y0`` enters as the feedthrough of a constant
+    input.
     """
     v = packing.unpack(phi, fixed)
     b = phi.shape[0]
@@ -194,8 +211,7 @@ def _jacobian(phi, packing, fixed, *data) -> np.ndarray:
 
 
 @one_blas_thread
-def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
-              offset: bool = True, huber: float | None = 3.0,
+def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float | None = 3.0,
               maxiter: int = 50, outliers=None) -> StateSpaceModel:
     """Maximum-likelihood refinement of ``model`` on ``(u, y)`` (module docstring).
 
@@ -205,8 +221,9 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         The start (its ``flags`` are the first missing entries).
     u : ndarray, shape (N, m)
     y : ndarray, shape (N, p)
-    feedthrough, offset : bool
-        Free ``D``; free ``y0`` (else fixed at the start's).
+    offset : bool
+        Free ``y0`` (else fixed at the start's). The columns of ``D`` are free where the
+        model's ``delay`` is 0.
     huber : float or None
         Bound ``c`` on the whitened innovations; None: plain Gaussian likelihood.
     maxiter : int
@@ -223,12 +240,12 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         round's model, or the start, is returned).
     """
     n, (p, m) = model.order, model.shape
-    packing = _Packing(n, m, p, feedthrough, offset)
+    packing = _Packing(n, m, p, model.delay == 0, offset)
     fixed = {"D": model.D, "y0": model.y0}
     values = {k: getattr(model, k) for k in ("A", "B", "C", "D", "K", "y0")}
     values["x0"] = model.x0
     phi = packing.pack(values)
-    u1 = np.column_stack([u - model.u0, np.ones(u.shape[0])])
+    u1 = np.column_stack([model._deviations(u), np.ones(u.shape[0])])
     screen = outliers is None
     if screen:
         flags = model_flags(model.residuals, model.flags)
@@ -246,7 +263,7 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
         )
         v = {k: a[0] for k, a in packing.unpack(res.x[None], fixed).items()}
         trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,
-                                v["y0"], dt=model.dt)
+                                v["y0"], dt=model.dt, delay=model.delay)
         e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
         if not np.all(np.isfinite(e[obs])):
             break
@@ -257,7 +274,7 @@ def refine_ss(model: StateSpaceModel, u, y, *, feedthrough: bool = True,
             flags = model_flags(e, flags)
         phi = res.x
         best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
-                       flags, v["x0"], model.dt, "ml")
+                       flags, v["x0"], model.dt, "ml", model.delay)
         best.cov = _plant_cov(packing, res, huber)
     return best
 
@@ -270,7 +287,7 @@ def _plant_cov(packing: _Packing, res, huber) -> np.ndarray:
     eigenvalues of ``JᵀJ``: the directions of a change of state basis are not identified
     (flat up to the rounding of the differences), and the frequency response, the only
     quantity :meth:`StateSpaceModel.frequency_band` reads from it, does not move along them.
-    A fixed ``D`` gets zero rows.
+    A fixed column of ``D`` gets zero rows.
     """
     from ..likelihood._problem import _huber_factor
 
@@ -280,15 +297,13 @@ def _plant_cov(packing: _Packing, res, huber) -> np.ndarray:
     w_inv = np.zeros_like(w)
     w_inv[n * n :] = 1.0 / w[n * n :]  # the n² smallest: the change of basis, flat
     cov = _huber_factor(res.fun, huber) * (V * w_inv) @ V.T
-    sizes = {k: int(np.prod(packing.shapes[k])) for k in packing.shapes}
-    at, idx = 0, []
-    for k in packing.free:
-        if k in ("A", "B", "C", "D"):
-            idx.append(np.arange(at, at + sizes[k]))
-        elif k == "K" and "D" not in packing.free:
-            idx.append(np.full(sizes["D"], -1))  # D fixed at 0: no variance
-        at += sizes[k]
-    idx = np.concatenate(idx)
+    start = dict(zip(packing.free, np.cumsum([0] + [packing.sizes[k] for k in packing.free]),
+                     strict=False))
+    idx = [start[k] + np.arange(packing.sizes[k]) for k in ("A", "B", "C")]
+    p, m = packing.shapes["D"]
+    d_idx = np.full((p, m), -1)  # a fixed column of D: no variance
+    d_idx[:, packing.d_free] = (start.get("D", 0) + np.arange(packing.sizes["D"])).reshape(p, -1)
+    idx = np.concatenate([*idx, d_idx.ravel()])
     out = np.zeros((idx.size, idx.size))
     keep = idx >= 0
     out[np.ix_(keep, keep)] = cov[np.ix_(idx[keep], idx[keep])]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from .._blas import one_blas_thread
 from .._validation import check_order
 from ._fit import refine_ss, robust_start
-from ._model import StateSpaceModel, as_io
+from ._model import StateSpaceModel, as_delay, as_io
 from ._n4sid import block_rows
 
 __all__ = ["identify_ss"]
@@ -17,7 +17,7 @@ def identify_ss(
     y,
     order: int,
     *,
-    feedthrough: bool = True,
+    delay=0,
     offset: bool = True,
     robust: bool = True,
     refine: str | None = "ml",
@@ -42,8 +42,10 @@ def identify_ss(
         Outputs (NaN: missing entry).
     order : int
         State dimension ``n >= 1``.
-    feedthrough : bool
-        Estimate ``D`` (default: the input may act within the sample); False: ``D = 0``.
+    delay : int or sequence of int (m,)
+        MATLAB's ``nk`` per input: 0 (default) estimates the direct feedthrough ``D``
+        (the input may act within the sample); 1: ``D = 0``; ``nk >= 2`` also delays the
+        input by ``nk − 1`` samples (:attr:`StateSpaceModel.input_delay`).
     offset : bool
         Estimate the operating point ``(u0, y0)`` (means; ``y0`` refined); False: zero.
     robust : bool
@@ -96,10 +98,10 @@ def identify_ss(
     if dt is None:
         index = getattr(y, "index", None)
         dt = _index_step(index)
-    model = robust_start(u_arr, y_arr, n, feedthrough=feedthrough, offset=offset,
+    model = robust_start(u_arr, y_arr, n, delay=as_delay(delay, m), offset=offset,
                          robust=robust, dt=dt)
     if refine == "ml":
-        model = refine_ss(model, u_arr, y_arr, feedthrough=feedthrough, offset=offset,
+        model = refine_ss(model, u_arr, y_arr, offset=offset,
                           huber=huber if robust else None, maxiter=maxiter)
     return model
 

@@ -47,6 +47,20 @@ def as_io(u, y, m: int | None = None, p: int | None = None) -> tuple[np.ndarray,
     return u_arr, y_arr
 
 
+def as_delay(delay, m: int) -> np.ndarray:
+    """``delay`` (an int or one per input, MATLAB's ``nk >= 0``) as an int array (m,)."""
+    d = np.asarray(delay)
+    if d.dtype.kind not in "iu" and not (d.dtype.kind == "f" and np.all(d == np.round(d))):
+        raise TypeError(f"delay must be an integer or a sequence of integers, got {delay!r}")
+    d = np.broadcast_to(d, (m,)) if d.ndim == 0 else d
+    if d.shape != (m,):
+        raise ValueError(f"delay must be one integer or {m} (one per input), got shape "
+                         f"{np.shape(delay)}")
+    if np.any(d < 0):
+        raise ValueError(f"delay must be >= 0, got {np.asarray(delay).tolist()}")
+    return d.astype(int)
+
+
 class SSCompareResult(NamedTuple):
     """What :meth:`StateSpaceModel.compare` returns.
 
@@ -73,6 +87,10 @@ class StateSpaceModel:
         x[k+1] &= A x[k] + B (u[k] - u_0) + K e[k] \\
         y[k]   &= C x[k] + D (u[k] - u_0) + y_0 + e[k], \qquad \operatorname{cov} e = Λ
 
+    with input ``j`` delayed by ``max(nk_j − 1, 0)`` samples before it enters (MATLAB's
+    ``InputDelay``); ``nk_j = 0`` allows a direct feedthrough (column ``j`` of ``D``),
+    ``nk_j >= 1`` means ``D[:, j] = 0`` in an estimate.
+
     Parameters
     ----------
     A, B, C, D, K, Lam : array_like
@@ -93,6 +111,8 @@ class StateSpaceModel:
         ``"subspace"`` (the start) or ``"ml"`` (refined).
     x0 : array_like (n,), optional
         Initial state on the estimation record (default zeros).
+    delay : int or array_like of int (m,)
+        ``nk`` per input (default 0; see above).
 
     Attributes
     ----------
@@ -115,7 +135,7 @@ class StateSpaceModel:
 
     def __init__(self, A, B, C, D, K, Lam, u0=None, y0=None, *, dt: float = 1.0, flags=None,
                  residuals=None, loglike: float = math.nan, nobs: int = 0,
-                 stage: str = "subspace", x0=None):
+                 stage: str = "subspace", x0=None, delay=0):
         self.A, self.B, self.C, self.D, self.K, self.Lam = (
             np.atleast_2d(np.asarray(v, dtype=float)) for v in (A, B, C, D, K, Lam)
         )
@@ -130,6 +150,7 @@ class StateSpaceModel:
         self.stage = stage
         self.x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
         self.cov = None
+        self.delay = as_delay(delay, m)
         self.n_params = n * (m + 2 * p) + p * m + p + p * (p + 1) // 2
 
     # ----------------------------------------------------------------------------------
@@ -141,16 +162,47 @@ class StateSpaceModel:
         return self.A.shape[0]
 
     @property
+    def input_delay(self) -> np.ndarray:
+        """Samples each input is shifted by before it enters: ``max(nk − 1, 0)``, (m,)."""
+        return np.maximum(self.delay - 1, 0)
+
+    def _deviations(self, u: np.ndarray) -> np.ndarray:
+        """``u − u0`` with input ``j`` shifted by :attr:`input_delay` (0 before the record)."""
+        ud = u - self.u0
+        for j, s in enumerate(self.input_delay):
+            if s:
+                ud[s:, j], ud[:s, j] = ud[:-s, j].copy(), 0.0
+        return ud
+
+    @property
     def shape(self) -> tuple[int, int]:
         """``(p, m)``: outputs and inputs."""
         return self.C.shape[0], self.B.shape[1]
 
     @property
     def ss(self):
-        """``control.StateSpace(A, B, C, D, dt)`` of the deviations from the operating point."""
+        """``control.StateSpace`` of the deviations from the operating point, ``dt``; an
+        input delay adds a chain of :attr:`input_delay` states per input."""
         import control
 
-        return control.ss(self.A, self.B, self.C, self.D, self.dt)
+        n, (p, m) = self.order, self.shape
+        shift = self.input_delay
+        total = n + int(shift.sum())
+        A = np.zeros((total, total))
+        B = np.zeros((total, m))
+        C = np.zeros((p, total))
+        D = self.D.copy()
+        A[:n, :n], C[:, :n] = self.A, self.C
+        at = n
+        for j, s in enumerate(shift):
+            if s == 0:
+                B[:n, j] = self.B[:, j]
+                continue
+            B[at, j] = 1.0  # the chain u_j[k−1] … u_j[k−s]; its end drives the plant
+            A[at + 1 : at + s, at : at + s - 1] += np.eye(s - 1)
+            A[:n, at + s - 1], C[:, at + s - 1], D[:, j] = self.B[:, j], self.D[:, j], 0.0
+            at += s
+        return control.ss(A, B, C, D, self.dt)
 
     @property
     def tf(self):
@@ -174,7 +226,8 @@ class StateSpaceModel:
         z = np.exp(1j * w * self.dt)[:, None, None]
         M = z * np.eye(self.order) - self.A
         B = np.broadcast_to(self.B, (w.size, *self.B.shape))
-        return self.C @ np.linalg.solve(M, B) + self.D
+        G = self.C @ np.linalg.solve(M, B) + self.D
+        return G * np.exp(-1j * np.outer(w * self.dt, self.input_delay))[:, None, :]
 
     def frequency_band(self, omega, alpha: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
         """``|G|`` with a ``(1 − alpha)`` band by the delta method on :attr:`cov`.
@@ -242,7 +295,7 @@ class StateSpaceModel:
         p, m = self.shape
         u, _ = as_io(u, np.zeros(np.shape(u)[0]), m, None)
         x0 = np.zeros(self.order) if x0 is None else np.asarray(x0, float).reshape(self.order)
-        return free_run(self.A, self.B, self.C, self.D, x0, u - self.u0) + self.y0
+        return free_run(self.A, self.B, self.C, self.D, x0, self._deviations(u)) + self.y0
 
     def _one_step(self, u, y, flags, x0):
         """Innovations and predicted states on the deviations (NaN or flagged: missing)."""
@@ -251,7 +304,7 @@ class StateSpaceModel:
         pat = Patterns(obs, self.Lam)
         x0 = np.zeros(self.order) if x0 is None else np.asarray(x0, float).reshape(self.order)
         e, X = innovations(*(M[None] for M in (self.A, self.B, self.C, self.D, self.K)),
-                           x0[None], u - self.u0, yd, pat.gain)
+                           x0[None], self._deviations(u), yd, pat.gain)
         return e[0], X[0], obs, pat
 
     def predict(self, u, y, horizon: int = 1, x0=None) -> np.ndarray:
@@ -274,7 +327,7 @@ class StateSpaceModel:
         if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
         u, y = as_io(u, y, m, p)
-        ud = u - self.u0
+        ud = self._deviations(u)
         _, X, _, _ = self._one_step(u, y, None, x0)
         for _ in range(horizon - 1):  # X[k] ← A X[k−1] + B u[k−1]: one step less of data
             X = np.vstack([X[:1], X[:-1] @ self.A.T + ud[:-1] @ self.B.T])
@@ -333,7 +386,7 @@ class StateSpaceModel:
     # ----------------------------------------------------------------------------------
     # serialisation
 
-    _MATRICES = ("A", "B", "C", "D", "K", "Lam", "u0", "y0")
+    _MATRICES = ("A", "B", "C", "D", "K", "Lam", "u0", "y0", "delay")
 
     def to_dict(self) -> dict:
         """The model as plain lists and numbers (JSON-ready; flags and residuals left out)."""
@@ -344,8 +397,9 @@ class StateSpaceModel:
     @classmethod
     def from_dict(cls, d: dict) -> StateSpaceModel:
         """Inverse of :meth:`to_dict`."""
-        return cls(*(d[k] for k in cls._MATRICES), dt=d["dt"], loglike=d["loglike"],
-                   nobs=d["nobs"], stage=d["stage"])
+        *matrices, delay = (d[k] for k in cls._MATRICES)
+        return cls(*matrices, dt=d["dt"], loglike=d["loglike"], nobs=d["nobs"],
+                   stage=d["stage"], delay=delay)
 
     def __repr__(self) -> str:
         p, m = self.shape

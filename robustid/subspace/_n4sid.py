@@ -72,7 +72,7 @@ def _gain(A, C, Q, R, S) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.solve(Lam, (A @ P @ C.T + S).T).T, Lam
 
 
-def n4sid(u, y, order: int, *, feedthrough: bool = True, rows: int | None = None):
+def n4sid(u, y, order: int, *, feedthrough=True, rows: int | None = None):
     r"""N4SID estimate of the innovations form (see the module docstring).
 
     Parameters
@@ -83,8 +83,8 @@ def n4sid(u, y, order: int, *, feedthrough: bool = True, rows: int | None = None
         Outputs, finite (deviations from the operating point).
     order : int
         State dimension ``n``.
-    feedthrough : bool
-        Estimate ``D`` (default); False: ``D = 0``.
+    feedthrough : bool or array_like of bool (m,)
+        Estimate ``D`` (default), or its columns where True; False: ``D = 0``.
     rows : int, optional
         Block rows ``i`` of the past and of the future (default :func:`block_rows`).
 
@@ -121,12 +121,14 @@ def n4sid(u, y, order: int, *, feedthrough: bool = True, rows: int | None = None
     Ui, Yi = u[i : i + j - 1].T, y[i : i + j - 1].T
     XU = np.vstack([X0, Ui])
     AB = np.linalg.lstsq(XU.T, X1.T, rcond=None)[0].T
-    Z = XU if feedthrough else X0
+    free = np.broadcast_to(np.asarray(feedthrough, dtype=bool), (m,))
+    Z = np.vstack([X0, Ui[free]])
     CD = np.linalg.lstsq(Z.T, Yi.T, rcond=None)[0].T
     res = np.vstack([X1 - AB @ XU, Yi - CD @ Z])
     A, B = AB[:, :n], AB[:, n:]
     C = CD[:, :n]
-    D = CD[:, n:] if feedthrough else np.zeros((p, m))
+    D = np.zeros((p, m))
+    D[:, free] = CD[:, n:]
     cov = res @ res.T / j
     K, Lam = _gain(A, C, cov[:n, :n], cov[n:, n:], cov[:n, n:])
     return A, B, C, D, K, Lam, s
