@@ -233,6 +233,9 @@ def test_residuals_and_criteria():
     assert model.nobs == y.shape[0] - np.all(model.flags, axis=1).sum()
     assert model.aic == pytest.approx(-2 * model.loglike + 2 * model.n_params)
     assert model.bic > model.aic
+    text = model.summary()
+    assert "order 4, 2 output(s), 2 input(s), stage ml" in text
+    assert f"BIC: {model.bic:.6g}" in text and "flagged per output" in text
     # the refinement does not lower the likelihood of its start
     start = identify_ss(u, y, 4, refine=None)
     assert model.loglike >= start.loglike - 1.0

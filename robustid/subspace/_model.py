@@ -383,6 +383,32 @@ class StateSpaceModel:
         """Gaussian log-likelihood of the unflagged entries of the estimation record."""
         return self.llf
 
+    def summary(self) -> str:
+        """A text table: sizes, criteria, flagged fraction per output, poles, ``Λ``.
+
+        Examples
+        --------
+        >>> m = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], [[0.2]], [[0.01]])
+        >>> print(m.summary().splitlines()[0])
+        State-space model (innovations form), order 1, 1 output(s), 1 input(s), stage subspace
+        """
+        p, m = self.shape
+        poles = np.linalg.eigvals(self.A)
+        lines = [
+            f"State-space model (innovations form), order {self.order}, {p} output(s), "
+            f"{m} input(s), stage {self.stage}",
+            f"delay (nk per input): {self.delay.tolist()}    dt: {self.dt:g}",
+            f"log-likelihood: {self.llf:.6g}    AIC: {self.aic:.6g}    BIC: {self.bic:.6g}    "
+            f"nobs: {self.nobs}    free parameters: {self.n_params}",
+        ]
+        if self.flags is not None:
+            share = ", ".join(f"{100 * f:.1f} %" for f in np.mean(self.flags, axis=0))
+            lines.append(f"flagged per output: {share}")
+        lines.append("poles: " + ", ".join(f"{z:.4g}" for z in poles))
+        lines.append("innovation sd per output: "
+                     + ", ".join(f"{v:.4g}" for v in np.sqrt(np.diag(self.Lam))))
+        return "\n".join(lines)
+
     # ----------------------------------------------------------------------------------
     # serialisation
 
