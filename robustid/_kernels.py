@@ -11,6 +11,8 @@ import math
 import numba
 import numpy as np
 
+from . import _first_use  # noqa: F401  (announces the first compilation)
+
 # --- psi ---
 # Scalar ψ of the built-in family, the compiled twin of robustid.psi (theory page, "The ψ
 # functions", T 136–138).  ``code`` and ``params`` come from robustid.psi.as_kernel_spec:

@@ -1,4 +1,4 @@
-"""The compiled robust PLID recursion, specialised to each model structure.
+"""The compiled robust PLID recursion, one kernel for every model structure.
 
 The compiled twin of :meth:`robustid.plid.RobustPLID.update` /
 :meth:`~robustid.plid.RobustPLID.predict` (:ref:`theory-robust-step`, "The whole robust step, split
@@ -23,16 +23,19 @@ Two things make it fast:
   (identity on θ, and the offset column ``e_1``) act as row operations from the left and
   column operations from the right, and only the blocks of ``P`` that change are
   computed, so ``F̃ P F̃ᵀ`` costs O(dim_x²) instead of O(dim_x³).
-* :func:`plid_kernel` compiles one kernel per structure ``(n, m, offset)``, which are
-  compile-time constants: the short loops are unrolled and vectorised (faster than loops
-  whose length is known only at run time). Each structure is compiled on
-  first use and cached on disk (numba keys the cache by the closure's constants). The
-  input delays are run-time data (``KernelConfig.lags``).
+
+The structure is run-time data: the order ``n`` is the size of ``KernelConfig.Q``, the
+number of inputs ``m`` the width of ``KernelData.us``, the offset the one entry of ``x``
+beyond ``n (2 + m)``, and the input delays are ``KernelConfig.lags``. :func:`plid_kernel`
+is therefore compiled once (on its first call, then loaded from numba's disk cache) and a
+new order, number of inputs, delay or offset costs no compilation. The loops over the
+blocks of the state are written with block offsets computed at run time (``(2 + q) n``
+for input ``q``), not with a fixed layout, so that further blocks (a direct feedthrough,
+more outputs) extend them without making the kernel per-structure again.
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import math
 import pathlib
@@ -40,15 +43,14 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from . import _kernels
 from ._kernels import psd_floor, psi_weight_kernel
 from .divergence import DIVERGED, EXPLODING, NON_FINITE, REJECTING
 
 #: numba checks a cached kernel against its own source file only, but the ψ and the PSD
-#: floor it compiles in come from ``_kernels.py``: their digest is part of each kernel's
-#: name, so that a changed ``_kernels.py`` compiles afresh instead of loading a stale copy
+#: floor it calls come from ``_kernels.py``: their digest is part of the kernel's name, so
+#: that a changed ``_kernels.py`` compiles afresh instead of loading a stale copy
 KERNELS_DIGEST = hashlib.sha1(pathlib.Path(_kernels.__file__).read_bytes()).hexdigest()[:12]
 
 __all__ = ["KernelConfig", "KernelState", "KernelData", "KernelRecords", "plid_kernel"]
@@ -57,7 +59,7 @@ _LOG_2PI = math.log(2.0 * math.pi)
 
 
 class KernelConfig(NamedTuple):
-    """The constant inputs of the kernel (``d = dim_x``, ``nt = n_theta``)."""
+    """The constant inputs of the kernel (``d = dim_x``, ``nt = n_theta``); ``Q`` sets ``n``."""
 
     x0: np.ndarray  #: (d,) divergence guard: the plant state (and θ if not sane) of a reset
     P0: np.ndarray  #: (d, d) the covariance of a reset
@@ -101,7 +103,8 @@ class KernelState(NamedTuple):
 
 
 class KernelData(NamedTuple):
-    """The sequences: ``zs`` (N,) (non-finite: missing) and ``us`` (N, m) (raw inputs)."""
+    """The sequences: ``zs`` (N,) (non-finite: missing) and ``us`` (N, m) (raw inputs; its
+    width sets ``m``)."""
 
     zs: np.ndarray
     us: np.ndarray
@@ -117,13 +120,14 @@ class KernelRecords(NamedTuple):
     scalars: np.ndarray  #: (N, 4) columns w_k, scale_k, ν_k, z̃_k
 
 
-# The helpers below take the structure constants first and are inlined (numba IR) into
-# the per-structure kernel, where they are constants.
+# The helpers below take the sizes first. They are ordinary compiled functions, not
+# forced inlines (numba IR inlining re-types each one inside the kernel at a cost in
+# compile time; LLVM still inlines what pays when it optimises the linked kernel).
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _update(n, d, z, x, P, R, code, params, PHt):
-    """Measurement update in place (T 125–135).
+    """Measurement update in place (T 125–135), before the PSD floor.
 
     Returns ``(missing, S, scale, ν, ν̃, w, z̃, log-likelihood, |ν| / scale)``.
     """
@@ -149,16 +153,15 @@ def _update(n, d, z, x, P, R, code, params, PHt):
         c_i = w_S * PHt[i]
         for j in range(d):
             P[i, j] = P[i, j] - c_i * PHt[j]
-    psd_floor(P)
     return missing, S, scale, nu, nu_clean, w, prediction + nu_clean, loglik, abs(nu) / scale
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
-    """Time update in place (:ref:`theory-robust-step`, :ref:`theory-real-plant`); returns the
-    divergence reason code.
+    """Time update in place (:ref:`theory-robust-step`, :ref:`theory-real-plant`), before the
+    PSD floor and the divergence check.
 
-    ``u`` (a tuple of m floats) are the delayed regressors ``ũ[k]``, ``z`` the cleaned
+    ``u`` (m,) are the delayed regressors ``ũ[k]``, ``z`` the cleaned
     ``z̃``, ``c`` the :class:`KernelConfig`. With ``F̃ = F(z̃, ũ) + corr [θa; 0; …] H`` and
     ``T = (F̃ P)[:n]`` (``work[:n]``; row ``i`` is ``P[i-1] + z̃ P[n+i] + Σ_j ũ_j P[b_j+i]
     (+ P[d-1] for i = 0 with an offset) + corr θa_i P[n-1]``), the new prior is
@@ -166,9 +169,8 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     symmetrised pairwise (as the reference symmetrises ``F̃ P F̃ᵀ``, so that a ``P`` set
     by hand need not be symmetric); ``work[n]`` holds ``(F̃ P Hᵀ)[:n]`` and
     ``work[n + 1:2n + 1]`` the blocks ``T F̃ᵀ[:, :n]`` and the symmetrised ``T[:, n:]``.
-    ``x`` and ``P`` are advanced; the code is 0 when the new prior is finite and bounded,
-    else NON_FINITE or EXPLODING, and the caller re-initialises. The options enter as
-    coefficients (``0`` switches a term off exactly).
+    ``x`` and ``P`` are advanced. The options enter as coefficients (``0`` switches a term
+    off exactly).
     """
     d = n * (2 + m) + off
     R = c.R
@@ -253,7 +255,6 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
                 v /= fading
             P[i, j] = v
             P[j, i] = v
-    psd_floor(P)
     # the state: x ← F x + C ν̃ / S with the uncorrected F (backwards: x[i-1] is unchanged)
     gain = nu_clean / S
     for i in range(n - 1, -1, -1):
@@ -264,6 +265,11 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
             v = v + x[d - 1]
         v = v + (c_r * x[n + i]) * gain
         x[i] = v + x[i - 1] if i > 0 else v
+
+
+@numba.njit(cache=True)
+def _divergence_code(d, x, P):
+    """0 when the prior ``(x, P)`` is finite and bounded, else NON_FINITE or EXPLODING."""
     sane = True  # one comparison per entry: False for NaN, ±inf and |v| >= 1e100
     for i in range(d):
         sane &= abs(x[i]) < DIVERGED
@@ -280,7 +286,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     return EXPLODING
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _reinitialise(n, d, x, P, x0, P0, level):
     """Divergence guard: plant state of ``x0``, ``P0``; ``θ`` kept when finite and bounded.
 
@@ -298,7 +304,7 @@ def _reinitialise(n, d, x, P, x0, P0, level):
     _copy(d, P, P0)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _copy(d, dst, src):
     """``dst[:d, :d] = src`` by loops: a slice assignment compiles a costly shape check."""
     for i in range(d):
@@ -306,7 +312,7 @@ def _copy(d, dst, src):
             dst[i, j] = src[i, j]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _record(d, means, covs, k, x, P):
     """``means[k] = x``, ``covs[k] = P`` for records with a non-zero first dimension."""
     if means.shape[0] > 0:
@@ -316,7 +322,7 @@ def _record(d, means, covs, k, x, P):
         _copy(d, covs[k], P)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _regressor(us, u_buf, lag, k, j):
     """``ũ_j[k] = u_j[k - lag]``, from the buffer of earlier calls where ``k < lag``."""
     if lag == 0:
@@ -326,7 +332,7 @@ def _regressor(us, u_buf, lag, k, j):
     return u_buf[lag - 1 - k, j]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _shift_inputs(u_buf, us, count):
     """Advance the input buffer by the first ``count`` rows of ``us``."""
     for i in range(u_buf.shape[0] - 1, -1, -1):  # backwards: row i - count is still old
@@ -335,13 +341,11 @@ def _shift_inputs(u_buf, us, count):
             u_buf[i, j] = us[src, j] if src >= 0 else u_buf[i - count, j]
 
 
-@functools.cache
-def plid_kernel(order: int, dim_u: int = 1, offset: bool = False):
-    """The compiled robust PLID of one structure: ``update(zs[k])`` then ``predict(us[k])``.
+def plid_kernel(config, state, data, records):
+    """The compiled robust PLID, any structure: ``update(zs[k])`` then ``predict(us[k])``.
 
-    Returns a numba function ``kernel(config, state, data, records) -> KernelState`` (the
-    records of this module) in which ``n``, ``m`` and the offset are compile-time
-    constants; it is compiled on its first call and cached on disk. The arrays of
+    One numba function for every structure (the sizes are read from the arrays, see the
+    module docstring), compiled on its first call and cached on disk. The arrays of
     ``state`` are advanced in place and its scalars returned in a new record. The kernel
     stops after a re-initialisation by the divergence guard (``reason`` of the returned
     state non-zero; ``n_samples`` tells how far it got), so that the caller can record
@@ -349,10 +353,18 @@ def plid_kernel(order: int, dim_u: int = 1, offset: bool = False):
 
     Parameters
     ----------
-    order, dim_u : int
-        ``n`` and ``m``; ``dim_x = n (2 + m) + offset``.
-    offset : bool
-        Whether the last state entry is the offset ``θc`` (entering the first state).
+    config : KernelConfig
+        ``Q`` (n, n) sets the order ``n``; ``dim_x = d = n (2 + m) + offset``.
+    state : KernelState
+        ``x`` (d,): an entry beyond ``n (2 + m)`` is the offset ``θc`` (entering the first
+        state).
+    data : KernelData
+        ``us`` (N, m) sets the number of inputs ``m``.
+    records : KernelRecords
+
+    Returns
+    -------
+    KernelState
 
     Examples
     --------
@@ -367,81 +379,78 @@ def plid_kernel(order: int, dim_u: int = 1, offset: bool = False):
     >>> records = KernelRecords(np.zeros((0, d)), np.zeros((0, d, d)), np.zeros((0, d)),
     ...     np.zeros((0, d, d)), np.zeros((0, 4)))
     >>> data = KernelData(np.array([1.0, np.nan]), np.ones((2, 1)))
-    >>> new = plid_kernel(1)(config, state, data, records)
+    >>> new = plid_kernel(config, state, data, records)
     >>> new.n_samples, new.n_missing, new.reason
     (2, 1, 0)
     """
-    n, m, off = int(order), int(dim_u), bool(offset)
-    d = n * (2 + m) + int(off)  # constants of the closure below
-
-    def kernel(config, state, data, records):
-        zs, us = data.zs, data.us
-        x, P, PHt, u_buf, u_reg = state.x, state.P, state.PHt, state.u_buf, state.u_reg
-        N = zs.shape[0]
-        scalars = records.scalars
-        lags, R, code, params = config.lags, config.R, config.code, config.params
-        max_rejections = config.max_rejections
-        S, scale, nu, nu_clean = state.S, state.scale, state.nu, state.nu_clean
-        w, z_clean = state.weight, state.z_clean
-        loglik, mahal = state.log_likelihood, state.mahalanobis
-        z_last = state.z_last
-        n_missing, n_resets = state.n_missing, state.n_resets
-        n_samples, n_rejected = state.n_samples, state.n_rejected
-        if u_buf.shape[0] > 0 and N > 0 and math.isnan(u_buf[0, 0]):
-            for i in range(u_buf.shape[0]):  # the first input, held backwards
-                for j in range(m):
-                    u_buf[i, j] = us[0, j]
-        work = np.empty((2 * n + 1, d))
-        reason = 0
-        count = N
-        for k in range(N):
-            n_samples += 1
-            z = zs[k]
-            z_last = z
-            missing, S, scale, nu, nu_clean, w, z_clean, loglik, mahal = _update(
-                n, d, z, x, P, R, code, params, PHt
-            )
-            if missing:
-                n_missing += 1
-            elif w == 0.0:
-                n_rejected += 1
-            else:
-                n_rejected = 0
-            _record(d, records.means, records.covs, k, x, P)
-            if scalars.shape[0] > 0:
-                scalars[k, 0] = w
-                scalars[k, 1] = scale
-                scalars[k, 2] = nu
-                scalars[k, 3] = z_clean
-            if k == N - 1:
-                _record(d, state.x_post.reshape(1, d), state.P_post.reshape(1, d, d), 0, x, P)
+    zs, us = data.zs, data.us
+    x, P, PHt, u_buf, u_reg = state.x, state.P, state.PHt, state.u_buf, state.u_reg
+    n, m, d = config.Q.shape[0], us.shape[1], x.shape[0]
+    off = d - n * (2 + m)  # 0 or 1
+    N = zs.shape[0]
+    scalars = records.scalars
+    lags, R, code, params = config.lags, config.R, config.code, config.params
+    max_rejections = config.max_rejections
+    S, scale, nu, nu_clean = state.S, state.scale, state.nu, state.nu_clean
+    w, z_clean = state.weight, state.z_clean
+    loglik, mahal = state.log_likelihood, state.mahalanobis
+    z_last = state.z_last
+    n_missing, n_resets = state.n_missing, state.n_resets
+    n_samples, n_rejected = state.n_samples, state.n_rejected
+    if u_buf.shape[0] > 0 and N > 0 and math.isnan(u_buf[0, 0]):
+        for i in range(u_buf.shape[0]):  # the first input, held backwards
             for j in range(m):
-                u_reg[j] = _regressor(us, u_buf, lags[j], k, j)
-            # as a tuple of m floats (m is a constant): registers, which cannot alias P
-            u = to_fixed_tuple(u_reg, m)
-            reason = _predict(n, m, off, u, x, P, PHt, S, w, z_clean, nu_clean, config, work)
-            if reason == 0 and max_rejections > 0 and n_rejected >= max_rejections:
-                reason = REJECTING
-            if reason != 0:
-                level = z if reason == REJECTING else math.nan
-                _reinitialise(n, d, x, P, config.x0, config.P0, level)
-                n_resets += 1
-                n_rejected = 0
-            _record(d, records.means_p, records.covs_p, k, x, P)
-            if reason != 0:
-                count = k + 1
-                break
-        _shift_inputs(u_buf, us, count)
-        return KernelState(
-            x, P, PHt, state.x_post, state.P_post, u_buf, u_reg,
-            S, scale, nu, nu_clean, w, z_clean, loglik, mahal, z_last,
-            n_missing, n_resets, n_samples, n_rejected, reason,
-        )  # fmt: skip
+                u_buf[i, j] = us[0, j]
+    work = np.empty((2 * n + 1, d))
+    reason = 0
+    count = N
+    for k in range(N):
+        n_samples += 1
+        z = zs[k]
+        z_last = z
+        missing, S, scale, nu, nu_clean, w, z_clean, loglik, mahal = _update(
+            n, d, z, x, P, R, code, params, PHt
+        )
+        psd_floor(P)  # here rather than in _update / _predict: its code is linked once
+        if missing:
+            n_missing += 1
+        elif w == 0.0:
+            n_rejected += 1
+        else:
+            n_rejected = 0
+        _record(d, records.means, records.covs, k, x, P)
+        if scalars.shape[0] > 0:
+            scalars[k, 0] = w
+            scalars[k, 1] = scale
+            scalars[k, 2] = nu
+            scalars[k, 3] = z_clean
+        if k == N - 1:
+            for i in range(d):
+                state.x_post[i] = x[i]
+            _copy(d, state.P_post, P)
+        for j in range(m):
+            u_reg[j] = _regressor(us, u_buf, lags[j], k, j)
+        _predict(n, m, off, u_reg, x, P, PHt, S, w, z_clean, nu_clean, config, work)
+        psd_floor(P)
+        reason = _divergence_code(d, x, P)
+        if reason == 0 and max_rejections > 0 and n_rejected >= max_rejections:
+            reason = REJECTING
+        if reason != 0:
+            level = z if reason == REJECTING else math.nan
+            _reinitialise(n, d, x, P, config.x0, config.P0, level)
+            n_resets += 1
+            n_rejected = 0
+        _record(d, records.means_p, records.covs_p, k, x, P)
+        if reason != 0:
+            count = k + 1
+            break
+    _shift_inputs(u_buf, us, count)
+    return KernelState(
+        x, P, PHt, state.x_post, state.P_post, u_buf, u_reg,
+        S, scale, nu, nu_clean, w, z_clean, loglik, mahal, z_last,
+        n_missing, n_resets, n_samples, n_rejected, reason,
+    )  # fmt: skip
 
-    # One name per structure: numba mangles a symbol from the qualified name, the
-    # signature (the same for every structure) and a per-process counter, so two
-    # kernels cached by different processes could otherwise carry the same symbol, and
-    # the JIT linker would run one structure's code on another's arrays.
-    kind = "offset" if off else "plain"
-    kernel.__name__ = kernel.__qualname__ = f"plid_kernel_n{n}_m{m}_{kind}_{KERNELS_DIGEST}"
-    return numba.njit(cache=True, error_model="numpy")(kernel)
+
+plid_kernel.__name__ = plid_kernel.__qualname__ = f"plid_kernel_{KERNELS_DIGEST}"
+plid_kernel = numba.njit(cache=True, error_model="numpy")(plid_kernel)

@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import contextlib
 import json
 import os
 import pathlib
 import sys
+import threading
 import time
 import warnings
 
@@ -55,6 +57,30 @@ def _format_tf(tf) -> str:
     return f"({poly(tf.num[0][0])}) / ({poly(tf.den[0][0])})"
 
 
+@contextlib.contextmanager
+def _progress(desc: str, after: float = 2.0):
+    """Show the elapsed time on stderr (tqdm; a terminal only) once the block has run
+    ``after`` seconds, refreshed twice a second, and remove it when the block ends."""
+    from tqdm import tqdm
+
+    done = threading.Event()
+
+    def show() -> None:
+        if done.wait(after):
+            return
+        with tqdm(desc=desc, bar_format="{desc}: {elapsed}", disable=None, leave=False) as bar:
+            while not done.wait(0.5):
+                bar.refresh()
+
+    thread = threading.Thread(target=show, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+
+
 def _demo(args: argparse.Namespace) -> int:
     from . import metrics
     from .divergence import DivergenceWarning
@@ -77,14 +103,15 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"  {'true plant':<26} {_format_tf(data.tf)}")
     for name, estimator in estimators.items():
         start = time.perf_counter()
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _progress(name):
             warnings.simplefilter("ignore", DivergenceWarning)
             estimator.batch_filter(data.z, data.u)
         elapsed = time.perf_counter() - start
         err = metrics.parameter_error(estimator.theta, data.theta)
         _print_estimate(name, estimator.tf, err, elapsed)
     start = time.perf_counter()
-    result = identify(data.u, data.z, 3, offset=False, random_state=args.seed)
+    with _progress("identify()"):
+        result = identify(data.u, data.z, 3, offset=False, random_state=args.seed)
     elapsed = time.perf_counter() - start
     err = metrics.parameter_error(result.tf, data.theta)
     _print_estimate("identify() (noise unknown)", result.tf, err, elapsed)
@@ -188,11 +215,12 @@ def _identify(args: argparse.Namespace) -> int:
         raise ValueError("--init none needs --R (the noise variance is estimated by the start)")
     ucols = _columns(args.u)
     table = _read_table(args.file, [*ucols, args.y], args.time_column)
-    result = identify(
-        table, u=ucols, y=args.y, order=args.order, delay=args.delay, offset=args.offset,
-        psi=args.psi, init=init, refine=None if args.refine == "none" else args.refine,
-        dt=args.dt, R=args.R, Q=args.Q, window=args.window, random_state=args.seed,
-    )
+    with _progress(f"identifying {args.file}"):
+        result = identify(
+            table, u=ucols, y=args.y, order=args.order, delay=args.delay, offset=args.offset,
+            psi=args.psi, init=init, refine=None if args.refine == "none" else args.refine,
+            dt=args.dt, R=args.R, Q=args.Q, window=args.window, random_state=args.seed,
+        )
     n = result.outliers.size
     share = 100.0 * result.outliers.sum() / max(n, 1)
     print(

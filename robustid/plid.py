@@ -509,15 +509,13 @@ class RobustPLID(OnlineIdentifier):
         N = zs.shape[0]
         if N == 0:
             return
-        st = self._structure
-        kernel = plid_kernel(st.order, st.dim_u, st.offset)
         config, state = self._kernel_config(spec), self._kernel_state()
         events, done = [], 0
         while done < N:  # the kernel stops after each re-initialisation
             data = KernelData(zs[done:], us[done:])
             rec = KernelRecords(*(r[done:] for r in records))
             before = state.n_samples
-            state = kernel(config, state, data, rec)
+            state = plid_kernel(config, state, data, rec)
             done += state.n_samples - before
             if state.reason:
                 events.append((state.n_samples - 1, divergence.REASONS[state.reason]))

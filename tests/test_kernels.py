@@ -364,3 +364,21 @@ def test_robustid_import_graph_has_no_cycle():
         if u not in state:
             visit(u, [])
     assert "robustid._plid_kernel_bridge" not in graph
+
+
+def test_every_structure_runs_through_one_compiled_kernel():
+    """The order, the inputs, the delays and the offset are data: a new structure, and
+    each of batch_filter / run / run(history=False), reuse the one compiled kernel."""
+    from robustid._plid_kernel import plid_kernel
+
+    rng = np.random.default_rng(0)
+    z, u = rng.standard_normal(40), rng.standard_normal((40, 3))
+    RobustPLID(1, psi="hampel").batch_filter(z, u[:, 0])
+    compiled = list(plid_kernel.signatures)
+    for order, m, delay, offset in ((7, 1, 1, False), (4, 2, (1, 2), False), (3, 3, 2, True)):
+        f = RobustPLID(order, dim_u=m, delay=delay, offset=offset, psi="huber")
+        f.batch_filter(z, u[:, :m])
+        f.run(z, u[:, :m])
+        f.run(z, u[:, :m], history=False)
+        assert f.n_samples == 3 * z.size
+    assert plid_kernel.signatures == compiled and len(compiled) == 1

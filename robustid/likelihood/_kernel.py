@@ -37,6 +37,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .. import _first_use  # noqa: F401  (announces the first compilation)
+
 BIG = 1e150  # |x̂| beyond this is a diverged (unstable) predictor
 
 

@@ -26,6 +26,8 @@ import math
 import numba
 import numpy as np
 
+from .. import _first_use  # noqa: F401  (announces the first compilation)
+
 __all__ = [
     "rolling_median_mad",
     "subset_normal_fits",

@@ -1,0 +1,152 @@
+"""Cold start: the first ``identify`` of a new installation, and the first call of new structures.
+
+Run from the repository root (``PYTHONPATH=. python benchmarks/cold_start.py [--repeats 3]``).
+Each repeat is a new process with ``NUMBA_CACHE_DIR`` at a new empty directory, so that
+every numba kernel is compiled as on a fresh installation; it measures
+
+(a) ``import robustid`` plus the first ``identify(u, z, 3)`` on 2000 samples of the thesis
+    plant (15 % one-sided outliers of 1000), and the same call again (bar: import + first
+    call <= 10 s on a 2-core machine);
+(b) in the same process, the first and the second ``identify`` of each of: orders 5 and 7
+    (one input), order 4 with two inputs and delays (1, 2), order 3 with three inputs (bar:
+    each first call <= 1 s more than its second call: a new structure compiles nothing);
+(c) where the cold time goes: the seconds spent compiling each robustid kernel (numba's
+    ``numba:compile`` events, nested compilations counted in the outermost kernel), and
+    when the first-use notice reached stderr (bar: within 1 s of the first call).
+
+A last new process sharing the cache of the first shows the cached start. Figures are the
+medians over the repeats (a shared machine is noisy); the bars are checked on the medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+
+#: the bars of issue 24
+COLD_BAR, NEW_STRUCTURE_BAR, NOTICE_BAR = 10.0, 1.0, 1.0
+
+# run in the new process: prints one JSON line of timings
+CHILD = r"""
+import json, sys, time
+t0 = time.perf_counter()
+notice = []
+class _Stderr:  # the time the first-use notice reaches stderr
+    def __init__(self, stream): self.stream = stream
+    def write(self, s):
+        if "robustid: compiling" in s and not notice: notice.append(time.perf_counter())
+        return self.stream.write(s)
+    def flush(self): self.stream.flush()
+sys.stderr = _Stderr(sys.stderr)
+from numba.core import event
+compiles, depth = {}, []
+class _Compiles(event.Listener):
+    def on_start(self, ev):
+        depth.append(time.perf_counter())
+    def on_end(self, ev):
+        dt = time.perf_counter() - depth.pop()
+        f = ev.data["dispatcher"].py_func
+        if not depth:  # outermost: nested compilations are part of it
+            name = f"{f.__module__}.{f.__name__}"
+            compiles[name] = compiles.get(name, 0.0) + dt
+event.register("numba:compile", _Compiles())
+import numpy as np
+from scipy.signal import lfilter
+from robustid import identify
+from robustid.simulation import simulate, thesis_plant
+t_import = time.perf_counter() - t0
+d = simulate(thesis_plant(), 2000, epsilon=0.15, magnitude=1000.0, rng=0)
+def timed(*args, **kw):
+    t = time.perf_counter()
+    identify(*args, random_state=0, **kw)
+    return time.perf_counter() - t
+t_call = time.perf_counter()
+first = timed(d.u, d.z, 3)
+out = {"import": t_import, "first": first, "second": timed(d.u, d.z, 3),
+       "notice": notice[0] - t_call if notice else None, "compiles": dict(compiles)}
+rng = np.random.default_rng(1)
+a = np.poly([0.8, -0.5, 0.6, 0.3, -0.2, 0.4, 0.1])
+for label, order, m, delay in (("order 5", 5, 1, 1), ("order 7", 7, 1, 1),
+                                ("order 4, 2 inputs, delays (1, 2)", 4, 2, (1, 2)),
+                                ("order 3, 3 inputs", 3, 3, 1)):
+    u = rng.standard_normal((2000, m))
+    delays = (delay,) * m if isinstance(delay, int) else delay
+    y = sum(lfilter(np.r_[np.zeros(nk), np.linspace(1.0, 0.5, order)], a[: order + 1], u[:, j])
+            for j, nk in enumerate(delays))
+    z = y + 0.1 * rng.standard_normal(2000)
+    args = (u if m > 1 else u[:, 0], z, order)
+    out[label] = [timed(*args, delay=delay), timed(*args, delay=delay)]
+print(json.dumps(out))
+"""
+
+
+def _child(cache: str) -> dict:
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONWARNINGS": "ignore"}
+    run = subprocess.run(
+        [sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True
+    )
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def _verdict(ok: bool) -> str:
+    return "pass" if ok else "FAIL"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3, help="cold processes (median)")
+    args = parser.parse_args(argv)
+    import robustid
+
+    print(f"robustid from {os.path.dirname(robustid.__file__)}, {os.cpu_count()} cores, "
+          f"load {os.getloadavg()[0]:.2f}; medians of {args.repeats} cold processes")
+    runs = []
+    with tempfile.TemporaryDirectory() as keep:
+        for i in range(args.repeats):
+            with tempfile.TemporaryDirectory() as cache:
+                runs.append(_child(keep if i == 0 else cache))
+        cached = _child(keep)
+    med = lambda key: statistics.median(r[key] for r in runs)  # noqa: E731
+    cold = med("import") + med("first")
+    ok = cold <= COLD_BAR
+    print("\n== (a) import + first identify(order 3, 2000 samples), empty cache")
+    print(f"import {med('import'):6.2f} s, first identify {med('first'):6.2f} s, "
+          f"together {cold:6.2f} s (bar <= {COLD_BAR:g} s: {_verdict(ok)}); "
+          f"second identify {med('second'):6.3f} s")
+    print(f"cached (new process): import {cached['import']:6.2f} s, "
+          f"first identify {cached['first']:6.3f} s")
+    print("\n== (b) first call of a new structure, same process (bar: <= 1 s over the second)")
+    for label in ("order 5", "order 7", "order 4, 2 inputs, delays (1, 2)", "order 3, 3 inputs"):
+        first = statistics.median(r[label][0] for r in runs)
+        second = statistics.median(r[label][1] for r in runs)
+        good = first - second <= NEW_STRUCTURE_BAR
+        ok &= good
+        print(f"{label:34s} first {first:6.3f} s, second {second:6.3f} s, "
+              f"extra {first - second:+6.3f} s: {_verdict(good)}")
+    print("\n== (c) where the cold time goes: compilation per robustid kernel (outermost)")
+    names = sorted({k for r in runs for k in r["compiles"]})
+    per = {k: statistics.median(r["compiles"].get(k, 0.0) for r in runs) for k in names}
+    for name, t in sorted(per.items(), key=lambda kv: -kv[1]):
+        if t >= 0.05:
+            print(f"  {t:6.2f} s  {name}")
+    print(f"  {sum(per.values()):6.2f} s  in all ({len(per)} kernels)")
+    # a run that waited over NOTICE_BAR must have said so within NOTICE_BAR
+    late = [r["notice"] if r["notice"] is not None else r["first"] for r in runs]
+    waits = [r["first"] > NOTICE_BAR for r in runs]
+    good = all(t <= NOTICE_BAR for t, wait in zip(late, waits, strict=True) if wait)
+    ok &= good
+    said = [r["notice"] for r in runs if r["notice"] is not None]
+    when = f"{statistics.median(said):.2f} s after the first call started" if said else "none"
+    print(f"first-use notice on stderr: {when} ({len(said)} of {len(runs)} runs; bar: within "
+          f"{NOTICE_BAR:g} s when the first call takes longer: {_verdict(good)})")
+    print(f"\nall bars: {_verdict(ok)}; load average at end {os.getloadavg()[0]:.2f}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
