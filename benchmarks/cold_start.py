@@ -65,10 +65,12 @@ def timed(*args, **kw):
     t = time.perf_counter()
     identify(*args, random_state=0, **kw)
     return time.perf_counter() - t
-t_call = time.perf_counter()
+t_call, c_call = time.perf_counter(), time.process_time()
 first = timed(d.u, d.z, 3)
-out = {"import": t_import, "first": first, "second": timed(d.u, d.z, 3),
-       "notice": notice[0] - t_call if notice else None, "compiles": dict(compiles)}
+out = {"import": t_import, "first": first, "first_cpu": time.process_time() - c_call,
+       "second": timed(d.u, d.z, 3), "notice": notice[0] - t_call if notice else None,
+       "compiles": dict(compiles)}
+compiles.clear()
 rng = np.random.default_rng(1)
 a = np.poly([0.8, -0.5, 0.6, 0.3, -0.2, 0.4, 0.1])
 for label, order, m, delay in (("order 5", 5, 1, 1), ("order 7", 7, 1, 1),
@@ -81,6 +83,7 @@ for label, order, m, delay in (("order 5", 5, 1, 1), ("order 7", 7, 1, 1),
     z = y + 0.1 * rng.standard_normal(2000)
     args = (u if m > 1 else u[:, 0], z, order)
     out[label] = [timed(*args, delay=delay), timed(*args, delay=delay)]
+out["new_compiles"] = dict(compiles)
 print(json.dumps(out))
 """
 
@@ -118,6 +121,7 @@ def main(argv=None) -> int:
     print(f"import {med('import'):6.2f} s, first identify {med('first'):6.2f} s, "
           f"together {cold:6.2f} s (bar <= {COLD_BAR:g} s: {_verdict(ok)}); "
           f"second identify {med('second'):6.3f} s")
+    print(f"CPU time of the first identify {med('first_cpu'):6.2f} s (less sensitive to load)")
     print(f"cached (new process): import {cached['import']:6.2f} s, "
           f"first identify {cached['first']:6.3f} s")
     print("\n== (b) first call of a new structure, same process (bar: <= 1 s over the second)")
@@ -128,6 +132,8 @@ def main(argv=None) -> int:
         ok &= good
         print(f"{label:34s} first {first:6.3f} s, second {second:6.3f} s, "
               f"extra {first - second:+6.3f} s: {_verdict(good)}")
+    new = sorted({k for r in runs for k in r["new_compiles"]})
+    print(f"kernels compiled by these calls: {', '.join(new) if new else 'none'}")
     print("\n== (c) where the cold time goes: compilation per robustid kernel (outermost)")
     names = sorted({k for r in runs for k in r["compiles"]})
     per = {k: statistics.median(r["compiles"].get(k, 0.0) for r in runs) for k in names}

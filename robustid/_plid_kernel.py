@@ -168,7 +168,8 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     ``[T F̃ᵀ[:, :n], T[:, n:]; ·, P_θθ]`` plus ``Q_s`` and the terms of ``C`` (:eq:`robust-step`),
     symmetrised pairwise (as the reference symmetrises ``F̃ P F̃ᵀ``, so that a ``P`` set
     by hand need not be symmetric); ``work[n]`` holds ``(F̃ P Hᵀ)[:n]`` and
-    ``work[n + 1:2n + 1]`` the blocks ``T F̃ᵀ[:, :n]`` and the symmetrised ``T[:, n:]``.
+    ``work[n + 1:2n + 1]`` the blocks ``T F̃ᵀ[:, :n]`` and the symmetrised ``T[:, n:]``,
+    ``work[2n + 1]`` a row of scratch.
     ``x`` and ``P`` are advanced. The options enter as coefficients (``0`` switches a term
     off exactly).
     """
@@ -181,17 +182,25 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     q_b = c.R_u if c.stochastic else 0.0
     Q, Q_theta, fading = c.Q, c.Q_theta, c.fading
     w_S = w / S  # one division per step instead of one per covariance entry
-    T, fph, B = work[:n], work[n], work[n + 1 : 2 * n + 1]
+    T, fph, B, row = work[:n], work[n], work[n + 1 : 2 * n + 1], work[2 * n + 1]
+    # Each product is accumulated term by term in the reference's order, one term over a
+    # whole contiguous row at a time (loops the compiler vectorises, whatever n and m are).
     for i in range(n):  # T = (F̃ P)[:n] and (F̃ P Hᵀ)[:n], P Hᵀ from before the update
         c_i = corr * x[n + i]
         for j in range(d):
-            v = z * P[n + i, j]
-            for q in range(m):
-                v = v + u[q] * P[(2 + q) * n + i, j]
-            v = v + c_i * P[n - 1, j]
-            if off and i == 0:
-                v = v + P[d - 1, j]
-            T[i, j] = v + P[i - 1, j] if i > 0 else v
+            T[i, j] = z * P[n + i, j]
+        for q in range(m):
+            u_q, r = u[q], (2 + q) * n + i
+            for j in range(d):
+                T[i, j] = T[i, j] + u_q * P[r, j]
+        for j in range(d):
+            T[i, j] = T[i, j] + c_i * P[n - 1, j]
+        if off and i == 0:
+            for j in range(d):
+                T[i, j] = T[i, j] + P[d - 1, j]
+        if i > 0:
+            for j in range(d):
+                T[i, j] = T[i, j] + P[i - 1, j]
         v = z * PHt[n + i]
         for q in range(m):
             v = v + u[q] * PHt[(2 + q) * n + i]
@@ -201,13 +210,17 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
         fph[i] = v + PHt[i - 1] if i > 0 else v
     for i in range(n):  # B = T F̃ᵀ[:, :n]: the same operations on the columns of T
         for j in range(n):
-            v = z * T[i, n + j]
-            for q in range(m):
-                v = v + u[q] * T[i, (2 + q) * n + j]
-            v = v + (corr * x[n + j]) * T[i, n - 1]
-            if off and j == 0:
-                v = v + T[i, d - 1]
-            B[i, j] = v + T[i, j - 1] if j > 0 else v
+            B[i, j] = z * T[i, n + j]
+        for q in range(m):
+            u_q, b = u[q], (2 + q) * n
+            for j in range(n):
+                B[i, j] = B[i, j] + u_q * T[i, b + j]
+        for j in range(n):
+            B[i, j] = B[i, j] + (corr * x[n + j]) * T[i, n - 1]
+        if off:
+            B[i, 0] = B[i, 0] + T[i, d - 1]
+        for j in range(1, n):
+            B[i, j] = B[i, j] + T[i, j - 1]
     # the plant block: B + Q_s - (w/S)(F̃PHᵀ Cᵀ + C HPF̃ᵀ + C Cᵀ), reading P_θθ (still old)
     for i in range(n):
         ca_i = c_r * x[n + i]
@@ -231,16 +244,21 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     # the plant–parameter blocks: ½(T[:, n:] + ((P F̃ᵀ)[n:, :n])ᵀ) - (w/S) C (P Hᵀ)ᵀ; the
     # average (which equals T[:, n:] for a symmetric P) is formed in B[:, n:] before any
     # entry of P[n:, :n] is overwritten
-    for i in range(n):
-        c_i = corr * x[n + i]
-        for j in range(n, d):
-            v = z * P[j, n + i]
-            for q in range(m):
-                v = v + u[q] * P[j, (2 + q) * n + i]
-            v = v + c_i * P[j, n - 1]
-            if off and i == 0:
-                v = v + P[j, d - 1]
-            B[i, j] = 0.5 * (T[i, j] + (v + P[j, i - 1] if i > 0 else v))
+    for j in range(n, d):  # row j of P F̃ᵀ[:, :n] in row, then averaged into column j of B
+        for i in range(n):
+            row[i] = z * P[j, n + i]
+        for q in range(m):
+            u_q, b = u[q], (2 + q) * n
+            for i in range(n):
+                row[i] = row[i] + u_q * P[j, b + i]
+        for i in range(n):
+            row[i] = row[i] + (corr * x[n + i]) * P[j, n - 1]
+        if off:
+            row[0] = row[0] + P[j, d - 1]
+        for i in range(1, n):
+            row[i] = row[i] + P[j, i - 1]
+        for i in range(n):
+            B[i, j] = 0.5 * (T[i, j] + row[i])
     for i in range(n):
         ca_i = w_S * (c_r * x[n + i])
         for j in range(n, d):
@@ -388,7 +406,10 @@ def plid_kernel(config, state, data, records):
     n, m, d = config.Q.shape[0], us.shape[1], x.shape[0]
     off = d - n * (2 + m)  # 0 or 1
     N = zs.shape[0]
-    scalars = records.scalars
+    # every record read once, outside the loop (an attribute read in the loop costs a
+    # reference count update per sample)
+    means, covs, means_p, covs_p, scalars = records
+    x_post, P_post, x0, P0 = state.x_post, state.P_post, config.x0, config.P0
     lags, R, code, params = config.lags, config.R, config.code, config.params
     max_rejections = config.max_rejections
     S, scale, nu, nu_clean = state.S, state.scale, state.nu, state.nu_clean
@@ -401,7 +422,7 @@ def plid_kernel(config, state, data, records):
         for i in range(u_buf.shape[0]):  # the first input, held backwards
             for j in range(m):
                 u_buf[i, j] = us[0, j]
-    work = np.empty((2 * n + 1, d))
+    work = np.empty((2 * n + 2, d))
     reason = 0
     count = N
     for k in range(N):
@@ -418,7 +439,7 @@ def plid_kernel(config, state, data, records):
             n_rejected += 1
         else:
             n_rejected = 0
-        _record(d, records.means, records.covs, k, x, P)
+        _record(d, means, covs, k, x, P)
         if scalars.shape[0] > 0:
             scalars[k, 0] = w
             scalars[k, 1] = scale
@@ -426,8 +447,8 @@ def plid_kernel(config, state, data, records):
             scalars[k, 3] = z_clean
         if k == N - 1:
             for i in range(d):
-                state.x_post[i] = x[i]
-            _copy(d, state.P_post, P)
+                x_post[i] = x[i]
+            _copy(d, P_post, P)
         for j in range(m):
             u_reg[j] = _regressor(us, u_buf, lags[j], k, j)
         _predict(n, m, off, u_reg, x, P, PHt, S, w, z_clean, nu_clean, config, work)
@@ -437,16 +458,16 @@ def plid_kernel(config, state, data, records):
             reason = REJECTING
         if reason != 0:
             level = z if reason == REJECTING else math.nan
-            _reinitialise(n, d, x, P, config.x0, config.P0, level)
+            _reinitialise(n, d, x, P, x0, P0, level)
             n_resets += 1
             n_rejected = 0
-        _record(d, records.means_p, records.covs_p, k, x, P)
+        _record(d, means_p, covs_p, k, x, P)
         if reason != 0:
             count = k + 1
             break
     _shift_inputs(u_buf, us, count)
     return KernelState(
-        x, P, PHt, state.x_post, state.P_post, u_buf, u_reg,
+        x, P, PHt, x_post, P_post, u_buf, u_reg,
         S, scale, nu, nu_clean, w, z_clean, loglik, mahal, z_last,
         n_missing, n_resets, n_samples, n_rejected, reason,
     )  # fmt: skip
