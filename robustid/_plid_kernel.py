@@ -120,9 +120,11 @@ class KernelRecords(NamedTuple):
     scalars: np.ndarray  #: (N, 4) columns w_k, scale_k, ν_k, z̃_k
 
 
-# The helpers below take the sizes first. They are ordinary compiled functions, not
-# forced inlines (numba IR inlining re-types each one inside the kernel at a cost in
-# compile time; LLVM still inlines what pays when it optimises the linked kernel).
+# The helpers below take the sizes first. The large ones (_update, _predict) are ordinary
+# compiled functions: forcing them inline (numba IR) costs compile time and gained no
+# speed (benchmarks/cold_start.py, bench_plid.py). The small ones called every sample
+# (_record, _copy, _regressor, _divergence_code) are inlined: as calls they cost about a
+# third of a step in argument passing and reference counts.
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -285,7 +287,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
         x[i] = v + x[i - 1] if i > 0 else v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _divergence_code(d, x, P):
     """0 when the prior ``(x, P)`` is finite and bounded, else NON_FINITE or EXPLODING."""
     sane = True  # one comparison per entry: False for NaN, ±inf and |v| >= 1e100
@@ -322,7 +324,7 @@ def _reinitialise(n, d, x, P, x0, P0, level):
     _copy(d, P, P0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _copy(d, dst, src):
     """``dst[:d, :d] = src`` by loops: a slice assignment compiles a costly shape check."""
     for i in range(d):
@@ -330,7 +332,7 @@ def _copy(d, dst, src):
             dst[i, j] = src[i, j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _record(d, means, covs, k, x, P):
     """``means[k] = x``, ``covs[k] = P`` for records with a non-zero first dimension."""
     if means.shape[0] > 0:
@@ -340,7 +342,7 @@ def _record(d, means, covs, k, x, P):
         _copy(d, covs[k], P)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _regressor(us, u_buf, lag, k, j):
     """``ũ_j[k] = u_j[k - lag]``, from the buffer of earlier calls where ``k < lag``."""
     if lag == 0:
