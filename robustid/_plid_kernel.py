@@ -170,8 +170,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     ``[T F̃ᵀ[:, :n], T[:, n:]; ·, P_θθ]`` plus ``Q_s`` and the terms of ``C`` (:eq:`robust-step`),
     symmetrised pairwise (as the reference symmetrises ``F̃ P F̃ᵀ``, so that a ``P`` set
     by hand need not be symmetric); ``work[n]`` holds ``(F̃ P Hᵀ)[:n]`` and
-    ``work[n + 1:2n + 1]`` the blocks ``T F̃ᵀ[:, :n]`` and the symmetrised ``T[:, n:]``,
-    ``work[2n + 1]`` a row of scratch.
+    ``work[n + 1:2n + 1]`` the blocks ``T F̃ᵀ[:, :n]`` and the symmetrised ``T[:, n:]``.
     ``x`` and ``P`` are advanced. The options enter as coefficients (``0`` switches a term
     off exactly).
     """
@@ -184,7 +183,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     q_b = c.R_u if c.stochastic else 0.0
     Q, Q_theta, fading = c.Q, c.Q_theta, c.fading
     w_S = w / S  # one division per step instead of one per covariance entry
-    T, fph, B, row = work[:n], work[n], work[n + 1 : 2 * n + 1], work[2 * n + 1]
+    T, fph, B = work[:n], work[n], work[n + 1 : 2 * n + 1]
     # Each product is accumulated term by term in the reference's order, one term over a
     # whole contiguous row at a time (loops the compiler vectorises, whatever n and m are).
     for i in range(n):  # T = (F̃ P)[:n] and (F̃ P Hᵀ)[:n], P Hᵀ from before the update
@@ -246,21 +245,16 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     # the plant–parameter blocks: ½(T[:, n:] + ((P F̃ᵀ)[n:, :n])ᵀ) - (w/S) C (P Hᵀ)ᵀ; the
     # average (which equals T[:, n:] for a symmetric P) is formed in B[:, n:] before any
     # entry of P[n:, :n] is overwritten
-    for j in range(n, d):  # row j of P F̃ᵀ[:, :n] in row, then averaged into column j of B
-        for i in range(n):
-            row[i] = z * P[j, n + i]
-        for q in range(m):
-            u_q, b = u[q], (2 + q) * n
-            for i in range(n):
-                row[i] = row[i] + u_q * P[j, b + i]
-        for i in range(n):
-            row[i] = row[i] + (corr * x[n + i]) * P[j, n - 1]
-        if off:
-            row[0] = row[0] + P[j, d - 1]
-        for i in range(1, n):
-            row[i] = row[i] + P[j, i - 1]
-        for i in range(n):
-            B[i, j] = 0.5 * (T[i, j] + row[i])
+    for i in range(n):
+        c_i = corr * x[n + i]
+        for j in range(n, d):
+            v = z * P[j, n + i]
+            for q in range(m):
+                v = v + u[q] * P[j, (2 + q) * n + i]
+            v = v + c_i * P[j, n - 1]
+            if off and i == 0:
+                v = v + P[j, d - 1]
+            B[i, j] = 0.5 * (T[i, j] + (v + P[j, i - 1] if i > 0 else v))
     for i in range(n):
         ca_i = w_S * (c_r * x[n + i])
         for j in range(n, d):
@@ -424,7 +418,7 @@ def plid_kernel(config, state, data, records):
         for i in range(u_buf.shape[0]):  # the first input, held backwards
             for j in range(m):
                 u_buf[i, j] = us[0, j]
-    work = np.empty((2 * n + 2, d))
+    work = np.empty((2 * n + 1, d))
     reason = 0
     count = N
     for k in range(N):
