@@ -7,7 +7,7 @@ over repeats measured in this run; ratios are against baselines measured in the 
 (b) ``RobustPLID.batch_filter``, order 3, Hampel ψ, and its ratio to (a);
 (c) a dense compiled loop of the same step (numba, plain arrays, ``F P Fᵀ`` by full
     matrix products, written below), with the state dimension known at run time and with
-    ``d = 9`` compiled in (as robustid's kernel has the order), and the ratios (b) / (c);
+    ``d = 9`` compiled in (robustid's kernel takes the sizes at run time), and the ratios (b) / (c);
 (d) µs per sample for orders 1..6;
 (e) first-call compilation time (fresh ``NUMBA_CACHE_DIR``) and the cached call;
 (f) memory of ``run(history=False)``: tracemalloc peak for 10⁵ and 10⁶ samples;

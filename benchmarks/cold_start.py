@@ -10,8 +10,8 @@ every numba kernel is compiled as on a fresh installation; it measures
 (b) in the same process, the first and the second ``identify`` of each of: orders 5 and 7
     (one input), order 4 with two inputs and delays (1, 2), order 3 with three inputs (bar:
     each first call <= 1 s more than its second call: a new structure compiles nothing);
-(c) where the cold time goes: the seconds spent compiling each robustid kernel (numba's
-    ``numba:compile`` events, nested compilations counted in the outermost kernel), and
+(c) where the cold time goes: the CPU seconds spent compiling each robustid kernel
+    (numba's ``numba:compile`` events, nested compilations counted in the outermost kernel), and
     when the first-use notice reached stderr (bar: within 1 s of the first call).
 
 A last new process sharing the cache of the first shows the cached start. Figures are the
@@ -45,11 +45,11 @@ class _Stderr:  # the time the first-use notice reaches stderr
 sys.stderr = _Stderr(sys.stderr)
 from numba.core import event
 compiles, depth = {}, []
-class _Compiles(event.Listener):
+class _Compiles(event.Listener):  # CPU seconds: less sensitive to a busy machine
     def on_start(self, ev):
-        depth.append(time.perf_counter())
+        depth.append(time.process_time())
     def on_end(self, ev):
-        dt = time.perf_counter() - depth.pop()
+        dt = time.process_time() - depth.pop()
         f = ev.data["dispatcher"].py_func
         if not depth:  # outermost: nested compilations are part of it
             name = f"{f.__module__}.{f.__name__}"
@@ -134,7 +134,7 @@ def main(argv=None) -> int:
               f"extra {first - second:+6.3f} s: {_verdict(good)}")
     new = sorted({k for r in runs for k in r["new_compiles"]})
     print(f"kernels compiled by these calls: {', '.join(new) if new else 'none'}")
-    print("\n== (c) where the cold time goes: compilation per robustid kernel (outermost)")
+    print("\n== (c) where the cold time goes: CPU s compiling each robustid kernel (outermost)")
     names = sorted({k for r in runs for k in r["compiles"]})
     per = {k: statistics.median(r["compiles"].get(k, 0.0) for r in runs) for k in names}
     for name, t in sorted(per.items(), key=lambda kv: -kv[1]):
