@@ -17,12 +17,10 @@ the optional per-sample output (arrays with a zero first dimension are not writt
 :meth:`robustid.RobustPLID._kernel_state` and ``_load_kernel_state`` are the only places
 that translate between a filter and these records.
 
-Two things make it fast:
-
-* ``F_k`` is never formed: its shift block J and the scaled identity blocks z̃ I, ũ_j I
-  (identity on θ, and the offset column ``e_1``) act as row operations from the left and
-  column operations from the right, and only the blocks of ``P`` that change are
-  computed, so ``F̃ P F̃ᵀ`` costs O(dim_x²) instead of O(dim_x³).
+``F_k`` is never formed: its shift block J and the scaled identity blocks z̃ I, ũ_j I
+(identity on θ, and the offset column ``e_1``) act as row operations from the left and
+column operations from the right, and only the blocks of ``P`` that change are computed,
+so ``F̃ P F̃ᵀ`` costs O(dim_x²) instead of O(dim_x³).
 
 The structure is run-time data: the order ``n`` is the size of ``KernelConfig.Q``, the
 number of inputs ``m`` the width of ``KernelData.us``, the offset the one entry of ``x``
