@@ -145,9 +145,12 @@ def as_real_array(value, name: str, what: str = "a numeric array") -> np.ndarray
     ):
         raise TypeError(f"{name} must be {what} of real numbers, got text or complex values")
     try:
-        return arr.astype(float, copy=False)
+        arr = arr.astype(float, copy=False)
     except (TypeError, ValueError):
         raise TypeError(f"{name} must be {what}") from None
+    # a read-only array (pandas' copy-on-write views, np.broadcast_to) is another type to
+    # the compiled kernels: it would compile each of them a second time
+    return arr if arr.flags.writeable else arr.copy()
 
 
 def as_signal(value, name: str, *, allow_nan: bool = True) -> np.ndarray:

@@ -17,7 +17,7 @@ import control
 import numpy as np
 
 from . import esr
-from ._validation import as_input, as_signal
+from ._validation import as_input, as_real_array, as_signal
 from .checkpoint import Checkpointable
 from .divergence import DIVERGED, bounded
 
@@ -45,12 +45,7 @@ def check_inputs(zs, us, dim_u: int = 1) -> tuple[np.ndarray, np.ndarray]:
     ((2,), (2, 2))
     """
     zs = as_signal(zs, "zs")
-    if isinstance(us, str | bytes):
-        raise TypeError("us must be a numeric array of shape (N,) or (N, m), got a string")
-    try:
-        u = np.asarray(us, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError("us must be a numeric array of shape (N,) or (N, m)") from None
+    u = as_real_array(us, "us", "a numeric array of shape (N,) or (N, m)")
     if dim_u == 1 and (u.ndim == 1 or (u.ndim == 2 and 1 in u.shape)):
         u = u.reshape(-1, 1)
     if u.ndim != 2 or u.shape != (zs.size, dim_u):

@@ -8,6 +8,7 @@ import tracemalloc
 import warnings
 
 import numpy as np
+import pandas as pd
 import pytest
 from _helpers import python_loop
 from _rounding import ULP, assert_within_rounding
@@ -15,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from statsmodels.robust.norms import HuberT, TukeyBiweight
 
-from robustid import RobustPLID, esr
+from robustid import RobustPLID, esr, identify
 from robustid.psi import as_kernel_spec
 from robustid.simulation import simulate
 
@@ -381,4 +382,9 @@ def test_every_structure_runs_through_one_compiled_kernel():
         f.run(z, u[:, :m])
         f.run(z, u[:, :m], history=False)
         assert f.n_samples == 3 * z.size
+    # read-only data (pandas' copy-on-write arrays, np.broadcast_to) is no other type
+    frozen = u[:, :2].copy()
+    frozen.flags.writeable = False
+    RobustPLID(2, dim_u=2, psi="huber").batch_filter(np.broadcast_to(z, z.shape), frozen)
+    identify(pd.DataFrame({"u": u[:, 0], "y": z}), u="u", y="y", order=1)
     assert plid_kernel.signatures == compiled and len(compiled) == 1
