@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from filterpy.common import Q_discrete_white_noise, Saver
 from filterpy.kalman import KalmanFilter
-from statsmodels.robust.norms import TukeyBiweight
+from statsmodels.robust.norms import RobustNorm, TukeyBiweight
 
 from robustid import DivergenceWarning, RobustKalmanFilter
-from robustid.psi import HampelTanh, Huber
+from robustid.psi import IMQ, HampelTanh, Huber
 
 DT = 0.5
 
@@ -520,6 +520,7 @@ def test_the_figures_behind_the_choice_of_the_default_psi():
     """The class docstring's argument: with gross errors at a rate ε, Huber's ψ at its
     best b has V = 1.256 (5 %) against 1 / (1 − ε) for rejection, i.e. 7 % more RMSE on
     the tracker, whose position RMSE scales as V^(3/8); Hampel's ψ: 96.9 % efficiency."""
+    from scipy import integrate
     from scipy.linalg import solve_discrete_are
     from scipy.optimize import minimize_scalar
     from scipy.stats import norm
@@ -543,3 +544,60 @@ def test_the_figures_behind_the_choice_of_the_default_psi():
         assert ratio == pytest.approx((best.fun * (1.0 - eps)) ** 0.375, rel=0.01)
     assert round(HampelTanh(4.0, 5.0).efficiency, 3) == 0.969
     assert round(2.0 * norm.sf(4.0), 5) == 6e-5
+
+    def expect(f):  # E_Φ f
+        return integrate.quad(lambda x: f(x) * norm.pdf(x), -np.inf, np.inf)[0]
+
+    def imq_variance(c, eps):  # the monotone IMQ ψ: every gross error pulls with ψ(∞) = c
+        imq = IMQ(c)
+        e_psi2, e_dpsi = expect(lambda x: imq.psi(x) ** 2), expect(imq.psi_deriv)
+        return ((1.0 - eps) * e_psi2 + eps * c * c) / ((1.0 - eps) * e_dpsi) ** 2
+
+    best = minimize_scalar(imq_variance, bounds=(0.1, 3.0), args=(0.05,), method="bounded")
+    assert best.x == pytest.approx(0.96, abs=0.01)
+    assert best.fun == pytest.approx(1.309, abs=0.0005)
+    assert imq_variance(1.4, 0.05) == pytest.approx(1.337, abs=0.0005)
+    ratio = position_rmse(TR * imq_variance(1.4, 0.05)) / position_rmse(TR / 0.95)
+    assert round(ratio, 2) == 1.09
+    cauchy = _Cauchy(3.0)  # WoLF's effective ψ: efficiency at the Gaussian
+    efficiency = expect(cauchy.psi_deriv) ** 2 / expect(lambda x: cauchy.psi(x) ** 2)
+    assert round(efficiency, 3) == 0.972
+
+
+class _Cauchy(RobustNorm):
+    """``ψ(x) = c² x / (c² + x²)``: the M-estimator weight ``c² / (c² + x²)`` is WoLF's
+    likelihood weight, the IMQ weight squared (statsmodels >= 0.15: ``StudentT(c, df=1)``)."""
+
+    def __init__(self, c):
+        self.c = c
+
+    def rho(self, z):
+        return 0.5 * self.c**2 * np.log1p((np.asarray(z) / self.c) ** 2)
+
+    def psi(self, z):
+        return np.asarray(z) / (1.0 + (np.asarray(z) / self.c) ** 2)
+
+    def weights(self, z):
+        return 1.0 / (1.0 + (np.asarray(z) / self.c) ** 2)
+
+    def psi_deriv(self, z):
+        u = (np.asarray(z) / self.c) ** 2
+        return (1.0 - u) / (1.0 + u) ** 2
+
+
+@pytest.mark.parametrize("epsilon", [0.05, 0.2])
+def test_wolf_imq_is_cauchys_psi_through_the_robust_update(epsilon):
+    """Why ``psi="imq"`` trails WoLF-IMQ: not the update. Cauchy's ψ (the IMQ weight
+    squared, as WoLF weights the likelihood) at ``c = 3`` through the same Masreliez–Martin
+    update is within 3 % of the best WoLF-IMQ of the benchmark's grid (6 seeds x 300
+    steps), where the monotone IMQ ψ, at its default, is more than 10 % behind."""
+    bench = _tracking_benchmark()
+    data = [bench.simulate(seed, 300, epsilon) for seed in range(6)]
+    rmse = lambda kind, c=bench.C: float(np.sqrt(bench.squared_errors(kind, data, c)[0].mean()))  # noqa: E731
+    grid = bench.C * np.sqrt(bench.R_VAR) * np.array([1.0, 2.0, 3.0, 4.0, 6.0, 8.0])
+    best_wolf = min(rmse("wolf", c) for c in grid)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DivergenceWarning)
+        cauchy = rmse(_Cauchy(3.0))
+    assert cauchy <= 1.03 * best_wolf
+    assert rmse("imq") > 1.1 * best_wolf

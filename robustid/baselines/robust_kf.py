@@ -170,15 +170,22 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     monotone ψ with a given bound, and its best ``b`` (1.40 at ``ε = 5 %``, Huber's minimax
     constant; 0.86 at 20 %) still gives ``V = 1.256`` (2.05 at 20 %), against
     ``1 / (1 − ε) = 1.053`` (1.25) for a ψ that gives gross errors no influence: about
-    7 % more RMSE (20 % at 20 %), whatever the tuning (the IMQ ψ does no better; on
-    ``benchmarks/tracking.py`` Huber's ψ is 7 % behind Hampel's at 5 %). So the
-    default redescends: Hampel's tanh ψ is, among ψ that reject beyond ``r``, the one of
-    least variance at the Gaussian for a bounded change-of-variance sensitivity ``k``
-    (Hampel, Rousseeuw & Ronchetti 1981); ``r = 4`` (the thesis' tuning) rejects a good
-    whitened component with probability ``6e-5`` and gives an efficiency of 96.9 % at
-    the Gaussian (Huber's ``b = 1.4``: 95.5 %), about 1 % of RMSE on clean data. The
-    price of redescending is the breakdown of a filter, a lost track: a prediction far
-    off rejects the good measurements too, hence the rejection guard, on by default.
+    7 % more RMSE (20 % at 20 %), whatever the tuning (on ``benchmarks/tracking.py``
+    Huber's ψ is 7 % behind Hampel's at 5 %). The IMQ ψ ``c x / sqrt(c² + x²)`` is
+    monotone too and does worse: ``V = 1.309`` at its best ``c = 0.96``, 1.337 at the
+    default 1.4 (9 % more RMSE). WoLF-IMQ is not that ψ: it weights the log-likelihood
+    by the IMQ weight *squared*, so its effective ψ is Cauchy's, ``c² x / (c² + x²)``,
+    which redescends; Cauchy's ψ through this filter's update, with ``c = 3`` (97.2 %
+    efficiency at the Gaussian), is within 3 % of the best-tuned WoLF-IMQ on the
+    benchmark, with or without outliers: the gap of ``psi="imq"`` to WoLF is its ψ, not
+    the update. So the default redescends: Hampel's tanh ψ is, among ψ that reject
+    beyond ``r``, the one of least variance at the Gaussian for a bounded
+    change-of-variance sensitivity ``k`` (Hampel, Rousseeuw & Ronchetti 1981); ``r = 4``
+    (the thesis' tuning) rejects a good whitened component with probability ``6e-5`` and
+    gives an efficiency of 96.9 % at the Gaussian (Huber's ``b = 1.4``: 95.5 %), about
+    1 % of RMSE on clean data. The price of redescending is the breakdown of a filter, a
+    lost track: a prediction far off rejects the good measurements too, hence the
+    rejection guard, on by default.
 
     Checkpoints (:meth:`to_dict` / :meth:`from_dict`, pickle) keep the model matrices
     ``F, H, Q, R, B, M``, ``alpha``, the state, the guard's setting and run, and the
