@@ -79,6 +79,11 @@ class SSCompareResult(NamedTuple):
     x0: np.ndarray
 
 
+SSCompareResult.fit.__doc__ = "MATLAB's NRMSE fit per output, percent, shape (p,)."
+SSCompareResult.y_hat.__doc__ = "The model's free-run output, shape (N, p)."
+SSCompareResult.x0.__doc__ = "The least-squares initial state, shape (n,)."
+
+
 class StateSpaceModel:
     r"""A linear plant in innovations form with an operating point, several outputs.
 
