@@ -16,6 +16,12 @@ every numba kernel is compiled as on a fresh installation; it measures
 
 A last new process sharing the cache of the first shows the cached start. Figures are the
 medians over the repeats (a shared machine is noisy); the bars are checked on the medians.
+
+(d) with ``--install``: what a user meets after ``pip install .``, which compiles the
+    kernels into the built package (``setup.py``, ``robustid/_warmup.py``): the wheel of
+    this checkout is built and installed into a new virtual environment (its dependencies
+    from this one), and the same first process runs there with no ``NUMBA_CACHE_DIR``
+    (bar: import + first call <= 10 s).
 """
 
 from __future__ import annotations
@@ -88,12 +94,32 @@ print(json.dumps(out))
 """
 
 
-def _child(cache: str) -> dict:
-    env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONWARNINGS": "ignore"}
+def _child(cache: str | None, python: str = sys.executable, cwd: str | None = None) -> dict:
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    env.pop("NUMBA_CACHE_DIR", None)
+    if cache is None:
+        env.pop("PYTHONPATH", None)  # the installed package, not this checkout
+    else:
+        env["NUMBA_CACHE_DIR"] = cache
     run = subprocess.run(
-        [sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True
+        [python, "-c", CHILD], env=env, capture_output=True, text=True, check=True, cwd=cwd
     )
     return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def _installed() -> dict:
+    """(d): the first process after ``pip install`` of this checkout's wheel."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with tempfile.TemporaryDirectory() as tmp:
+        wheels, venv = os.path.join(tmp, "wheels"), os.path.join(tmp, "venv")
+        quiet = {"check": True, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", wheels, root],
+                       **quiet)
+        subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", venv], **quiet)
+        python = os.path.join(venv, "bin", "python")
+        wheel = os.path.join(wheels, os.listdir(wheels)[0])
+        subprocess.run([python, "-m", "pip", "install", "--no-deps", wheel], **quiet)
+        return _child(None, python, cwd=tmp)
 
 
 def _verdict(ok: bool) -> str:
@@ -103,6 +129,8 @@ def _verdict(ok: bool) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, help="cold processes (median)")
+    parser.add_argument("--install", action="store_true",
+                        help="(d): also build, install and time a wheel of this checkout")
     args = parser.parse_args(argv)
     import robustid
 
@@ -150,6 +178,15 @@ def main(argv=None) -> int:
     when = f"{statistics.median(said):.2f} s after the first call started" if said else "none"
     print(f"first-use notice on stderr: {when} ({len(said)} of {len(runs)} runs; bar: within "
           f"{NOTICE_BAR:g} s when the first call takes longer: {_verdict(good)})")
+    if args.install:
+        inst = _installed()
+        total = inst["import"] + inst["first"]
+        good = total <= COLD_BAR
+        ok &= good
+        print("\n== (d) after pip install (kernels compiled into the wheel), a new process")
+        print(f"import {inst['import']:6.2f} s, first identify {inst['first']:6.2f} s, "
+              f"together {total:6.2f} s (bar <= {COLD_BAR:g} s: {_verdict(good)}); kernels "
+              f"compiled: {', '.join(sorted(inst['compiles'])) or 'none'}")
     print(f"\nall bars: {_verdict(ok)}; load average at end {os.getloadavg()[0]:.2f}")
     return 0 if ok else 1
 

@@ -125,7 +125,10 @@ def _demo(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     err = metrics.parameter_error(result.tf, data.theta)
     _print_estimate("identify() (noise unknown)", result.tf, err, elapsed)
-    print("(timings include the one-off compilation of the numba kernels on first use)")
+    from ._first_use import _LISTENER
+
+    if _LISTENER.printed:  # a kernel was compiled in this run, not loaded from the cache
+        print("(timings include the one-off compilation of the numba kernels on first use)")
     return 0
 
 
