@@ -18,12 +18,8 @@ __all__ = ["warm_up"]
 def warm_up() -> None:
     """Run the calls a first session makes: ``identify`` of a record with outliers
     (the robust start, the robust PLID pass, the screens, the likelihood refinement) and
-    the model's validation.
-
-    Examples
-    --------
-    >>> warm_up()  # doctest: +SKIP
-    """
+    the model's validation. ``setup.py`` calls it; it takes about half a minute when
+    nothing is cached yet."""
     from .identification import identify
     from .simulation import simulate, thesis_plant
 
