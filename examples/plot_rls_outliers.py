@@ -8,14 +8,14 @@ with **20 %** of the samples replaced by outliers of magnitude 1000 it is destro
 outlier enters the regression with the weight of a thousand good samples, and since it
 also sits in the regressor of the next row it is a leverage point as well.
 
-:func:`robustid.compare` runs several online identifiers on the same record; the
+:func:`robustid.compare_estimators` runs several online identifiers on the same record; the
 ``plot`` method of its result draws the thesis' standard figure, the
 :math:`\\log_{10}` normalised parameter error over time.
 """
 
 import matplotlib.pyplot as plt
 
-from robustid import PLID, RLS, KalmanParameterEstimator, RobustPLID, compare
+from robustid import PLID, RLS, KalmanParameterEstimator, RobustPLID, compare_estimators
 from robustid.simulation import intro_plant, simulate
 
 plant = intro_plant()
@@ -35,8 +35,12 @@ def estimators():
 clean = simulate(plant, 1000, random_state=0)
 dirty = simulate(plant, 1000, epsilon=0.20, magnitude=1000.0, random_state=0)
 results = {
-    "Gaussian noise": compare(clean.u, clean.z, 1, estimators=estimators(), truth=plant),
-    "20 % outliers of 1000": compare(dirty.u, dirty.z, 1, estimators=estimators(), truth=plant),
+    "Gaussian noise": compare_estimators(
+        clean.u, clean.z, 1, estimators=estimators(), truth=plant
+    ),
+    "20 % outliers of 1000": compare_estimators(
+        dirty.u, dirty.z, 1, estimators=estimators(), truth=plant
+    ),
 }
 
 fig = plt.figure(figsize=(11, 4), layout="constrained")

@@ -17,6 +17,7 @@ _LAZY = {
     "RLS": "baselines",
     "KalmanParameterEstimator": "baselines",
     "RobustKalmanFilter": "baselines",
+    "compare_estimators": "baselines",
     "compare": "baselines",
     "ComparisonResult": "baselines",
     "LTS": "offline",

@@ -1,4 +1,4 @@
-"""RLS, robust RLS, the Kalman parameter estimator and compare() (spec §6–7)."""
+"""RLS, robust RLS, the Kalman parameter estimator and compare_estimators() (spec §6–7)."""
 
 import control
 import matplotlib
@@ -15,6 +15,7 @@ from robustid import (
     RobustPLID,
     arx_regressors,
     compare,
+    compare_estimators,
     esr,
 )
 from robustid.metrics import parameter_error
@@ -187,10 +188,18 @@ def test_bad_arguments_are_named(factory, name, error):
         factory()
 
 
-# ------------------------------------------------------------------ compare()
+# ------------------------------------------------------------------ compare_estimators()
+def test_compare_is_the_deprecated_name_of_compare_estimators():
+    data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
+    with pytest.warns(FutureWarning, match="renamed robustid.compare_estimators"):
+        old = compare(data.u, data.z, 1, truth=intro_plant())
+    new = compare_estimators(data.u, data.z, 1, truth=intro_plant())
+    assert old.table["log10_error"].equals(new.table["log10_error"])
+
+
 def test_compare_table_and_robust_beats_non_robust():
     data = intro_data(1, 600, epsilon=0.2)
-    result = compare(data.u, data.z, 1, truth=intro_plant())
+    result = compare_estimators(data.u, data.z, 1, truth=intro_plant())
     table = result.table
     assert list(table.columns) == ["log10_error", "us_per_sample", "n_flagged", "tf"]
     assert table.index.name == "estimator" and len(table) == 5
@@ -225,7 +234,7 @@ def test_compare_runs_the_compiled_path_with_the_loop_s_results():
             "robust PLID": RobustPLID(1, psi="hampel", R=0.02, Q=0.02),
         }
 
-    result = compare(data.u, data.z, 1, estimators=line_up(), truth=intro_plant())
+    result = compare_estimators(data.u, data.z, 1, estimators=line_up(), truth=intro_plant())
     for name, est in line_up().items():
         ref = python_loop(est, data.z, data.u)
         theta, weight = ref.theta, ref.weight
@@ -236,7 +245,7 @@ def test_compare_runs_the_compiled_path_with_the_loop_s_results():
 def test_compare_with_given_estimators_and_without_truth():
     data = intro_data(2, 300)
     plid = PLID(1, R=0.01, Q=0.01)
-    result = compare(
+    result = compare_estimators(
         data.u, data.z, 1, estimators={"mine": plid, "factory": lambda: RobustPLID(1, psi="huber")}
     )
     table = result.table
@@ -261,7 +270,7 @@ def test_compare_bad_arguments(kwargs, name, error):
     data = intro_data(0, 50)
     args = {"order": 1, **kwargs}
     with pytest.raises(error, match=name):
-        compare(data.u, data.z, **args)
+        compare_estimators(data.u, data.z, **args)
 
 
 @pytest.mark.parametrize("make", [RLS, KalmanParameterEstimator])

@@ -4,11 +4,12 @@
 * :class:`KalmanParameterEstimator` — random-walk parameters on filterpy's Kalman filter;
 * :class:`RobustKalmanFilter` — a drop-in for ``filterpy.kalman.KalmanFilter`` with the
   Masreliez–Martin robust update;
-* :func:`compare` — several estimators side by side (a :class:`ComparisonResult`).
+* :func:`compare_estimators` — several estimators side by side (a
+  :class:`ComparisonResult`; ``compare`` is its deprecated name).
 """
 
 from ._arx import ARXIdentifier
-from .compare import ComparisonResult, compare
+from .compare import ComparisonResult, compare, compare_estimators
 from .kalman import KalmanParameterEstimator
 from .rls import RLS
 from .robust_kf import RobustKalmanFilter
@@ -18,6 +19,7 @@ __all__ = [
     "RLS",
     "KalmanParameterEstimator",
     "RobustKalmanFilter",
+    "compare_estimators",
     "compare",
     "ComparisonResult",
 ]

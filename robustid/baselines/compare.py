@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Mapping
 
 import control
@@ -29,7 +30,7 @@ from ..psi import as_kernel_spec
 from .kalman import KalmanParameterEstimator
 from .rls import RLS
 
-__all__ = ["compare", "ComparisonResult", "default_estimators"]
+__all__ = ["compare_estimators", "compare", "ComparisonResult", "default_estimators"]
 
 FLAG_WEIGHT = 0.5  # a sample whose weight falls below this counts as flagged
 _SCALE_WINDOW = 500  # samples of the start used for the robust noise-scale estimate
@@ -195,7 +196,7 @@ def _run(est: OnlineIdentifier, zs: np.ndarray, us: np.ndarray):
     return theta, weight, time.perf_counter() - start
 
 
-def compare(
+def compare_estimators(
     u,
     y,
     order: int,
@@ -237,7 +238,7 @@ def compare(
     --------
     >>> from robustid.simulation import intro_plant, simulate
     >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
-    >>> result = compare(data.u, data.z, 1, truth=intro_plant())
+    >>> result = compare_estimators(data.u, data.z, 1, truth=intro_plant())
     >>> bool((result.table["log10_error"] < -1).all())
     True
     """
@@ -269,3 +270,30 @@ def compare(
     table = pd.DataFrame(rows).set_index("estimator")
     return ComparisonResult(table, histories, truth, dt)
 
+
+def compare(*args, **kwargs):
+    """Deprecated name of :func:`compare_estimators` (removed after 0.1).
+
+    ``robustid.compare`` ran the baselines side by side, while
+    :meth:`Model.compare <robustid.results.Model.compare>` is MATLAB's ``compare`` of a
+    model with data: one name meant two jobs. This alias warns (``FutureWarning``) and calls
+    :func:`compare_estimators` with the same arguments.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from robustid.simulation import intro_plant, simulate
+    >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     result = compare(data.u, data.z, 1)
+    >>> caught[0].category.__name__
+    'FutureWarning'
+    """
+    warnings.warn(
+        "robustid.compare is renamed robustid.compare_estimators (Model.compare is the "
+        "comparison of a model with data); the old name goes after 0.1",
+        FutureWarning,
+        stacklevel=2,
+    )
+    return compare_estimators(*args, **kwargs)
