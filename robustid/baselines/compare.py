@@ -60,7 +60,7 @@ class ComparisonResult:
     --------
     >>> from robustid.simulation import intro_plant, simulate
     >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
-    >>> result = compare(data.u, data.z, 1, truth=intro_plant())
+    >>> result = compare_estimators(data.u, data.z, 1, truth=intro_plant())
     >>> result.histories["RLS"]["theta"].shape, result.table.index.name
     ((300, 2), 'estimator')
     >>> len(result.plot().axes[0].get_lines())
