@@ -46,7 +46,6 @@ from ._stages import _flag, _refine, _rest_state
 from ._validation import check_nonnegative, check_order, check_positive
 from .divergence import DivergenceWarning
 from .exceptions import RobustIDWarning
-from .likelihood._riccati import RICCATI_ITERATIONS as RICCATI_ITERATIONS
 from .likelihood._riccati import kalman_gain as _kalman_gain
 from .offline import METHODS
 from .offline.arx import ExcitationWarning, check_excitation, gross_screen
