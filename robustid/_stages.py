@@ -64,7 +64,7 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
 
     def kept(fits):
         """The converged fit of the highest likelihood; only its own warnings are shown."""
-        result, caught = max(fits, key=lambda fc: (fc[0].converged, fc[0].loglike))
+        result, caught = max(fits, key=lambda fc: (fc[0].converged, fc[0].llf))
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return result

@@ -43,6 +43,7 @@ from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
 from ._stages import _flag, _refine, _rest_state
+from ._statistics import deprecated_alias
 from ._validation import check_nonnegative, check_order, check_positive
 from .divergence import DivergenceWarning
 from .exceptions import RobustIDWarning
@@ -85,14 +86,41 @@ class OutlierWarning(RobustIDWarning, UserWarning):
 
 
 class Identification(Model):
-    """Result of :func:`identify`: the model and the record of how it was found.
+    """Result of :func:`identify`: the model, its fit statistics and the record of how it
+    was found.
 
-    A :class:`~robustid.results.Model` (``tf``, ``theta``, ``a``, ``b``, ``offset``,
-    ``y0``, ``simulate``, ``predict``, ``compare``, ``residuals``, ``cov_params``, ``bse``,
-    ``conf_int``, ``frequency_response``, ``plot_bode``, ``summary``, ``to_dict``) plus:
+    A :class:`~robustid.results.Model` (``tf``, ``params``, ``param_names``, ``a``, ``b``,
+    ``offset``, ``y0``, ``simulate``, ``predict``, ``compare``, ``residuals``,
+    ``cov_params``, ``bse``, ``conf_int``, ``frequency_response``, ``plot_bode``,
+    ``summary``, ``to_dict``) plus the statistics of the fit and its stages.
 
     Attributes
     ----------
+    params, param_names, bse : ndarray (k,), list of str (k,), ndarray (k,)
+        The final parameters (public order), their names and standard errors (the
+        refinement's; ``refine=None``: of the final least-squares pass); ``conf_int()`` is
+        ``(k, 2)``, ``cov_params()`` ``(k, k)``, ``k = structure.n_theta``.
+    structure : robustid.esr.Structure
+        The model structure (order, delays, offset) of every parameter vector here.
+    start : InitialGuess or None
+        The offline start (:func:`~robustid.offline.initial_guess`; None with
+        ``init=None``); its ``theta`` is in the same public order as :attr:`params`.
+    ml : MLResult or None
+        The maximum-likelihood refinement (None with ``refine=None``): its ``params``
+        are :attr:`params`, its ``llf``, ``aic``, ``bic``, ``nobs``, ``df_model`` those
+        below.
+    llf : float
+        Gaussian log-likelihood of the refinement (NaN with ``refine=None``).
+    nobs : int
+        Samples in that likelihood (neither missing nor flagged, nor before the longest
+        input delay; ``refine=None``: neither missing nor flagged).
+    df_model : int
+        ``k`` of the criteria: the likelihood's free parameters (``params``, the noise
+        model's ``K`` and ``R`` or ``R`` alone; ``ml.n_params``); ``refine=None``:
+        ``n_theta``.
+    aic, bic : float
+        ``−2 llf + 2 df_model`` and ``−2 llf + df_model log(nobs)`` (statsmodels'
+        convention, :func:`statsmodels.tools.eval_measures.aic`).
     theta_history : ndarray, shape (N, n_theta)
         Parameters (public order) after each sample of the robust pass (``refine=None``:
         of the final least-squares pass); :meth:`plot_convergence` draws them.
@@ -102,22 +130,23 @@ class Identification(Model):
         Samples flagged as outliers; missing samples are not flagged.
     missing : ndarray of bool, shape (N,)
         Samples missing in the data (NaN in an input or the output).
-    initial : InitialGuess or None
-        The offline start (None with ``init=None``).
     filter : RobustPLID
         The robust pass's filter after the last sample (``refine=None``: the final pass's).
-    ml : MLResult or None
-        The maximum-likelihood refinement (None with ``refine=None``).
     converged : bool
         False when the refinement did not converge (the robust PLID's estimate is kept).
     divergence_events : dict of str to list of (int, str)
         Re-initialisations of each pass (``"robust"``, ``"final"``).
-    loglike, aic, bic : float
-        Of the refinement (NaN with ``refine=None``).
-    nobs : int
-        Samples used (neither missing nor flagged).
     psi, init, refine : str or None
         The settings used.
+
+    Notes
+    -----
+    The 0.1 spellings ``theta`` (:attr:`params`), ``loglike`` (:attr:`llf`) and
+    ``initial`` (:attr:`start`) still work, with a DeprecationWarning, until 0.2.
+    :meth:`from_dict` returns an :class:`Identification` restored from its JSON: the
+    model, its statistics and flags; what the JSON does not hold (the passes' histories,
+    the filter, the start, the refinement's innovations, the estimation data) is None and
+    the figures that need them raise a ValueError.
 
     Examples
     --------
@@ -128,9 +157,18 @@ class Identification(Model):
     >>> result = identify(data.u, data.z, 3, offset=False, random_state=0)
     >>> result.theta_history.shape, bool(result.outliers[data.outliers].mean() > 0.9)
     ((1500, 6), True)
+    >>> result.param_names, result.bse.shape, result.conf_int().shape
+    (['a1', 'a2', 'a3', 'b1', 'b2', 'b3'], (6,), (6, 2))
+    >>> result.ml.noise, result.df_model        # 6 of params, R of the state-noise form
+    ('state', 7)
+    >>> bool(result.aic == -2 * result.llf + 2 * result.df_model)
+    True
     >>> d = json.loads(json.dumps(result.to_dict()))
     >>> d["dt"], len(d["den"][0]), len(d["num"][0])
     (1.0, 4, 3)
+    >>> back = Identification.from_dict(d)
+    >>> type(back).__name__, back.bic == result.bic, back.ml is None
+    ('Identification', True, True)
     """
 
     def __init__(self, model_args, *, history, outliers, missing, initial, plid, ml, events,
@@ -141,54 +179,61 @@ class Identification(Model):
         self.weights = history.weight
         self.outliers = outliers
         self.missing = missing
-        self.initial = initial
+        self.start = initial
         self.filter = plid
         self.ml = ml
         self.converged = True if ml is None else bool(ml.converged)
         self.divergence_events = events
         self.psi, self.init, self.refine = psi, init, refine
         self.Q = Q
-        self.nobs = int(np.sum(~(outliers | missing)))
+        if ml is None:
+            self.llf, self._df_model = math.nan, self.structure.n_theta
+            self.nobs = int(np.sum(~(outliers | missing)))
+        else:
+            self.llf, self._df_model, self.nobs = float(ml.llf), int(ml.n_params), int(ml.nobs)
 
     @property
-    def loglike(self) -> float:
-        return math.nan if self.ml is None else float(self.ml.loglike)
+    def df_model(self) -> int:
+        """``k`` of :attr:`aic` / :attr:`bic` (see the class docstring)."""
+        return self._df_model
 
-    @property
-    def aic(self) -> float:
-        return math.nan if self.ml is None else float(self.ml.aic)
+    loglike = deprecated_alias("llf", "loglike", "Identification")
+    initial = deprecated_alias("start", "initial", "Identification")
 
-    @property
-    def bic(self) -> float:
-        return math.nan if self.ml is None else float(self.ml.bic)
+    _summary_title = "robustid identification"
 
-    def _summary_header(self) -> list[str]:
-        n = self.outliers.size
-        lines = [
-            f"Samples: {n}, used {self.nobs}, flagged {int(self.outliers.sum())}, "
-            f"missing {int(self.missing.sum())}; psi {self.psi}, init {self.init}, "
-            f"refine {self.refine}"
-        ]
+    def _summary_parts(self) -> tuple[list, list, list[str]]:
+        left, right, notes = super()._summary_parts()
+        form = "none (refine=None)"
         if self.ml is not None:
             form = self.ml.noise
             if form == "state":
                 Q = np.atleast_1d(self.ml.Q)
                 form = "output error (Q = 0)" if not np.any(Q) else "state noise Q, R"
-            lines.append(
-                f"Refinement: {form}; log-likelihood {self.loglike:.6g}, AIC {self.aic:.6g}, "
-                f"BIC {self.bic:.6g}" + ("" if self.converged else "  (did NOT converge)")
-            )
-        else:
-            lines.append("No refinement (refine=None): no log-likelihood, AIC or BIC")
-        return lines
+        n_flagged = int(self.outliers.sum())
+        n_missing = self._n_missing
+        left += [("Method:", f"psi {self.psi}, init {self.init}"), ("Noise model:", form)]
+        right += [("Flagged / missing:", f"{n_flagged} / {n_missing} of {self.outliers.size}"),
+                  ("Converged:", self.converged)]
+        if self.refine is None:
+            notes.insert(0, "No refinement (refine=None): no log-likelihood, AIC or BIC")
+        elif not self.converged:
+            notes.insert(0, "The refinement did NOT converge: the robust PLID's estimate "
+                            "is kept")
+        return left, right, notes
+
+    @property
+    def _n_missing(self) -> int:
+        return int(self.missing.sum()) if self.missing is not None else self._missing_count
 
     def _noise_label(self) -> str:
-        if self.ml is None:
-            return "measurement-noise variance R of the robust PLID"
+        if self.refine is None:
+            return "Measurement-noise variance R of the robust PLID"
         return super()._noise_label()
 
     def to_dict(self) -> dict:
-        """:meth:`Model.to_dict <robustid.results.Model.to_dict>` plus the record.
+        """:meth:`Model.to_dict <robustid.results.Model.to_dict>` plus the record
+        (:meth:`from_dict` restores an :class:`Identification` from it).
 
         Examples
         --------
@@ -201,7 +246,8 @@ class Identification(Model):
         >>> _ = json.dumps(d)
         """
         d = super().to_dict()
-        ini = self.initial
+        ini = self.start
+        fitted = self.refine is not None
         d.update(
             {
                 "Q": None if self.Q is None else float(np.mean(self.Q)),
@@ -209,20 +255,102 @@ class Identification(Model):
                 "init": self.init,
                 "refine": self.refine,
                 "converged": self.converged,
-                "loglike": None if self.ml is None else self.loglike,
-                "aic": None if self.ml is None else self.aic,
-                "bic": None if self.ml is None else self.bic,
-                "n_samples": int(self.weights.size),
+                "loglike": self.llf if fitted else None,
+                "aic": self.aic if fitted else None,
+                "bic": self.bic if fitted else None,
+                "df_model": self.df_model,
+                "n_samples": int(self.outliers.size),
                 "n_used": self.nobs,
-                "n_missing": int(self.missing.sum()),
+                "n_missing": self._n_missing,
                 "n_outliers": int(self.outliers.sum()),
                 "outlier_indices": np.flatnonzero(self.outliers).tolist(),
+                "missing_indices": None if self.missing is None
+                else np.flatnonzero(self.missing).tolist(),
                 "initial": None
                 if ini is None
                 else {"method": ini.method, "theta": ini.theta.tolist(), "R": float(ini.R)},
             }
         )
         return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Identification:
+        """An :class:`Identification` from :meth:`to_dict` (also of 0.1 files).
+
+        The model is read as :meth:`Model.from_dict <robustid.results.Model.from_dict>`
+        does (every entry checked); the statistics (``llf``, ``aic``, ``bic``, ``nobs``,
+        ``df_model``), the flags and the settings come back too. What the JSON does not
+        hold is None: ``theta_history``, ``weights``, ``filter``, ``start``, ``ml``
+        (and ``missing`` for a 0.1 file, which kept only their count); :meth:`plot` and
+        :meth:`plot_convergence` then raise a ValueError. A JSON of a plain model (no
+        record) is refused: read it with ``Model.from_dict``.
+
+        Examples
+        --------
+        >>> from robustid.simulation import simulate, thesis_plant
+        >>> data = simulate(thesis_plant(), 500, random_state=0)
+        >>> result = identify(data.u, data.z, 3, random_state=0)
+        >>> back = Identification.from_dict(result.to_dict())
+        >>> bool(back.llf == result.llf), back.nobs == result.nobs, str(back.summary()) != ""
+        (True, True, True)
+        """
+        model = Model.from_dict(d)
+        needed = [k for k in ("n_samples", "outlier_indices", "refine", "psi", "init")
+                  if k not in d]
+        if needed:
+            raise ValueError(
+                f"the model JSON lacks the key {needed[0]!r} of an identify result: read a "
+                "plain model with Model.from_dict"
+            )
+        try:
+            n = check_order(d["n_samples"], "n_samples")
+            outliers = cls._mask_of(d["outlier_indices"], n, "outlier_indices")
+            missing = (None if d.get("missing_indices") is None
+                       else cls._mask_of(d["missing_indices"], n, "missing_indices"))
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"the model JSON does not describe an identify result: {e}") from None
+        self = cls.__new__(cls)
+        self.__dict__.update(model.__dict__)
+        self._data_est = None
+        self.theta_history = self.weights = self.filter = self.start = self.ml = None
+        self.outliers, self.missing = outliers, missing
+        self._missing_count = int(d.get("n_missing", 0))
+        self.converged = bool(d.get("converged", True))
+        self.divergence_events = {}
+        self.psi, self.init, self.refine = d["psi"], d["init"], d["refine"]
+        self.Q = d.get("Q")
+        llf = d.get("loglike")
+        self.llf = math.nan if llf is None else float(llf)
+        self.nobs = int(d.get("n_used", int(np.sum(~outliers))))
+        df_model = d.get("df_model")
+        if df_model is None:  # 0.1 files: k from their AIC, -2 llf + 2 k
+            aic = d.get("aic")
+            df_model = (self.structure.n_theta if aic is None or llf is None
+                        else round(0.5 * float(aic) + float(llf)))
+        self._df_model = int(df_model)
+        return self
+
+    @staticmethod
+    def _mask_of(indices, n: int, name: str) -> np.ndarray:
+        """The ``(n,)`` boolean mask of a JSON's list of sample ``indices`` (checked)."""
+        idx = np.asarray(indices)
+        if idx.ndim != 1 or (idx.size and (idx.dtype.kind not in "iu" or idx.min() < 0
+                                           or idx.max() >= n)):
+            raise ValueError(
+                f"{name} must be a list of sample indices in [0, {n}), got {indices!r}"
+            )
+        mask = np.zeros(n, bool)
+        mask[idx.astype(int)] = True
+        return mask
+
+    def _record(self, what: str):
+        """The estimation record, or a ValueError for a result read from its JSON."""
+        if self._data_est is None:
+            raise ValueError(
+                f"{what} needs the estimation record, which a result read with from_dict "
+                "does not hold: re-run identify"
+            )
+        return self._data_est
 
     def _fit_weights(self) -> np.ndarray:
         """Weight ``(N,)`` of each sample in the final fit: 0 where flagged, NaN where
@@ -245,7 +373,8 @@ class Identification(Model):
         """The estimation record's time axis and its label (:func:`robustid._data.time_axis`)."""
         from ._data import time_axis
 
-        return time_axis(self._data_est[2], self.outliers.size, self.dt, self.time_unit == "s")
+        start = self._record("the figure")[2]
+        return time_axis(start, self.outliers.size, self.dt, self.time_unit == "s")
 
     def _weights_panel(self, ax, weights, xlabel: str) -> None:
         """``weights`` (N,) on the record's time axis, the flagged samples marked at 0."""
@@ -280,9 +409,9 @@ class Identification(Model):
         matplotlib.figure.Figure
             The figure drawn on.
         """
+        u, y, _ = self._record("plot()")
         fig = new_figure(fig, (9, 7))
         ax_y, ax_u, ax_w = fig.subplots(3, 1, sharex=True, height_ratios=(3, 1.5, 1.2))
-        u, y, _ = self._data_est
         t, xlabel = self._time()
         used = ~(self.outliers | self.missing)
         # the fit on the estimation record, at the operating point estimated from it
@@ -334,9 +463,9 @@ class Identification(Model):
         matplotlib.figure.Figure
             ``fig``, or the new figure.
         """
+        t, xlabel = self._time()
         fig = new_figure(fig, (9, 6))
         ax_theta, ax_w = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
-        t, xlabel = self._time()
         names = self.structure.names()
         true = None
         if truth is not None:

@@ -25,6 +25,7 @@ import numpy as np
 
 from . import esr
 from ._identifiability import RESPONSE_SHARE, masked_covariance, unidentified_share
+from ._statistics import ParameterStatistics, check_alpha, deprecated_alias, summary
 from ._validation import as_real_array, as_signal, as_square, as_vector, check_order, check_positive
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
@@ -117,23 +118,14 @@ def _as_basis(value, n_theta: int) -> np.ndarray | None:
     return basis if basis.shape[1] else None
 
 
-def _check_alpha(alpha) -> float:
-    """A significance level in (0, 1), or a ValueError / TypeError naming ``alpha``."""
-    if isinstance(alpha, bool) or not isinstance(alpha, numbers.Real):
-        raise TypeError(f"alpha must be a number in (0, 1), got {alpha!r}")
-    if not 0.0 < float(alpha) < 1.0:
-        raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
-    return float(alpha)
-
-
-class Model:
+class Model(ParameterStatistics):
     """A model of the general structure (:ref:`theory-real-plant`) with its statistics.
 
     Parameters
     ----------
     structure : esr.Structure
     theta : array_like (n_theta,)
-        Parameters in public order ``[a1 … an, b_1 …, …, b_m …, (c)]``.
+        Parameters in public order ``[a1 … an, b_1 …, …, b_m …, (c)]`` (:attr:`params`).
     dt : float, optional
         Sample time in seconds; None (default): unknown, the model counts samples
         (``dt = 1``, :attr:`time_unit` ``"sample"``).
@@ -156,6 +148,25 @@ class Model:
     u0 : array_like (m,), optional
         Input of the operating point (default: zeros).
 
+    Attributes
+    ----------
+    params : ndarray (n_theta,)
+        The parameters (``theta``; the 0.1 spelling ``Model.theta`` is a deprecated alias).
+    param_names : list of str
+        Their names, in the same order.
+    structure : esr.Structure
+        The model structure (order, delays, offset) the parameters belong to.
+    a, b, offset : ndarray (n,), ndarray, float
+        :attr:`params` split. ``b`` has the shape convention of every robustid result
+        (:class:`~robustid.MLResult`, :class:`~robustid.offline.InitialGuess`, the
+        online estimators): ``(n,)`` for one input, ``(m, n)`` (a row per input) for
+        several.
+    bse, cov_params(), conf_int(), zvalues, pvalues
+        Wald statistics of :attr:`params` (statsmodels' names).
+    llf, nobs, df_model, aic, bic
+        The fit's log-likelihood, samples, free parameters ``k`` and the criteria
+        ``−2 llf + 2 k``, ``−2 llf + k log nobs`` (NaN for a model without a fit).
+
     Examples
     --------
     >>> import numpy as np
@@ -172,7 +183,7 @@ class Model:
         if not isinstance(structure, esr.Structure):
             raise TypeError(f"structure must be an esr.Structure, got {type(structure).__name__}")
         self.structure = structure
-        self.theta = as_vector(theta, structure.n_theta, "theta")
+        self.params = as_vector(theta, structure.n_theta, "theta")
         #: ``"s"`` when :attr:`dt` is a sample time in seconds, ``"sample"`` when it was
         #: not known (``dt = 1``: frequencies in rad/sample, times in samples).
         self.time_unit = "sample" if dt is None else "s"
@@ -209,7 +220,7 @@ class Model:
         return self.structure.delay
 
     def _split(self):
-        return self.structure.split(self.structure.from_public(self.theta))
+        return self.structure.split(self.structure.from_public(self.params))
 
     @property
     def a(self) -> np.ndarray:
@@ -245,7 +256,7 @@ class Model:
 
     # --------------------------------------------------------------- validation
     def _theta_esr(self):
-        return self.structure.from_public(self.theta)
+        return self.structure.from_public(self.params)
 
     def simulate(self, u, *, x0=None) -> np.ndarray:
         """Free-run output for the input ``u`` ``(N,)`` / ``(N, m)``, operating point included.
@@ -255,7 +266,7 @@ class Model:
         """
         from . import validation
 
-        return validation.simulate(self.structure, self.theta, u, x0=x0)
+        return validation.simulate(self.structure, self.params, u, x0=x0)
 
     def _data(self, u, y, hold: bool = True, *, start: bool = False):
         """``(u, y)`` of the validation methods as :func:`~robustid.identify` reads them:
@@ -292,7 +303,7 @@ class Model:
 
         u, y = self._data(u, y)
         return validation.predict(
-            self.structure, self.theta, u, y, horizon=horizon, K=self.K, x0=x0, offset=offset
+            self.structure, self.params, u, y, horizon=horizon, K=self.K, x0=x0, offset=offset
         )
 
     def compare(self, u, y, *, horizon: int | None = None, offset: str = "estimate",
@@ -327,7 +338,7 @@ class Model:
         >>> s = esr.Structure(2, delay=2, offset=True)
         >>> m = Model(s, [-1.5, 0.7, 1.0, 0.5, 0.3])
         >>> u = np.random.default_rng(0).normal(size=200)
-        >>> y = validation.simulate(s, m.theta, u + 2.0) + 5.0   # other levels of u and y
+        >>> y = validation.simulate(s, m.params, u + 2.0) + 5.0   # other levels of u and y
         >>> res = m.compare(u, y)
         >>> round(res.fit, 6), round(res.offset, 6)                # c + A(1) 5 + B(1) 2
         (100.0, 4.3)
@@ -343,7 +354,7 @@ class Model:
         known = np.all(np.isfinite(u.reshape(y.size, -1)), axis=1)
         if known.all():
             res = validation.compare(
-                self.structure, self.theta, u, y, horizon=horizon, K=self.K, offset=offset,
+                self.structure, self.params, u, y, horizon=horizon, K=self.K, offset=offset,
                 dt=self.dt,
             )
             return self._show(res, start, plot, ax)
@@ -358,7 +369,7 @@ class Model:
         for a, b in stretches:
             if np.sum(np.isfinite(y[a:b])) <= shortest:  # its own x0 would fit it alone
                 continue
-            part = _compare(_Model(self.structure, self.theta, u[a:b]),
+            part = _compare(_Model(self.structure, self.params, u[a:b]),
                             np.where(np.isfinite(y[a:b]), y[a:b], np.nan), horizon, self.K,
                             "estimate", self.dt, offset)
             y_hat[a:b] = part.y_hat
@@ -367,7 +378,7 @@ class Model:
         check_scorable(self.structure, scored)  # also when every stretch was too short
         res = validation.CompareResult(
             validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
-            parts[0].horizon, self.structure, self.theta, self.dt, parts[0].offset,
+            parts[0].horizon, self.structure, self.params, self.dt, parts[0].offset,
         )
         return self._show(res, start, plot, ax)
 
@@ -393,15 +404,35 @@ class Model:
 
         u, y = self._data(u, y)
         res = validation.residuals(
-            self.structure, self.theta, u, y, K=self.K, outliers=outliers, max_lag=max_lag,
+            self.structure, self.params, u, y, K=self.K, outliers=outliers, max_lag=max_lag,
             alpha=alpha, offset=offset,
         )
         res.u_names = self.u_names
         return res
 
     # --------------------------------------------------------------- statistics
+    #: The model's fit statistics: a model built by hand or read with :meth:`from_dict` has
+    #: no likelihood (``llf`` NaN, ``nobs`` 0); :class:`~robustid.Identification` has the
+    #: refinement's.
+    llf = math.nan
+    nobs = 0
+
+    @property
+    def param_names(self) -> list[str]:
+        """Names of :attr:`params`: ``a1 … an``, ``b1 …`` per input (``b1_2`` … for input
+        2 of several), ``c`` (:meth:`robustid.esr.Structure.names`)."""
+        return self.structure.names()
+
+    @property
+    def df_model(self) -> int:
+        """``k`` of :attr:`aic` / :attr:`bic`: the free parameters of the likelihood
+        (here :attr:`params`; :class:`~robustid.Identification` adds the noise model's)."""
+        return self.structure.n_theta
+
+    theta = deprecated_alias("params", "theta", "Model")
+
     def cov_params(self, mask: bool = True) -> np.ndarray:
-        """Covariance of :attr:`theta` (observed information of the refinement); with
+        """Covariance of :attr:`params` (observed information of the refinement); with
         ``mask``, NaN in the rows and columns of the parameters that the
         :attr:`unidentified` directions move.
 
@@ -415,18 +446,6 @@ class Model:
                 "this model has no parameter covariance (identify with refine='ml')"
             )
         return masked_covariance(self.cov, self.unidentified) if mask else self.cov
-
-    @property
-    def bse(self) -> np.ndarray:
-        """Standard errors of :attr:`theta` (NaN where not identified)."""
-        return np.sqrt(np.clip(np.diag(self.cov_params()), 0.0, None))
-
-    def conf_int(self, alpha: float = 0.05) -> np.ndarray:
-        """``(n_theta, 2)`` Wald confidence intervals ``θ ± z_{1-α/2} se``."""
-        from scipy.stats import norm
-
-        half = norm.ppf(1.0 - _check_alpha(alpha) / 2.0) * self.bse
-        return np.column_stack([self.theta - half, self.theta + half])
 
     def frequency_response(self, omega=None, *, alpha: float = 0.05) -> FrequencyResponse:
         r"""``G_j(e^{iω dt})`` with a ``(1 - alpha)`` band by the delta method.
@@ -454,7 +473,7 @@ class Model:
             Band level (no band without a covariance).
         """
         n, m = self.order, self.dim_u
-        alpha = _check_alpha(alpha)
+        alpha = check_alpha(alpha)
         nyq = math.pi / self.dt
         if omega is None:
             omega = np.logspace(math.log10(nyq) - 3.0, math.log10(nyq), 200)
@@ -570,7 +589,7 @@ class Model:
             "offset": bool(self.structure.offset),
             "dt": self.dt,
             "time_unit": self.time_unit,
-            "theta": self.theta.tolist(),
+            "theta": self.params.tolist(),
             "names": self.structure.names(),
             "num": [np.asarray(tf.num[0][j], float).tolist() for j in range(self.dim_u)],
             "den": [np.asarray(tf.den[0][j], float).tolist() for j in range(self.dim_u)],
@@ -655,51 +674,72 @@ class Model:
                     "'theta' is what rebuilds the model"
                 )
 
-    def summary(self) -> str:
-        """A statsmodels-style table: coefficient, std err, z, P>|z|, 95 % interval."""
-        from scipy.stats import norm
+    def summary(self, alpha: float = 0.05):
+        """The statsmodels-style summary: the model and its fit, then per parameter the
+        coefficient, std err, z, P>|z| and the ``1 − alpha`` Wald interval.
 
-        names = self.structure.names()
-        lines = [
-            f"Model: order {self.order}, inputs {self.dim_u} ({', '.join(self.u_names)}), "
-            f"delay {list(self.delay)}, offset {self.structure.offset}, dt {self.dt:g}",
+        Returns
+        -------
+        statsmodels.iolib.summary.Summary
+            Prints as text (``print(model.summary())``, ``as_text()``), renders in a
+            notebook, ``as_html()``, ``as_latex()``; ``tables`` holds its
+            :class:`~statsmodels.iolib.table.SimpleTable` s.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from robustid import esr
+        >>> m = Model(esr.Structure(1), [-0.5, 2.0], cov=np.diag([1e-4, 4e-4]))
+        >>> print(m.summary().tables[1])
+        ==============================================================================
+                         coef    std err          z      P>|z|      [0.025      0.975]
+        ------------------------------------------------------------------------------
+        a1            -0.5000      0.010    -50.000      0.000      -0.520      -0.480
+        b1             2.0000      0.020    100.000      0.000       1.961       2.039
+        ==============================================================================
+        """
+        left, right, notes = self._summary_parts()
+        return summary(
+            self._summary_title, left, right, result=self, names=self.param_names,
+            y_name=self.y_name, alpha=alpha, notes=notes,
+        )
+
+    _summary_title = "robustid model"
+
+    def _summary_parts(self) -> tuple[list, list, list[str]]:
+        """The summary's left and right header columns of ``(label, value)`` and its notes."""
+        left = [
+            ("Dep. Variable:", self.y_name),
+            ("Inputs:", ", ".join(self.u_names)),
+            ("Order:", self.order),
+            ("Delay (nk):", list(self.delay)),
+            ("Offset:", self.structure.offset),
+            ("Sample time:", f"{self.dt:g} {self.time_unit}"),
         ]
-        lines += self._summary_header()
-        head = f"{'':>8} {'coef':>11} {'std err':>10} {'z':>8} {'P>|z|':>7} "
-        head += f"{'[0.025':>10} {'0.975]':>10}"
-        lines += ["=" * len(head), head, "-" * len(head)]
-        has_cov = self.cov is not None
-        ci = self.conf_int() if has_cov else None
-        for i, name in enumerate(names):
-            if has_cov:
-                se = self.bse[i]
-                zv = self.theta[i] / se if se > 0 else (math.inf if se == 0 else math.nan)
-                p = 2.0 * norm.sf(abs(zv))
-                lines.append(
-                    f"{name:>8} {self.theta[i]:11.5g} {se:10.3g} {zv:8.2f} {p:7.3f} "
-                    f"{ci[i, 0]:10.4g} {ci[i, 1]:10.4g}"
-                )
-            else:
-                lines.append(f"{name:>8} {self.theta[i]:11.5g} {'—':>10}")
-        lines.append("=" * len(head))
+        right = [
+            ("Log-Likelihood:", self.llf),
+            ("AIC:", self.aic),
+            ("BIC:", self.bic),
+            ("No. Observations:", self.nobs),
+            ("Df Model:", self.df_model),
+            ("Covariance Type:", "none" if self.cov is None else "oim"),
+        ]
+        notes = []
         if self.unidentified is not None:
-            lines.append(f"{self.unidentified.shape[1]} directions of theta are not identified "
-                         "by the input (thin excitation): NaN std err")
+            notes.append(f"{self.unidentified.shape[1]} directions of params are not "
+                         "identified by the input (thin excitation): NaN std err")
         if self.K is not None:
-            lines.append("predictor gain K: " + ", ".join(f"{k:.4g}" for k in self.K))
+            notes.append("Predictor gain K: " + ", ".join(f"{k:.4g}" for k in self.K))
         if self.R is not None:
-            lines.append(f"{self._noise_label()}: {self.R:.4g}")
-        return "\n".join(lines)
-
-    def _summary_header(self) -> list[str]:
-        return []
+            notes.append(f"{self._noise_label()}: {self.R:.4g}")
+        return left, right, notes
 
     def _noise_label(self) -> str:
-        return "innovation variance R"
+        return "Innovation variance R"
 
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(order={self.order}, dim_u={self.dim_u}, "
             f"delay={list(self.delay)}, offset={self.structure.offset}, "
-            f"theta={np.round(self.theta, 4).tolist()})"
+            f"params={np.round(self.params, 4).tolist()})"
         )

@@ -66,7 +66,7 @@ Huber bound
 ``huber=c`` bounds the influence of the normalised innovations: ``least_squares`` with
 ``loss="huber"`` and ``f_scale = c σ`` (σ the MAD scale of the normalised innovations,
 re-estimated once after the fit) in the innovations form, :math:`\rho_H` in place of
-:math:`r^2/2` inside :math:`-\ell` with known noise. ``loglike`` (and AIC/BIC) are always
+:math:`r^2/2` inside :math:`-\ell` with known noise. ``llf`` (and AIC/BIC) are always
 the Gaussian log-likelihood at the estimate.
 """
 
@@ -308,13 +308,10 @@ def refine(
             stacklevel=3,
         )
     result.update(
-        structure=st, names=st.names(), noise=noise, huber=huber, converged=bool(converged),
+        structure=st, noise=noise, huber=huber, converged=bool(converged),
         message=str(message), n_iter=int(nfev), nobs=nobs, n_flagged=n_flag,
         n_missing=int(missing.sum()), n_params=n_params, dt=float(dt),
     )
-    ll = result["loglike"]
-    result["aic"] = -2.0 * ll + 2.0 * n_params
-    result["bic"] = -2.0 * ll + n_params * math.log(nobs)
     return MLResult(**result)
 
 

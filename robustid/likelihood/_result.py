@@ -8,26 +8,33 @@ statistics.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 
 from .._identifiability import masked_covariance, pseudo_covariance
+from .._statistics import ParameterStatistics, deprecated_alias, summary
+from ..esr import Structure
 from ._problem import _huber_factor, _mad, _Problem, _robust_scale, _safe_inv
 
 
-class MLResult:
+@dataclass(eq=False)
+class MLResult(ParameterStatistics):
     """Result of :func:`refine` (statsmodels style).
 
     Attributes
     ----------
     params : ndarray (n_theta,)
         ``θ̂`` in public order ``[a1 … an, b_1, …, b_m, (c)]``.
-    names : list of str
-        Their names (:meth:`robustid.esr.Structure.names`).
-    structure : robustid.esr.Structure
-    a, b, c : ndarray (n,), ndarray (m, n), float
-        ``params`` split.
+    cov : ndarray (n_theta, n_theta)
+        The covariance of ``params`` (the pseudo-inverse of the information with
+        :attr:`unidentified` directions); :meth:`cov_params` masks those.
+    unidentified : ndarray (n_theta, d)
+        Orthonormal basis of the directions of ``params`` the input leaves unidentified
+        (``d`` of :func:`~robustid.offline.arx.unidentified_count`: 0 columns for a
+        persistently exciting input). The covariance is the pseudo-inverse of the
+        information on the other directions; the parameters these directions move have
+        NaN standard errors (and NaN rows of :meth:`cov_params`).
     K : ndarray (n,) or None
         Gain of the innovations form (None with ``noise="state"``).
     R : float
@@ -37,38 +44,44 @@ class MLResult:
         The state noise (``noise="state"``; ``Q × R`` when ``R`` was estimated).
     x0 : ndarray (n,)
         Estimated initial state, at sample ``max(nk) − 1`` (0 without an input delay).
-    loglike : float
-        Gaussian log-likelihood at the estimate.
-    nobs : int
-        Samples used: neither flagged nor missing, nor among the first ``max(nk) − 1``
-        (which the inputs before the record reach through the delay).
-    n_flagged, n_missing : int
-        Samples left out as flagged outliers / as missing.
-    n_params : int
-        Free parameters: ``θ`` plus ``K`` and ``R`` (innovations form) or ``R``
-        (state noise with ``R`` estimated).
-    aic, bic : float
-        ``−2ℓ + 2 p`` and ``−2ℓ + p log(nobs)``.
+    llf : float
+        Gaussian log-likelihood at the estimate (``−inf`` when not even the start gives
+        finite statistics).
     innovations : ndarray (N,)
         ``ν_k`` (NaN where not used).
     innovation_variance : ndarray (N,)
         ``S_k`` (NaN where not used).
     scale : float
         MAD scale of the normalised innovations ``ν_k / √S_k`` (≈ 1 for a right model).
+    structure : robustid.esr.Structure
+        The model structure of ``params``.
+    noise : str
+        ``"innovations"`` or ``"state"``.
+    huber : float or None
+        The Huber bound of the fit.
     converged : bool
     message : str
     n_iter : int
         Function evaluations of the optimiser.
-    noise : str
-        ``"innovations"`` or ``"state"``.
-    candidates : dict, only with ``noise="auto"``
-        BIC of each noise form fitted.
-    unidentified : ndarray (n_theta, d)
-        Orthonormal basis of the directions of ``params`` the input leaves unidentified
-        (``d`` of :func:`~robustid.offline.arx.unidentified_count`: 0 columns for a
-        persistently exciting input). The covariance is the pseudo-inverse of the
-        information on the other directions; the parameters these directions move have
-        NaN standard errors (and NaN rows of :meth:`cov_params`).
+    nobs : int
+        Samples used: neither flagged nor missing, nor among the first ``max(nk) − 1``
+        (which the inputs before the record reach through the delay).
+    n_flagged, n_missing : int
+        Samples left out as flagged outliers / as missing.
+    n_params : int
+        Free parameters of the likelihood (:attr:`df_model`): ``θ`` plus ``K`` and ``R``
+        (innovations form) or ``R`` (state noise with ``R`` estimated); the initial state
+        is not counted.
+    dt : float
+        Sample time.
+    candidates : dict or None
+        With ``noise="auto"``: BIC of each noise form fitted.
+
+    Derived: ``param_names`` (:meth:`robustid.esr.Structure.names`), ``df_model``
+    (``n_params``), ``aic = −2 llf + 2 df_model``, ``bic = −2 llf + df_model log(nobs)``,
+    ``bse``, ``zvalues``, ``pvalues``, ``conf_int()``, ``a``, ``b``, ``c``, ``tf``. ``b``
+    follows :attr:`robustid.Model.b`: ``(n,)`` for one input, ``(m, n)`` for several.
+    The 0.1 spellings ``names`` and ``loglike`` are deprecated aliases until 0.2.
 
     Examples
     --------
@@ -81,113 +94,131 @@ class MLResult:
     >>> for k in range(399):
     ...     y[k + 1] = 0.8 * y[k] + 0.6 * u[k] + 0.1 * rng.normal()
     >>> fit = refine(u, y, Structure(1), [-0.7, 0.5])
-    >>> fit.names, np.round(fit.params, 1)
-    (['a1', 'b1'], array([-0.8,  0.6]))
-    >>> fit.conf_int().shape, fit.nobs, fit.n_params
+    >>> fit.param_names, np.round(fit.params, 1), fit.b.shape
+    (['a1', 'b1'], array([-0.8,  0.6]), (1,))
+    >>> fit.conf_int().shape, fit.nobs, fit.df_model
     ((2, 2), 400, 4)
     """
 
-    def __init__(self, **fields):
-        self.__dict__.update(fields)
+    params: np.ndarray
+    cov: np.ndarray = field(repr=False)
+    unidentified: np.ndarray = field(repr=False)
+    K: np.ndarray | None
+    R: float
+    Q: np.ndarray | None
+    x0: np.ndarray
+    llf: float
+    innovations: np.ndarray = field(repr=False)
+    innovation_variance: np.ndarray = field(repr=False)
+    scale: float
+    structure: Structure
+    noise: str
+    huber: float | None
+    converged: bool
+    message: str
+    n_iter: int
+    nobs: int
+    n_flagged: int
+    n_missing: int
+    n_params: int
+    dt: float
+    candidates: dict[str, float] | None = None
+
+    names = deprecated_alias("param_names", "names", "MLResult")
+    loglike = deprecated_alias("llf", "loglike", "MLResult")
+
+    @property
+    def param_names(self) -> list[str]:
+        """Names of :attr:`params` (:meth:`robustid.esr.Structure.names`)."""
+        return self.structure.names()
+
+    @property
+    def df_model(self) -> int:
+        """``k`` of :attr:`aic` / :attr:`bic`: :attr:`n_params`."""
+        return self.n_params
+
+    def _split(self):
+        return self.structure.split(self.structure.from_public(self.params))
 
     @property
     def a(self) -> np.ndarray:
-        return self.params[: self.structure.order].copy()
+        """Denominator ``a1 … an``, (n,)."""
+        return self._split()[0]
 
     @property
     def b(self) -> np.ndarray:
-        n, m = self.structure.order, self.structure.dim_u
-        return self.params[n : n * (1 + m)].reshape(m, n).copy()
+        """Numerators: ``(n,)`` for one input, ``(m, n)`` for several (as :attr:`Model.b
+        <robustid.results.Model.b>`)."""
+        b = self._split()[1]
+        return b[0] if self.structure.dim_u == 1 else b
 
     @property
     def c(self) -> float:
-        return float(self.params[-1]) if self.structure.offset else 0.0
+        """The operating-point constant (0 without offset)."""
+        return float(self._split()[2])
 
     @property
     def tf(self):
         """The plant as a ``control.TransferFunction`` (sample time ``dt``)."""
-        return self.structure.tf(self.a, self.b, dt=self.dt)
+        a, b, _ = self._split()
+        return self.structure.tf(a, b, dt=self.dt)
 
     def cov_params(self, mask: bool = True) -> np.ndarray:
         """Covariance matrix of ``params`` (public order): with ``mask``, NaN in the rows
         and columns of the parameters that the :attr:`unidentified` directions move;
         without, the pseudo-inverse itself (valid for identified functions of ``θ``)."""
-        return masked_covariance(self._cov, self.unidentified) if mask else self._cov.copy()
-
-    @property
-    def bse(self) -> np.ndarray:
-        """Standard errors of ``params`` (NaN where not identified)."""
-        return np.sqrt(np.clip(np.diag(self.cov_params()), 0.0, None))
-
-    @property
-    def zvalues(self) -> np.ndarray:
-        """``params / bse``."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return self.params / self.bse
-
-    tvalues = zvalues
-
-    @property
-    def pvalues(self) -> np.ndarray:
-        """Two-sided normal p-values of ``zvalues``."""
-        return 2.0 * stats.norm.sf(np.abs(self.zvalues))
-
-    def conf_int(self, alpha: float = 0.05) -> np.ndarray:
-        """``(n_theta, 2)`` normal confidence intervals of level ``1 − alpha``."""
-        if not 0.0 < float(alpha) < 1.0:
-            raise ValueError(f"alpha must be in (0, 1), got {alpha!r}")
-        q = stats.norm.ppf(1.0 - float(alpha) / 2.0)
-        return np.column_stack([self.params - q * self.bse, self.params + q * self.bse])
+        return masked_covariance(self.cov, self.unidentified) if mask else self.cov.copy()
 
     def __repr__(self) -> str:
         return (
             f"MLResult(noise={self.noise!r}, params={np.round(self.params, 4).tolist()}, "
-            f"loglike={self.loglike:.2f}, converged={self.converged})"
+            f"llf={self.llf:.2f}, converged={self.converged})"
         )
 
-    def summary(self) -> str:
-        """A text table in the statsmodels style."""
-        width = 78
-        title = "Maximum-likelihood refinement (prediction error)"
-        head = [
-            ("Noise model:", self.noise, "Log-likelihood:", f"{self.loglike:.3f}"),
-            ("Order:", str(self.structure.order), "AIC:", f"{self.aic:.3f}"),
-            ("Inputs / delays:", f"{self.structure.dim_u} / {list(self.structure.delay)}",
-             "BIC:", f"{self.bic:.3f}"),
-            ("Samples used:", str(self.nobs), "Free parameters:", str(self.n_params)),
-            ("Flagged / missing:", f"{self.n_flagged} / {self.n_missing}",
-             "Converged:", str(bool(self.converged))),
-            ("Huber bound:", "none" if self.huber is None else f"{self.huber:g}",
-             "Evaluations:", str(self.n_iter)),
+    def summary(self, alpha: float = 0.05):
+        """The statsmodels-style summary (:class:`statsmodels.iolib.summary.Summary`:
+        ``print`` it, ``as_text()``, ``as_html()``).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from robustid import refine
+        >>> u = np.random.default_rng(0).normal(size=300)
+        >>> y = np.convolve(u, [0.0, 1.0, 0.5])[:300] + 0.1 * np.sin(np.arange(300))
+        >>> text = refine(u, y, 2, [0.0, 0.0, 1.0, 0.5]).summary().as_text()
+        >>> "Log-Likelihood" in text and "b2" in text
+        True
+        """
+        st = self.structure
+        left = [
+            ("Noise model:", self.noise),
+            ("Order:", st.order),
+            ("Inputs / delays:", f"{st.dim_u} / {list(st.delay)}"),
+            ("Flagged / missing:", f"{self.n_flagged} / {self.n_missing}"),
+            ("Huber bound:", "none" if self.huber is None else f"{self.huber:g}"),
+            ("Evaluations:", self.n_iter),
         ]
-        lines = [title.center(width), "=" * width]
-        for a, b, c, d in head:
-            lines.append(f"{a:<20}{b:>18}   {c:<20}{d:>17}")
-        lines.append("=" * width)
-        lines.append(
-            f"{'':>10}{'coef':>11}{'std err':>11}{'z':>9}{'P>|z|':>9}{'[0.025':>12}{'0.975]':>12}"
-        )
-        lines.append("-" * width)
-        ci = self.conf_int()
-        for i, name in enumerate(self.names):
-            lines.append(
-                f"{name:>10}{self.params[i]:>11.4f}{self.bse[i]:>11.4f}{self.zvalues[i]:>9.3f}"
-                f"{self.pvalues[i]:>9.3f}{ci[i, 0]:>12.4f}{ci[i, 1]:>12.4f}"
-            )
-        lines.append("-" * width)
+        right = [
+            ("Log-Likelihood:", self.llf),
+            ("AIC:", self.aic),
+            ("BIC:", self.bic),
+            ("No. Observations:", self.nobs),
+            ("Df Model:", self.df_model),
+            ("Converged:", bool(self.converged)),
+        ]
         if self.K is not None:
-            lines.append("Noise: innovations form, K = " + np.array2string(
-                self.K, precision=4, separator=", "))
-            lines.append(f"       innovation variance R = {self.R:.6g}")
+            notes = ["Noise: innovations form, K = "
+                     + np.array2string(self.K, precision=4, separator=", "),
+                     f"innovation variance R = {self.R:.6g}"]
         else:
-            how = "estimated" if self.n_params > self.structure.n_theta else "given"
-            lines.append(f"Noise: state noise, R = {self.R:.6g} ({how}), diag Q = "
-                         + np.array2string(np.diag(self.Q), precision=4, separator=", "))
-        lines.append(f"Scale of the normalised innovations: {self.scale:.4f}")
+            how = "estimated" if self.n_params > st.n_theta else "given"
+            notes = [f"Noise: state noise, R = {self.R:.6g} ({how}), diag Q = "
+                     + np.array2string(np.diag(self.Q), precision=4, separator=", ")]
+        notes.append(f"Scale of the normalised innovations: {self.scale:.4f}")
         if not self.converged:
-            lines.append(f"Warning: {self.message}")
-        lines.append("=" * width)
-        return "\n".join(lines)
+            notes.append(f"Warning: {self.message}")
+        return summary("Maximum-likelihood refinement (prediction error)", left, right,
+                       result=self, names=self.param_names, alpha=alpha, notes=notes)
 
 
 def _fallback(problem: _Problem, phi: np.ndarray) -> dict:
@@ -196,13 +227,13 @@ def _fallback(problem: _Problem, phi: np.ndarray) -> dict:
     N, nt = problem.y.size, problem.nt
     return {
         "params": problem.st.public(theta),
-        "_cov": np.full((nt, nt), np.nan),
+        "cov": np.full((nt, nt), np.nan),
         "unidentified": np.empty((nt, 0)),
         "K": K.copy() if problem.innov else None,
         "R": math.nan if problem.innov else problem.R,
         "Q": None if problem.innov else problem.Q.copy(),
         "x0": x0.copy(),
-        "loglike": -math.inf,
+        "llf": -math.inf,
         "innovations": np.full(N, np.nan),
         "innovation_variance": np.full(N, np.nan),
         "scale": math.nan,
@@ -257,13 +288,13 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
     variance[problem.obs] = S
     return {
         "params": params,
-        "_cov": 0.5 * (cov_theta + cov_theta.T),
+        "cov": 0.5 * (cov_theta + cov_theta.T),
         "unidentified": basis,
         "K": K.copy() if problem.innov else None,
         "R": float(R_out),
         "Q": None if problem.innov else problem.Q * (R_out if problem.concentrated else 1.0),
         "x0": x0.copy(),
-        "loglike": float(loglike),
+        "llf": float(loglike),
         "innovations": innovations,
         "innovation_variance": variance,
         "scale": _mad(nu / np.sqrt(S)),

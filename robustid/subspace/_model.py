@@ -7,6 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._statistics import LikelihoodStatistics, deprecated_alias, summary
 from .._validation import as_real_array
 from ..validation import fit_percent
 from ._predictor import Patterns, free_run, innovations, observability
@@ -84,7 +85,7 @@ SSCompareResult.y_hat.__doc__ = "The model's free-run output, shape (N, p)."
 SSCompareResult.x0.__doc__ = "The least-squares initial state, shape (n,)."
 
 
-class StateSpaceModel:
+class StateSpaceModel(LikelihoodStatistics):
     r"""A linear plant in innovations form with an operating point, several outputs.
 
     .. math::
@@ -127,6 +128,10 @@ class StateSpaceModel:
     n_params : int
         Free parameters: ``n (m + 2p) + p m`` (``A, B, C, K, D`` up to a change of state
         basis), ``p`` operating-point outputs and ``p (p + 1) / 2`` of ``Λ``.
+    llf, nobs, df_model, aic, bic : float, int, int, float, float
+        The Gaussian log-likelihood (``loglike``), its samples, ``k = n_params`` and the
+        criteria ``−2 llf + 2 k``, ``−2 llf + k log nobs`` (the names of the other
+        robustid results and of statsmodels; ``loglike`` is a deprecated alias of ``llf``).
 
     Examples
     --------
@@ -374,45 +379,63 @@ class StateSpaceModel:
     # likelihood figures
 
     @property
-    def aic(self) -> float:
-        """``−2 ℓ + 2 n_params``."""
-        return -2.0 * self.llf + 2.0 * self.n_params
+    def df_model(self) -> int:
+        """``k`` of :attr:`aic` / :attr:`bic`: :attr:`n_params`."""
+        return self.n_params
 
-    @property
-    def bic(self) -> float:
-        """``−2 ℓ + n_params log nobs``."""
-        return -2.0 * self.llf + self.n_params * math.log(max(self.nobs, 1))
+    loglike = deprecated_alias("llf", "loglike", "StateSpaceModel")
 
-    @property
-    def loglike(self) -> float:
-        """Gaussian log-likelihood of the unflagged entries of the estimation record."""
-        return self.llf
+    def summary(self):
+        """The statsmodels-style summary: sizes and criteria, then per output the
+        innovation standard deviation and the flagged share; the poles below.
 
-    def summary(self) -> str:
-        """A text table: sizes, criteria, flagged fraction per output, poles, ``Λ``.
+        Returns
+        -------
+        statsmodels.iolib.summary.Summary
+            Prints as text (``print``, ``as_text()``), ``as_html()``, ``as_latex()``.
 
         Examples
         --------
         >>> m = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], [[0.2]], [[0.01]])
-        >>> print(m.summary().splitlines()[0])
-        State-space model (innovations form), order 1, 1 output(s), 1 input(s), stage subspace
+        >>> print(m.summary().tables[0].title)
+        State-space model (innovations form)
+        >>> print(m.summary().tables[1])
+        ================
+           innovation sd
+        ----------------
+        y1        0.1000
+        ----------------
         """
+        from statsmodels.iolib.table import SimpleTable
+
         p, m = self.shape
-        poles = np.linalg.eigvals(self.A)
-        lines = [
-            f"State-space model (innovations form), order {self.order}, {p} output(s), "
-            f"{m} input(s), stage {self.stage}",
-            f"delay (nk per input): {self.delay.tolist()}    dt: {self.dt:g}",
-            f"log-likelihood: {self.llf:.6g}    AIC: {self.aic:.6g}    BIC: {self.bic:.6g}    "
-            f"nobs: {self.nobs}    free parameters: {self.n_params}",
+        left = [
+            ("Order:", self.order),
+            ("Outputs / inputs:", f"{p} / {m}"),
+            ("Delay (nk):", self.delay.tolist()),
+            ("Sample time:", f"{self.dt:g}"),
+            ("Stage:", self.stage),
         ]
+        right = [
+            ("Log-Likelihood:", self.llf),
+            ("AIC:", self.aic),
+            ("BIC:", self.bic),
+            ("No. Observations:", self.nobs),
+            ("Df Model:", self.df_model),
+        ]
+        columns = [np.sqrt(np.diag(self.Lam))]
+        headers = ["innovation sd"]
         if self.flags is not None:
-            share = ", ".join(f"{100 * f:.1f} %" for f in np.mean(self.flags, axis=0))
-            lines.append(f"flagged per output: {share}")
-        lines.append("poles: " + ", ".join(f"{z:.4g}" for z in poles))
-        lines.append("innovation sd per output: "
-                     + ", ".join(f"{v:.4g}" for v in np.sqrt(np.diag(self.Lam))))
-        return "\n".join(lines)
+            columns.append(100.0 * np.mean(self.flags, axis=0))
+            headers.append("flagged %")
+        outputs = SimpleTable(
+            [[f"{v:.4f}" for v in row] for row in np.column_stack(columns)],
+            headers=headers, stubs=[f"y{i + 1}" for i in range(p)],
+            txt_fmt={"table_dec_above": "=", "table_dec_below": "-"},
+        )
+        poles = ", ".join(f"{z:.4g}" for z in np.linalg.eigvals(self.A))
+        return summary("State-space model (innovations form)", left, right,
+                       tables=[outputs], notes=[f"Poles: {poles}"])
 
     # ----------------------------------------------------------------------------------
     # serialisation
