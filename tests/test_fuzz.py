@@ -164,4 +164,4 @@ def test_identify_entry_points_reject_garbage_cleanly(name, u, y, order):
         out = _call(fn, u, y, order)
     if not isinstance(out, Exception):  # it worked: then the estimate is finite
         for result in out if name == "identify_many" else [out]:
-            assert np.isfinite(result.theta).all()
+            assert np.isfinite(result.params).all()

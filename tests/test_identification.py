@@ -67,7 +67,7 @@ def test_identify_converges_through_outliers(epsilon, seed):
     d = _data(epsilon=epsilon, seed=seed)
     result = identify(d.u, d.z, 3, random_state=seed)
     assert metrics.parameter_error(result.tf, d.theta) < -1.5
-    assert result.theta_history.shape == (2000, 7)  # a, b and the offset c
+    assert result.params_history.shape == (2000, 7)  # a, b and the offset c
     assert abs(result.offset) < 0.1
     # the one-sided outliers of 1000 are all flagged, and almost nothing else
     assert np.all(result.outliers[d.outliers])
@@ -113,7 +113,7 @@ def test_two_inputs_with_different_delays_through_outliers():
     z[bad] += 1000.0
     result = identify(u, z, 2, delay=[1, 3], random_state=0)
     true = np.r_[-1.2, 0.5, 1.0, 0.4, 0.5, -0.3]
-    est = result.theta[:6]
+    est = result.params[:6]
     assert np.log10(np.linalg.norm(est - true) / np.linalg.norm(true)) < -1.5
     assert result.b.shape == (2, 2)
     assert (result.tf.ninputs, result.tf.noutputs) == (2, 1)
@@ -173,9 +173,9 @@ def test_statistics_cover_the_truth_and_summary_reads():
     assert np.all((ci[:, 0] <= true) & (true <= ci[:, 1]))
     assert result.cov_params().shape == (6, 6)
     assert np.all(result.bse > 0)
-    assert np.isfinite([result.loglike, result.aic, result.bic]).all()
+    assert np.isfinite([result.llf, result.aic, result.bic]).all()
     assert result.bic > result.aic  # log(N) > 2
-    text = result.summary()
+    text = str(result.summary())
     assert "std err" in text and "a1" in text and "BIC" in text
     fr = result.frequency_response(alpha=0.05)
     assert fr.magnitude_bounds.shape == (2, 1, fr.omega.size)
@@ -208,7 +208,7 @@ def test_validation_methods_and_json_round_trip():
     assert res.acf.shape[0] == 26 and res.white
     with pytest.raises(ValueError, match="format"):
         Model.from_dict({**result.to_dict(), "format": "robustid.model/0"})
-    assert type(Identification.from_dict(result.to_dict())) is Model  # it raised TypeError
+    assert type(Identification.from_dict(result.to_dict())) is Identification
 
 
 @pytest.mark.parametrize(
@@ -259,8 +259,8 @@ def test_an_indefinite_covariance_still_gives_a_model():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = identify(d.u, d.z, 3, random_state=0)
-    assert np.all(np.isfinite(result.theta)) and result.cov.shape == (7, 7)
-    assert "coef" in result.summary()
+    assert np.all(np.isfinite(result.params)) and result.cov.shape == (7, 7)
+    assert "coef" in str(result.summary())
 
 
 def test_degenerate_data_give_clear_errors():
@@ -290,7 +290,7 @@ def test_missing_samples_and_a_thesis_start():
     z[100:110] = np.nan
     u[500] = np.nan
     result = identify(u, z, 3, init=None, R=0.02, Q=0.02, offset=False)
-    assert result.initial is None
+    assert result.start is None
     assert metrics.parameter_error(result.tf, d.theta) < -1.5
     assert result.missing[100:110].all() and result.missing[500]
     assert not result.outliers[result.missing].any()
@@ -345,7 +345,7 @@ def test_pandas_inputs_frame_and_column_vector_output():
     ref = identify(df, u=["u1", "u2"], y="temp", order=2, delay=[1, 2], random_state=0)
     for yy in (df["temp"], df[["temp"]], y[:, None]):
         res = identify(df[["u1", "u2"]], yy, 2, delay=[1, 2], random_state=0)
-        np.testing.assert_array_equal(res.theta, ref.theta)
+        np.testing.assert_array_equal(res.params, ref.params)
         assert res.u_names == ("u1", "u2")
     assert identify(df[["u1", "u2"]], df[["temp"]], 2, delay=[1, 2]).y_name == "temp"
     with pytest.raises(ValueError, match=r"y shape \(N,\) or \(N, 1\) \(one output\)"):
@@ -496,7 +496,7 @@ def test_plot_shows_the_final_model_and_plot_convergence_the_robust_pass():
     plt.close(fig)
     fig = result.plot_convergence(truth=[-1.5, 0.7, 1.0, 0.5, 5.0], fig=plt.figure())
     np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_ydata(),
-                                  result.theta_history[:, 0])
+                                  result.params_history[:, 0])
     assert "robust pass" in fig.axes[0].get_title()
     plt.close(fig)
 
@@ -566,7 +566,7 @@ def test_identify_many_dicts_and_process_pool():
         )
     assert all(isinstance(r, Identification) for r in parallel)
     for s, p in zip(serial.values(), parallel, strict=True):
-        np.testing.assert_array_equal(s.theta, p.theta)
+        np.testing.assert_array_equal(s.params, p.params)
         np.testing.assert_array_equal(s.outliers, p.outliers)
     with pytest.raises(ValueError, match="same number of streams"):
         identify_many(list(us.values()), list(zs.values())[:2], 3, progress=False)
@@ -681,7 +681,7 @@ def _protocol_fit(result, u, y):
     """The shared protocol's score: the dynamics on the mean-removed validation data."""
     s = result.structure
     dyn = esr.Structure(s.order, s.dim_u, s.delay, offset=False)
-    return Model(dyn, result.theta[: dyn.n_theta]).compare(u - u.mean(), y - y.mean()).fit
+    return Model(dyn, result.params[: dyn.n_theta]).compare(u - u.mean(), y - y.mean()).fit
 
 
 @pytest.mark.parametrize(
@@ -829,7 +829,7 @@ def test_every_other_sample_missing_runs_without_the_offline_start():
         identify(u, y, 2, random_state=0)
     result = identify(u, y, 2, init=None, R=1e-4, random_state=0)
     np.testing.assert_array_equal(np.flatnonzero(result.outliers), [101, 301])
-    assert np.all(np.isfinite(result.theta))
+    assert np.all(np.isfinite(result.params))
 
 
 def test_auto_delay_at_the_longest_delay_tried_warns():
@@ -859,7 +859,7 @@ def test_a_single_step_test_is_identified_not_screened_away(k0):
     st = esr.Structure(2)
     y = robustid.validation.simulate(st, [-1.2, 0.5, 1.0, 0.4], u) + 0.02 * rng.normal(size=600)
     m = identify(u, y, 2, random_state=0)
-    assert not m.initial.screened  # the pre-screen's flags of the transient withdrawn
+    assert not m.start.screened  # the pre-screen's flags of the transient withdrawn
     np.testing.assert_allclose(m.a, [-1.2, 0.5], atol=0.03)
     np.testing.assert_allclose(m.b, [1.0, 0.4], atol=0.08)
     assert not m.outliers[k0 : k0 + 20].any() and m.compare(u, y).fit > 97.0
@@ -908,7 +908,7 @@ def test_output_error_data_are_fitted_without_bias():
             x[k] = 1.5 * x[k - 1] - 0.7 * x[k - 2] + u[k - 1] + 0.5 * u[k - 2] if k > 1 else 0.0
         y = x + 0.3 * rng.normal(size=800)
         result = identify(u, y, 2, offset=False, random_state=0)
-        errors.append(result.theta[:4] - [-1.5, 0.7, 1.0, 0.5])
+        errors.append(result.params[:4] - [-1.5, 0.7, 1.0, 0.5])
         ses.append(result.bse[:4])
     errors, ses = np.array(errors), np.array(ses)
     mean, se_of_mean = errors.mean(axis=0), errors.std(axis=0, ddof=1) / np.sqrt(len(errors))
@@ -936,7 +936,8 @@ def test_a_thin_input_is_fitted_with_a_warning_as_well_as_the_true_order():
     assert fit_true > 96.0 and fit_thin >= 95.0 and fit_thin > fit_true - 0.5
     assert thin.ml.unidentified.shape == (13, 4) and true.ml.unidentified.shape == (7, 0)
     assert np.all(np.isnan(thin.bse[:12])) and np.all(np.isfinite(true.bse))
-    assert np.all(np.isnan(thin.conf_int()[:12])) and "4 directions of theta" in thin.summary()
+    assert np.all(np.isnan(thin.conf_int()[:12]))
+    assert "4 directions of params" in str(thin.summary())
     lines = 2.0 * np.pi * np.array([1, 2, 3, 5]) / 40
     band = thin.frequency_response(lines).magnitude_bounds
     assert np.all(np.isfinite(band))

@@ -181,7 +181,7 @@ def test_arx_data_gives_least_squares_arx_and_arx_gain():
     np.testing.assert_allclose(fit.params, ls, atol=0.25 * fit.bse.max())
     theta_a = -fit.params[:2][::-1]
     np.testing.assert_allclose(fit.K, theta_a, atol=0.05)
-    assert isinstance(fit, MLResult) and fit.names == ["a1", "a2", "b1", "b2"]
+    assert isinstance(fit, MLResult) and fit.param_names == ["a1", "a2", "b1", "b2"]
 
 
 def test_output_error_data_unbiased_and_gain_near_zero():
@@ -228,7 +228,7 @@ def test_miso_delays_offset_recovered():
     fit = refine(u, y, st, start)
     assert fit.converged
     assert np.all(np.abs(fit.params - truth) < 4 * fit.bse + 1e-3), (fit.params, fit.bse)
-    assert fit.names[-1] == "c" and fit.c == pytest.approx(0.4, abs=4 * fit.bse[-1])
+    assert fit.param_names[-1] == "c" and fit.c == pytest.approx(0.4, abs=4 * fit.bse[-1])
     assert fit.tf.ninputs == 2
 
 
@@ -292,7 +292,7 @@ def test_state_noise_relative_to_an_estimated_R():
     # the concentrated ℓ equals the known-noise ℓ at the estimated R = Q
     known = loglike(data.u, data.z, 3, fit.params, R=fit.R, Q=fit.R, x0=fit.x0,
                     outliers=data.outliers, noise="state")
-    assert fit.loglike == pytest.approx(known, abs=1e-8)
+    assert fit.llf == pytest.approx(known, abs=1e-8)
     # the estimate does not depend on the scale of a guessed R (it does with R given)
     a = refine(data.u, data.z, 3, data.theta, outliers=data.outliers, noise="state",
                R=0.01, Q=0.01, huber=None)
@@ -320,16 +320,16 @@ def test_result_statistics_and_summary():
     fit = refine(u, y, st, arx_lstsq(st, u, y))
     p = fit.n_params
     assert p == 4 + 2 + 1 and fit.nobs == 500
-    assert fit.aic == pytest.approx(-2 * fit.loglike + 2 * p)
-    assert fit.bic == pytest.approx(-2 * fit.loglike + p * np.log(500))
+    assert fit.aic == pytest.approx(-2 * fit.llf + 2 * p)
+    assert fit.bic == pytest.approx(-2 * fit.llf + p * np.log(500))
     ci = fit.conf_int(0.05)
     np.testing.assert_allclose(ci[:, 1] - ci[:, 0], 2 * 1.959964 * fit.bse, rtol=1e-5)
     np.testing.assert_allclose(fit.zvalues, fit.params / fit.bse)
     assert fit.cov_params().shape == (4, 4)
-    assert fit.loglike == pytest.approx(loglike(u, y, st, fit.params, K=fit.K, x0=fit.x0))
-    text = fit.summary()
-    for word in ("coef", "std err", "P>|z|", "AIC", "BIC", "Log-likelihood", "a1", "b2",
-                 "Samples used", "Flagged / missing"):
+    assert fit.llf == pytest.approx(loglike(u, y, st, fit.params, K=fit.K, x0=fit.x0))
+    text = str(fit.summary())
+    for word in ("coef", "std err", "P>|z|", "AIC", "BIC", "Log-Likelihood", "a1", "b2",
+                 "No. Observations", "Flagged / missing"):
         assert word in text
 
 
@@ -459,7 +459,7 @@ def test_the_refinement_is_damped_along_the_unidentified_directions(monkeypatch)
     def drift():
         fit = refine(u, y, st, theta0)
         basis = fit.unidentified
-        return np.linalg.norm(basis.T @ (fit.params - theta0)), fit.loglike
+        return np.linalg.norm(basis.T @ (fit.params - theta0)), fit.llf
 
     damped, ll_damped = drift()
     monkeypatch.setattr(problem_module, "RIDGE", 0.0)

@@ -231,14 +231,18 @@ def test_residuals_and_criteria():
     assert e.shape == y.shape
     assert np.allclose(np.cov(e[~model.flags.any(axis=1)], rowvar=False), model.Lam, rtol=0.1)
     assert model.nobs == y.shape[0] - np.all(model.flags, axis=1).sum()
-    assert model.aic == pytest.approx(-2 * model.loglike + 2 * model.n_params)
+    assert model.aic == pytest.approx(-2 * model.llf + 2 * model.n_params)
     assert model.bic > model.aic
-    text = model.summary()
-    assert "order 4, 2 output(s), 2 input(s), stage ml" in text
-    assert f"BIC: {model.bic:.6g}" in text and "flagged per output" in text
+    summary = model.summary()
+    head = {row[0].data.strip(): row[1].data.strip() for row in summary.tables[0]}
+    head.update({row[2].data.strip(): row[3].data.strip() for row in summary.tables[0]})
+    assert head["Order:"] == "4" and head["Outputs / inputs:"] == "2 / 2"
+    assert head["Stage:"] == "ml" and head["Df Model:"] == str(model.n_params)
+    assert float(head["BIC:"]) == pytest.approx(model.bic, rel=1e-5)
+    assert "flagged %" in str(summary) and "Poles:" in summary.as_html()
     # the refinement does not lower the likelihood of its start
     start = identify_ss(u, y, 4, refine=None)
-    assert model.loglike >= start.loglike - 1.0
+    assert model.llf >= start.llf - 1.0
 
 
 def test_frequency_band_is_calibrated():
@@ -262,7 +266,7 @@ def test_to_dict_round_trip():
     model, u, _ = fitted()
     back = StateSpaceModel.from_dict(json.loads(json.dumps(model.to_dict())))
     assert np.allclose(back.simulate(u), model.simulate(u))
-    assert back.loglike == model.loglike
+    assert back.llf == model.llf
 
 
 def test_pandas_input_and_missing_output():

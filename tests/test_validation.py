@@ -666,7 +666,7 @@ def test_dryer_raw_validation_with_estimated_offset_scores_the_protocol():
     est, val = robustid.load_daisy(DAISY / "dryer.dat").split(2 / 3)
     model = robustid.identify(est.u, est.y, 2, delay=3, random_state=0)
     dyn = esr.Structure(2, delay=3)
-    protocol = compare(dyn, model.theta[: dyn.n_theta], val.u - val.u.mean(),
+    protocol = compare(dyn, model.params[: dyn.n_theta], val.u - val.u.mean(),
                        val.y - val.y.mean()).fit
     fit = model.compare(val.u, val.y, offset="estimate").fit
     assert protocol > 85.0
