@@ -41,17 +41,17 @@ def check_alpha(alpha) -> float:
 
 def deprecated_alias(new: str, old: str, owner: str) -> property:
     """A read-only property ``old`` that returns attribute ``new`` with a DeprecationWarning
-    (the spelling of 0.1, kept for one release)."""
+    (the spelling of 0.1, kept for one release: removed in 0.3)."""
 
     def get(self):
         warnings.warn(
-            f"{owner}.{old} is deprecated and will be removed after 0.2: use {owner}.{new}",
+            f"{owner}.{old} is deprecated and will be removed in 0.3: use {owner}.{new}",
             DeprecationWarning,
             stacklevel=2,
         )
         return getattr(self, new)
 
-    return property(get, doc=f"Deprecated spelling of :attr:`{new}` (removed after 0.2).")
+    return property(get, doc=f"Deprecated spelling of :attr:`{new}` (removed in 0.3).")
 
 
 class LikelihoodStatistics:

@@ -4,11 +4,16 @@ r"""Identified models: what a system-identification user reads off them.
 (:ref:`theory-real-plant`) with its sample time, its predictor gain ``K`` and, where known, the
 covariance of the parameters: validation on new data (:meth:`~Model.simulate`,
 :meth:`~Model.predict`, :meth:`~Model.compare`, :meth:`~Model.residuals`,
-:mod:`robustid.validation`), statistics (:meth:`~Model.cov_params`, :meth:`~Model.bse`,
+:mod:`robustid.validation`), statistics (:meth:`~Model.cov_params`, :attr:`~Model.bse`,
 :meth:`~Model.conf_int`, :meth:`~Model.summary`), the frequency response with a confidence band
 (:meth:`~Model.frequency_response`, :meth:`~Model.plot_bode`) and a JSON round trip
 (:meth:`~Model.to_dict`, :meth:`Model.from_dict`). :class:`~robustid.Identification`, the
 result of :func:`~robustid.identify`, is a :class:`Model` with the record of how it was found.
+
+The statistics have statsmodels' names and conventions:
+``params``, ``param_names``, ``bse``, ``cov_params()``, ``conf_int()``, ``llf``, ``nobs``,
+``df_model``, ``aic``, ``bic`` and a ``summary()`` that returns a statsmodels
+:class:`~statsmodels.iolib.summary.Summary`.
 
 The predictor: with ``K = None`` the model predicts like the ARX (equation-error) model
 it is, ``x[k+1] = J x[k] + θa y[k] + Σ_j θb_j ũ_j[k] + θc e_1``; with a gain ``K`` (the
@@ -610,9 +615,11 @@ class Model(ParameterStatistics):
     def from_dict(cls, d: dict) -> Model:
         """Rebuild a model from :meth:`to_dict` (a model JSON of another format is refused).
 
-        Returns a :class:`Model` (also from :class:`~robustid.Identification`: the run's
-        history is not in the JSON). Every entry is checked, and the derived ones (``a``,
-        ``b``, ``c``, ``num``, ``den``) must agree with ``theta``.
+        Returns a :class:`Model`, also for the JSON of an identify result (without its
+        statistics; :meth:`robustid.Identification.from_dict` restores those). Every entry
+        is checked, and the derived ones (``a``, ``b``, ``c``, ``num``, ``den``) must agree
+        with ``theta``. Files written by 0.1 read unchanged (the format is still
+        ``robustid.model/1``; keys added since are optional).
 
         Examples
         --------

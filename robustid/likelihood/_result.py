@@ -81,7 +81,7 @@ class MLResult(ParameterStatistics):
     (``n_params``), ``aic = −2 llf + 2 df_model``, ``bic = −2 llf + df_model log(nobs)``,
     ``bse``, ``zvalues``, ``pvalues``, ``conf_int()``, ``a``, ``b``, ``c``, ``tf``. ``b``
     follows :attr:`robustid.Model.b`: ``(n,)`` for one input, ``(m, n)`` for several.
-    The 0.1 spellings ``names`` and ``loglike`` are deprecated aliases until 0.2.
+    The 0.1 spellings ``names`` and ``loglike`` are deprecated aliases (removed in 0.3).
 
     Examples
     --------
