@@ -67,7 +67,7 @@ def test_identify_converges_through_outliers(epsilon, seed):
     d = _data(epsilon=epsilon, seed=seed)
     result = identify(d.u, d.z, 3, random_state=seed)
     assert metrics.parameter_error(result.tf, d.theta) < -1.5
-    assert result.params_history.shape == (2000, 7)  # a, b and the offset c
+    assert result.theta_history.shape == (2000, 7)  # a, b and the offset c
     assert abs(result.offset) < 0.1
     # the one-sided outliers of 1000 are all flagged, and almost nothing else
     assert np.all(result.outliers[d.outliers])
@@ -496,7 +496,7 @@ def test_plot_shows_the_final_model_and_plot_convergence_the_robust_pass():
     plt.close(fig)
     fig = result.plot_convergence(truth=[-1.5, 0.7, 1.0, 0.5, 5.0], fig=plt.figure())
     np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_ydata(),
-                                  result.params_history[:, 0])
+                                  result.theta_history[:, 0])
     assert "robust pass" in fig.axes[0].get_title()
     plt.close(fig)
 

@@ -138,7 +138,7 @@ def _run_plid(estimator: Estimator, data, order: int) -> dict:
 def _run_identify(estimator: Estimator, data, order: int) -> dict:
     result = identify(data.u, data.z, order, **estimator.options)
     # the robust pass's history, ending in identify's final (refined) estimate
-    theta = np.vstack([result.theta_history[:-1], result.theta])
+    theta = np.vstack([result.theta_history[:-1], result.params])
     return {"theta": theta, "resets": result.filter.n_resets}
 
 
