@@ -63,7 +63,7 @@ def two_inputs(seeds: int, samples: int) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             result = identify(u, z, 2, delay=delay, random_state=seed)
-        est = result.theta[:6]
+        est = result.params[:6]
         errors.append(np.log10(np.linalg.norm(est - true) / np.linalg.norm(true)))
     return np.array(errors)
 
@@ -82,7 +82,7 @@ def output_error(seeds: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             result = identify(u, y, 2, offset=False, random_state=0)
-        errors.append(result.theta[:4] - truth)
+        errors.append(result.params[:4] - truth)
         ses.append(result.bse[:4])
     e = np.array(errors)
     sem = e.std(axis=0, ddof=1) / np.sqrt(seeds)

@@ -23,8 +23,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy import stats
-from statsmodels.iolib.summary import Summary, summary_params
-from statsmodels.iolib.table import SimpleTable
 
 __all__ = ["LikelihoodStatistics", "ParameterStatistics", "check_alpha", "deprecated_alias",
            "summary"]
@@ -145,13 +143,13 @@ def summary(
     y_name: str = "y",
     alpha: float = 0.05,
     notes: Sequence[str] = (),
-    tables: Sequence[SimpleTable] = (),
-) -> Summary:
+    tables: Sequence = (),
+):
     """A statsmodels :class:`~statsmodels.iolib.summary.Summary`: the two-column header
     ``left`` / ``right`` of ``(label, value)`` pairs, the parameter table of ``result``
     (``coef, std err, z, P>|z|`` and the ``1 − alpha`` interval; the coefficients alone
     when ``result.cov_params()`` raises, e.g. without a covariance), ``tables`` and
-    ``notes``.
+    ``notes``. Returns a :class:`statsmodels.iolib.summary.Summary`.
 
     Examples
     --------
@@ -159,6 +157,9 @@ def summary(
     >>> print(s.as_text().splitlines()[2])
     Order:                              1   AIC:                               2.5
     """
+    from statsmodels.iolib.summary import Summary, summary_params
+    from statsmodels.iolib.table import SimpleTable
+
     alpha = check_alpha(alpha)
     out = Summary()
     out.add_table_2cols(
