@@ -201,6 +201,8 @@ class Identification(Model):
     initial = deprecated_alias("start", "initial", "Identification")
 
     _summary_title = "robustid identification"
+    #: The ``initial`` entry of the JSON a result was read from (written back by to_dict).
+    _saved_start = None
 
     def _summary_parts(self) -> tuple[list, list, list[str]]:
         left, right, notes = super()._summary_parts()
@@ -266,7 +268,7 @@ class Identification(Model):
                 "outlier_indices": np.flatnonzero(self.outliers).tolist(),
                 "missing_indices": None if self.missing is None
                 else np.flatnonzero(self.missing).tolist(),
-                "initial": None
+                "initial": self._saved_start
                 if ini is None
                 else {"method": ini.method, "theta": ini.theta.tolist(), "R": float(ini.R)},
             }
@@ -315,6 +317,7 @@ class Identification(Model):
         self.theta_history = self.weights = self.filter = self.start = self.ml = None
         self.outliers, self.missing = outliers, missing
         self._missing_count = int(d.get("n_missing", 0))
+        self._saved_start = d.get("initial")
         self.converged = bool(d.get("converged", True))
         self.divergence_events = {}
         self.psi, self.init, self.refine = d["psi"], d["init"], d["refine"]

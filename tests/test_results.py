@@ -215,6 +215,7 @@ def test_a_model_json_written_by_0_1_still_reads():
         back.plot()
     again = Identification.from_dict(json.loads(json.dumps(back.to_dict())))
     assert (again.llf, again.df_model, again.nobs) == (back.llf, 5, 78)
+    assert again.to_dict()["initial"] == JSON_0_1["initial"]
 
 
 def test_identification_from_dict_round_trip_and_refusals(result):
