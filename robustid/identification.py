@@ -142,7 +142,7 @@ class Identification(Model):
     Notes
     -----
     The 0.1 spellings ``theta`` (:attr:`params`), ``loglike`` (:attr:`llf`) and
-    ``initial`` (:attr:`start`) still work, with a DeprecationWarning, until their removal in 0.3.
+    ``initial`` (:attr:`start`) still work, with a DeprecationWarning, until 0.3.
     :meth:`from_dict` returns an :class:`Identification` restored from its JSON: the
     model, its statistics and flags; what the JSON does not hold (the passes' histories,
     the filter, the start, the refinement's innovations, the estimation data) is None and
