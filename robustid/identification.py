@@ -206,16 +206,13 @@ class Identification(Model):
 
     def _summary_parts(self) -> tuple[list, list, list[str]]:
         left, right, notes = super()._summary_parts()
-        form = "none (refine=None)"
+        form = "none"
         if self.ml is not None:
             form = self.ml.noise
             if form == "state":
-                Q = np.atleast_1d(self.ml.Q)
-                form = "output error (Q = 0)" if not np.any(Q) else "state noise Q, R"
-        n_flagged = int(self.outliers.sum())
-        n_missing = self._n_missing
-        left += [("Method:", f"psi {self.psi}, init {self.init}"), ("Noise model:", form)]
-        right += [("Flagged / missing:", f"{n_flagged} / {n_missing} of {self.outliers.size}"),
+                form = "output error" if not np.any(np.atleast_1d(self.ml.Q)) else "state noise"
+        left += [("Psi / init:", f"{self.psi} / {self.init}"), ("Noise model:", form)]
+        right += [("Flagged / missing:", f"{int(self.outliers.sum())} / {self._n_missing}"),
                   ("Converged:", self.converged)]
         if self.refine is None:
             notes.insert(0, "No refinement (refine=None): no log-likelihood, AIC or BIC")
@@ -227,6 +224,10 @@ class Identification(Model):
     @property
     def _n_missing(self) -> int:
         return int(self.missing.sum()) if self.missing is not None else self._missing_count
+
+    @property
+    def _cov_type(self) -> str:
+        return "PLID P R" if self.refine is None else "oim"
 
     def _noise_label(self) -> str:
         if self.refine is None:

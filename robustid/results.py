@@ -712,6 +712,8 @@ class Model(ParameterStatistics):
         )
 
     _summary_title = "robustid model"
+    #: What :attr:`cov` is: the inverse of the observed information (statsmodels' "oim").
+    _cov_type = "oim"
 
     def _summary_parts(self) -> tuple[list, list, list[str]]:
         """The summary's left and right header columns of ``(label, value)`` and its notes."""
@@ -729,7 +731,7 @@ class Model(ParameterStatistics):
             ("BIC:", self.bic),
             ("No. Observations:", self.nobs),
             ("Df Model:", self.df_model),
-            ("Covariance Type:", "none" if self.cov is None else "oim"),
+            ("Covariance Type:", "none" if self.cov is None else self._cov_type),
         ]
         notes = []
         if self.unidentified is not None:

@@ -210,7 +210,7 @@ def test_a_model_json_written_by_0_1_still_reads():
     assert back.ml is None and back.start is None and back.theta_history is None
     assert (back.psi, back.init, back.refine, back.converged) == ("hampel", "lts", "ml", True)
     text = str(back.summary())
-    assert "2 / 0 of 80" in text and "c " in text
+    assert "2 / 0" in text and "hampel / lts" in text and "c " in text
     with pytest.raises(ValueError, match="estimation record"):
         back.plot()
     again = Identification.from_dict(json.loads(json.dumps(back.to_dict())))
