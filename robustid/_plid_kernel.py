@@ -23,8 +23,11 @@ column operations from the right, and only the blocks of ``P`` that change are c
 so ``F̃ P F̃ᵀ`` costs O(dim_x²) instead of O(dim_x³).
 
 The structure is run-time data: the order ``n`` is the size of ``KernelConfig.Q``, the
-number of inputs ``m`` the width of ``KernelData.us``, the offset the one entry of ``x``
-beyond ``n (2 + m)``, and the input delays are ``KernelConfig.lags``. :func:`plid_kernel`
+number of inputs ``m`` the width of ``KernelData.us``, the input delays are
+``KernelConfig.lags``, the direct feedthroughs (``nk_j = 0``, :ref:`theory-every-plant`)
+``KernelConfig.feed_pos`` / ``feed_in`` (the constant ``b0_j`` at ``x[feed_pos]``; the
+time-varying ``H_k = e_n + Σ u_j[k] e_(feed_pos)``, empty arrays for none), and the offset
+the one entry of ``x`` beyond ``n (2 + m) + m0``. :func:`plid_kernel`
 is therefore compiled once (on its first call, then loaded from numba's disk cache) and a
 new order, number of inputs, delay or offset costs no compilation. The loops over the
 blocks of the state are written with block offsets computed at run time (``(2 + q) n``
@@ -71,7 +74,9 @@ class KernelConfig(NamedTuple):
     code: int  #: ψ code of robustid._kernels.psi_weight_kernel
     params: tuple  #: its 4 float parameters
     max_rejections: int  #: consecutive rejections that trigger a reset; 0: never
-    lags: np.ndarray  #: (m,) int64, ``nk_j - 1``
+    lags: np.ndarray  #: (m,) int64, ``max(nk_j - 1, 0)``
+    feed_pos: np.ndarray  #: (m0,) int64, positions of ``b0_j`` in ``x`` (direct feedthrough)
+    feed_in: np.ndarray  #: (m0,) int64, the inputs ``j`` they belong to (``nk_j = 0``)
 
 
 class KernelState(NamedTuple):
@@ -126,16 +131,25 @@ class KernelRecords(NamedTuple):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _update(n, d, z, x, P, R, code, params, PHt):
+def _update(n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k):
     """Measurement update in place (T 125–135), before the PSD floor.
 
-    Returns ``(missing, S, scale, ν, ν̃, w, z̃, log-likelihood, |ν| / scale)``.
+    ``H_k = e_n + Σ_q us[k, fin[q]] e_(fpos[q])`` (a direct feedthrough, none for empty
+    ``fpos``). Returns ``(missing, S, scale, ν, ν̃, w, z̃, log-likelihood, |ν| / scale)``.
     """
     for i in range(d):
         PHt[i] = P[i, n - 1]
-    S = max(PHt[n - 1], 0.0) + R
-    scale = math.sqrt(S)
     prediction = x[n - 1]
+    for q in range(fpos.shape[0]):
+        u_q, p = us[k, fin[q]], fpos[q]
+        prediction = prediction + u_q * x[p]
+        for i in range(d):
+            PHt[i] = PHt[i] + u_q * P[i, p]
+    hph = PHt[n - 1]
+    for q in range(fpos.shape[0]):
+        hph = hph + us[k, fin[q]] * PHt[fpos[q]]
+    S = max(hph, 0.0) + R
+    scale = math.sqrt(S)
     nu = z - prediction
     r = nu / scale
     missing = not math.isfinite(r)  # NaN / ±inf z, or an overflowing innovation
@@ -157,7 +171,7 @@ def _update(n, d, z, x, P, R, code, params, PHt):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
+def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work, us, k):
     """Time update in place (:ref:`theory-robust-step`, :ref:`theory-real-plant`), before the
     PSD floor and the divergence check.
 
@@ -170,9 +184,13 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     by hand need not be symmetric); ``work[n]`` holds ``(F̃ P Hᵀ)[:n]`` and
     ``work[n + 1:2n + 1]`` the blocks ``T F̃ᵀ[:, :n]`` and the symmetrised ``T[:, n:]``.
     ``x`` and ``P`` are advanced. The options enter as coefficients (``0`` switches a term
-    off exactly).
+    off exactly). With a direct feedthrough ``H_k = e_n + Σ_q us[k, feed_in[q]]
+    e_(feed_pos[q])``; its products with ``P`` are ``work[2n + 1]`` (``H P``) and
+    ``work[2n + 2]`` (``P Hᵀ``), which are the row and column ``n - 1`` of ``P`` without one.
     """
-    d = n * (2 + m) + off
+    fpos, fin = c.feed_pos, c.feed_in
+    nf = fpos.shape[0]
+    d = n * (2 + m) + nf + off
     R = c.R
     rho = w if c.correction else 1.0
     corr = 1.0 - w if c.correction else 0.0  # F̃ = F + corr [θa; 0; …] H
@@ -182,6 +200,17 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
     Q, Q_theta, fading = c.Q, c.Q_theta, c.fading
     w_S = w / S  # one division per step instead of one per covariance entry
     T, fph, B = work[:n], work[n], work[n + 1 : 2 * n + 1]
+    hrow, hcol = work[2 * n + 1], work[2 * n + 2]  # H P and P Hᵀ (posterior P)
+    for j in range(d):
+        hrow[j] = P[n - 1, j]
+        hcol[j] = P[j, n - 1]
+    hpht = PHt[n - 1]  # H (P Hᵀ) with the prior's P Hᵀ
+    for q in range(nf):
+        u_q, p = us[k, fin[q]], fpos[q]
+        for j in range(d):
+            hrow[j] = hrow[j] + u_q * P[p, j]
+            hcol[j] = hcol[j] + u_q * P[j, p]
+        hpht = hpht + u_q * PHt[p]
     # Each product is accumulated term by term in the reference's order, one term over a
     # whole contiguous row at a time (loops the compiler vectorises, whatever n and m are).
     for i in range(n):  # T = (F̃ P)[:n] and (F̃ P Hᵀ)[:n], P Hᵀ from before the update
@@ -193,7 +222,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
             for j in range(d):
                 T[i, j] = T[i, j] + u_q * P[r, j]
         for j in range(d):
-            T[i, j] = T[i, j] + c_i * P[n - 1, j]
+            T[i, j] = T[i, j] + c_i * hrow[j]
         if off and i == 0:
             for j in range(d):
                 T[i, j] = T[i, j] + P[d - 1, j]
@@ -203,11 +232,14 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
         v = z * PHt[n + i]
         for q in range(m):
             v = v + u[q] * PHt[(2 + q) * n + i]
-        v = v + c_i * PHt[n - 1]
+        v = v + c_i * hpht
         if off and i == 0:
             v = v + PHt[d - 1]
         fph[i] = v + PHt[i - 1] if i > 0 else v
     for i in range(n):  # B = T F̃ᵀ[:, :n]: the same operations on the columns of T
+        th = T[i, n - 1]  # (T Hᵀ)_i
+        for q in range(nf):
+            th = th + us[k, fin[q]] * T[i, fpos[q]]
         for j in range(n):
             B[i, j] = z * T[i, n + j]
         for q in range(m):
@@ -215,7 +247,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
             for j in range(n):
                 B[i, j] = B[i, j] + u_q * T[i, b + j]
         for j in range(n):
-            B[i, j] = B[i, j] + (corr * x[n + j]) * T[i, n - 1]
+            B[i, j] = B[i, j] + (corr * x[n + j]) * th
         if off:
             B[i, 0] = B[i, 0] + T[i, d - 1]
         for j in range(1, n):
@@ -249,7 +281,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work):
             v = z * P[j, n + i]
             for q in range(m):
                 v = v + u[q] * P[j, (2 + q) * n + i]
-            v = v + c_i * P[j, n - 1]
+            v = v + c_i * hcol[j]
             if off and i == 0:
                 v = v + P[j, d - 1]
             B[i, j] = 0.5 * (T[i, j] + (v + P[j, i - 1] if i > 0 else v))
@@ -366,10 +398,11 @@ def plid_kernel(config, state, data, records):
     Parameters
     ----------
     config : KernelConfig
-        ``Q`` (n, n) sets the order ``n``; ``dim_x = d = n (2 + m) + offset``.
+        ``Q`` (n, n) sets the order ``n``; ``dim_x = d = n (2 + m) + m0 + offset`` with
+        ``m0`` the length of ``feed_pos``.
     state : KernelState
-        ``x`` (d,): an entry beyond ``n (2 + m)`` is the offset ``θc`` (entering the first
-        state).
+        ``x`` (d,): an entry beyond ``n (2 + m) + m0`` is the offset ``θc`` (entering the
+        first state).
     data : KernelData
         ``us`` (N, m) sets the number of inputs ``m``.
     records : KernelRecords
@@ -384,7 +417,7 @@ def plid_kernel(config, state, data, records):
     >>> d = 3
     >>> config = KernelConfig(np.zeros(d), 10.0 * np.eye(d), np.zeros((1, 1)),
     ...     np.zeros((2, 2)), 1.0, 0.0, 1.0, True, True, 0, (0.0,) * 4, 50,
-    ...     np.zeros(1, np.int64))
+    ...     np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64))
     >>> state = KernelState(np.zeros(d), 10.0 * np.eye(d), np.zeros(d), np.zeros(d),
     ...     np.zeros((d, d)), np.zeros((0, 1)), np.zeros(1), *(1.0,) * 8, np.nan,
     ...     0, 0, 0, 0, 0)
@@ -398,7 +431,8 @@ def plid_kernel(config, state, data, records):
     zs, us = data.zs, data.us
     x, P, PHt, u_buf, u_reg = state.x, state.P, state.PHt, state.u_buf, state.u_reg
     n, m, d = config.Q.shape[0], us.shape[1], x.shape[0]
-    off = d - n * (2 + m)  # 0 or 1
+    fpos, fin = config.feed_pos, config.feed_in
+    off = d - n * (2 + m) - fpos.shape[0]  # 0 or 1
     N = zs.shape[0]
     # every record read once, outside the loop (an attribute read in the loop costs a
     # reference count update per sample)
@@ -416,7 +450,7 @@ def plid_kernel(config, state, data, records):
         for i in range(u_buf.shape[0]):  # the first input, held backwards
             for j in range(m):
                 u_buf[i, j] = us[0, j]
-    work = np.empty((2 * n + 1, d))
+    work = np.empty((2 * n + 3, d))
     reason = 0
     count = N
     for k in range(N):
@@ -424,7 +458,7 @@ def plid_kernel(config, state, data, records):
         z = zs[k]
         z_last = z
         missing, S, scale, nu, nu_clean, w, z_clean, loglik, mahal = _update(
-            n, d, z, x, P, R, code, params, PHt
+            n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k
         )
         psd_floor(P)  # here rather than in _update / _predict: its code is linked once
         if missing:
@@ -445,7 +479,7 @@ def plid_kernel(config, state, data, records):
             _copy(d, P_post, P)
         for j in range(m):
             u_reg[j] = _regressor(us, u_buf, lags[j], k, j)
-        _predict(n, m, off, u_reg, x, P, PHt, S, w, z_clean, nu_clean, config, work)
+        _predict(n, m, off, u_reg, x, P, PHt, S, w, z_clean, nu_clean, config, work, us, k)
         psd_floor(P)
         reason = _divergence_code(d, x, P)
         if reason == 0 and max_rejections > 0 and n_rejected >= max_rejections:

@@ -157,12 +157,14 @@ def ab_from_theta(theta) -> tuple[np.ndarray, np.ndarray]:
     return -theta[..., n - 1 :: -1] + 0.0, theta[..., : n - 1 : -1].copy()
 
 
-def tf_from_ab(a, b, dt: float = 1.0, delay=1) -> control.TransferFunction:
+def tf_from_ab(a, b, dt: float = 1.0, delay=1, b0=None) -> control.TransferFunction:
     """The plant ``B(z) / (A(z) z^(nk − 1))`` as a ``control.TransferFunction``.
 
     ``num = b``, ``den = [1, a1 … an]`` followed by ``nk − 1`` zeros (poles at the
-    origin for an input delay ``nk``, :eq:`delay-tf`). A 2-D ``b`` of shape ``(m, n)`` (one
-    numerator per input) gives a 1×m transfer function with a shared ``A``.
+    origin for an input delay ``nk``, :eq:`delay-tf`). A direct feedthrough (``nk = 0``,
+    :ref:`theory-every-plant`) is proper: ``num = [b0, b1 … bn]`` over ``den = [1, a1 … an]``.
+    A 2-D ``b`` of shape ``(m, n)`` (one numerator per input) gives a 1×m transfer
+    function with a shared ``A``.
 
     Parameters
     ----------
@@ -171,7 +173,10 @@ def tf_from_ab(a, b, dt: float = 1.0, delay=1) -> control.TransferFunction:
     dt : float
         Sample time.
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1``.
+        Input delays ``nk_j >= 0``.
+    b0 : float or array_like (m,), optional
+        Feedthrough coefficients ``b0_j`` of the inputs with ``nk_j = 0`` (entries of the
+        other inputs must be 0); zeros by default.
 
     Examples
     --------
@@ -180,22 +185,27 @@ def tf_from_ab(a, b, dt: float = 1.0, delay=1) -> control.TransferFunction:
     10.0
     >>> tf_from_ab([-0.5], [2.0], delay=3).den[0][0]
     array([ 1. , -0.5,  0. ,  0. ])
+    >>> tf_from_ab([-0.5], [2.0], delay=0, b0=1.0).num[0][0]
+    array([1., 2.])
     """
     dt = check_positive(dt, "dt")
     b_arr = np.asarray(b, dtype=float)
+    rows = [_ab_arrays(a, row) for row in (b_arr if b_arr.ndim == 2 else [b])]
+    if not rows:
+        raise ValueError("b must hold at least one row (one per input)")
+    nk = check_delay(delay, len(rows))
+    d0 = np.zeros(len(rows)) if b0 is None else np.asarray(b0, dtype=float).reshape(-1)
+    if d0.shape != (len(rows),) or not np.all(np.isfinite(d0)):
+        raise ValueError(f"b0 must hold {len(rows)} finite values (one per input), got {b0!r}")
+    if np.any(d0[np.asarray(nk) > 0]):
+        raise ValueError(f"b0 must be 0 for the inputs with delay >= 1 (delay {nk}), got {b0!r}")
+    nums, dens = [], []
+    for (ar, br), d, d0_j in zip(rows, nk, d0, strict=True):
+        nums.append(np.concatenate([[d0_j], br]) if d == 0 else br)
+        dens.append(np.concatenate([[1.0], ar, np.zeros(max(d - 1, 0))]))
     if b_arr.ndim == 2:
-        rows = [_ab_arrays(a, row) for row in b_arr]
-        if not rows:
-            raise ValueError("b must hold at least one row (one per input)")
-        nk = check_delay(delay, len(rows))
-        nums = [[row[1] for row in rows]]
-        dens = [
-            [np.concatenate([[1.0], r[0], np.zeros(d - 1)]) for r, d in zip(rows, nk, strict=True)]
-        ]
-        return control.tf(nums, dens, dt)
-    a, b = _ab_arrays(a, b)
-    (nk,) = check_delay(delay, 1)
-    return control.tf(b, np.concatenate([[1.0], a, np.zeros(nk - 1)]), dt)
+        return control.tf([nums], [dens], dt)
+    return control.tf(nums[0], dens[0], dt)
 
 
 def ab_from_tf(tf, order: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -306,31 +316,39 @@ def reconstruct_state(theta, u_past, y_past) -> np.ndarray:
 
 
 def check_delay(delay, dim_u: int = 1) -> tuple[int, ...]:
-    """Input delays ``nk_j >= 1`` (MATLAB's ``nk``) as a tuple of ``dim_u`` ints.
+    """Input delays ``nk_j >= 0`` (MATLAB's ``nk``) as a tuple of ``dim_u`` ints.
 
     ``delay`` is one int for every input or one per input; ``nk = 1`` is the thesis'
-    structure (the input acts after one sample).
+    structure (the input acts after one sample), ``nk = 0`` a direct feedthrough (the
+    input acts in the same sample, :ref:`theory-every-plant`).
+
+    Raises
+    ------
+    ValueError
+        For a negative delay, a non-integer one or a per-input delay whose length is not
+        ``dim_u`` (the message names ``delay`` and both shapes).
 
     Examples
     --------
     >>> check_delay(2, 3)
     (2, 2, 2)
-    >>> check_delay([1, 3], 2)
-    (1, 3)
+    >>> check_delay([0, 3], 2)
+    (0, 3)
     """
     values = np.atleast_1d(np.asarray(delay, dtype=object))
     if values.ndim != 1 or values.size not in (1, dim_u):
         raise ValueError(
-            f"delay must be an int or {dim_u} ints (one per input), got {delay!r}"
+            f"delay must be an int or {dim_u} ints (one per input, shape ({dim_u},)), "
+            f"got {delay!r} of shape {np.shape(values)}"
         )
     out = []
     for v in values:
         if isinstance(v, bool) or not isinstance(v, int | np.integer):
-            raise ValueError(f"delay must hold integers >= 1, got {delay!r}")
-        if v < 1:
+            raise ValueError(f"delay must hold integers >= 0, got {delay!r}")
+        if v < 0:
             raise ValueError(
-                f"delay must be >= 1 (samples before the input acts; 0 would be direct "
-                f"feedthrough, which this model does not have), got {delay!r}"
+                f"delay must be >= 0 (samples before the input acts; 0 is direct "
+                f"feedthrough), got {delay!r} (shape {np.shape(values)} for dim_u={dim_u})"
             )
         out.append(int(v))
     return tuple(out * dim_u) if len(out) == 1 else tuple(out)
@@ -340,14 +358,16 @@ def delay_inputs(u, delay) -> np.ndarray:
     """The regressor inputs ``ũ_j[k] = u_j[k - nk_j + 1]`` of the ESR (:ref:`theory-real-plant`).
 
     Samples before the start of the record are taken equal to the first one (the plant
-    is assumed at rest at its first input).
+    is assumed at rest at its first input). A direct feedthrough (``nk_j = 0``) has the
+    regressor of ``nk_j = 1`` (its ``b1 … bn`` act on ``u_j[k] …``); its ``b0_j u_j[k]``
+    enters the measurement ``z[k]`` (:meth:`Structure.measurement_matrix`).
 
     Parameters
     ----------
     u : array_like, shape (N,) or (N, m)
         Inputs.
     delay : int or sequence of m ints
-        ``nk_j >= 1``.
+        ``nk_j >= 0``.
 
     Returns
     -------
@@ -366,7 +386,7 @@ def delay_inputs(u, delay) -> np.ndarray:
     nk = check_delay(delay, u.shape[1])
     out = np.empty_like(u)
     for j, d in enumerate(nk):
-        lag = d - 1
+        lag = max(d - 1, 0)
         if lag == 0:
             out[:, j] = u[:, j]
         elif u.shape[0]:
@@ -382,11 +402,14 @@ class Structure:
 
         A(q) y[k] = \sum_j B_j(q) u_j[k - nk_j + 1] + c + e[k]
 
-    The ESR state is ``s = [x; θa; θb_1; …; θb_m; (θc)]`` of length
-    ``dim_x = n (2 + m) + offset``: ``n`` plant states, ``n`` denominator parameters,
-    ``n`` numerator parameters per input and, with ``offset=True``, one constant
+    The ESR state is ``s = [x; θa; θb_1; …; θb_m; (b0); (θc)]`` of length
+    ``dim_x = n (2 + m) + m0 + offset``: ``n`` plant states, ``n`` denominator parameters,
+    ``n`` numerator parameters per input, one constant feedthrough ``b0_j`` for each of
+    the ``m0`` inputs with ``nk_j = 0`` (:ref:`theory-every-plant`: ``B_j(q) = b0_j + b1_j
+    q⁻¹ + … + bn_j q⁻ⁿ``, the state recursion unchanged, the measurement
+    ``z[k] = x_n[k] + Σ_j b0_j u_j[k] + v[k]``) and, with ``offset=True``, one constant
     ``θc = c`` that enters the first state (``G = e_1``). Public parameter vectors are in
-    transfer-function order ``[a1 … an, b_11 … b_1n, …, b_m1 … b_mn, (c)]``.
+    transfer-function order ``[a1 … an, b_11 … b_1n, …, b_m1 … b_mn, (b0_j …), (c)]``.
 
     Parameters
     ----------
@@ -395,7 +418,7 @@ class Structure:
     dim_u : int
         Number of inputs ``m >= 1``.
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1``.
+        Input delays ``nk_j >= 0`` (0: direct feedthrough).
     offset : bool
         Estimate the constant ``c`` (operating point).
 
@@ -407,6 +430,11 @@ class Structure:
     >>> a, b, c = s.split(s.theta_esr([-1.5, 0.7], [[1.0, 0.5], [0.0, 2.0]], 0.3))
     >>> a, b[1], c
     (array([-1.5,  0.7]), array([0., 2.]), 0.3)
+    >>> f = Structure(1, dim_u=2, delay=(0, 2))
+    >>> f.feedthrough, f.n_theta, f.names()
+    ((0,), 4, ['a1', 'b1_1', 'b2_1', 'b1_0'])
+    >>> f.b0(f.theta_esr([-0.5], [[1.0], [2.0]], b0=[3.0, 0.0]))
+    array([3., 0.])
     """
 
     __slots__ = ("order", "dim_u", "delay", "offset")
@@ -435,9 +463,25 @@ class Structure:
         )
 
     @property
+    def feedthrough(self) -> tuple[int, ...]:
+        """Indices ``j`` of the inputs with a direct feedthrough (``nk_j = 0``)."""
+        return tuple(j for j, d in enumerate(self.delay) if d == 0)
+
+    @property
+    def lags(self) -> tuple[int, ...]:
+        """Regressor lags ``max(nk_j − 1, 0)``: ``ũ_j[k] = u_j[k − lag_j]``."""
+        return tuple(max(d - 1, 0) for d in self.delay)
+
+    @property
+    def feed_positions(self) -> np.ndarray:
+        """Positions of ``b0_j`` (one per :attr:`feedthrough` input) in the ESR state."""
+        start = self.order * (2 + self.dim_u)
+        return np.arange(start, start + len(self.feedthrough), dtype=np.int64)
+
+    @property
     def n_theta(self) -> int:
-        """Number of parameters ``n (1 + m) + offset``."""
-        return self.order * (1 + self.dim_u) + int(self.offset)
+        """Number of parameters ``n (1 + m) + m0 + offset`` (``m0``: feedthrough inputs)."""
+        return self.order * (1 + self.dim_u) + len(self.feedthrough) + int(self.offset)
 
     @property
     def dim_x(self) -> int:
@@ -461,17 +505,39 @@ class Structure:
             )
         return b
 
-    def theta_esr(self, a, b, c: float = 0.0) -> np.ndarray:
-        """ESR parameters ``[θa; θb_1; …; θb_m; (θc)]`` from ``a``, ``b`` and ``c``."""
+    def as_b0(self, b0) -> np.ndarray:
+        """Feedthrough coefficients as an ``(m,)`` array (None: zeros); entries of inputs
+        with ``nk_j >= 1`` must be 0."""
+        if b0 is None:
+            return np.zeros(self.dim_u)
+        v = np.asarray(b0, dtype=float).reshape(-1)
+        if v.shape != (self.dim_u,):
+            raise ValueError(f"b0 must have shape ({self.dim_u},) (one per input), got {v.shape}")
+        if np.any(v[np.asarray(self.delay) > 0]):
+            raise ValueError(f"b0 must be 0 for the inputs with delay >= 1 ({self.delay}), got {v}")
+        return v
+
+    def theta_esr(self, a, b, c: float = 0.0, b0=None) -> np.ndarray:
+        """ESR parameters ``[θa; θb_1; …; θb_m; (b0); (θc)]`` from ``a``, ``b``, ``c``, ``b0``."""
         n = self.order
         a = np.asarray(a, dtype=float).reshape(-1)
         if a.size != n:
             raise ValueError(f"a must have {n} coefficients, got {a.size}")
         b = self.as_b(b)
-        parts = [-a[::-1], *(row[::-1] for row in b)]
+        parts = [-a[::-1], *(row[::-1] for row in b), self.as_b0(b0)[list(self.feedthrough)]]
         if self.offset:
             parts.append([float(c)])
         return np.concatenate(parts)
+
+    def b0(self, theta_esr) -> np.ndarray:
+        """Feedthrough ``b0 (..., m)`` from ESR parameters (0 for inputs with ``nk_j >= 1``)."""
+        t = np.asarray(theta_esr, dtype=float)
+        if t.shape[-1] != self.n_theta:
+            raise ValueError(f"theta must have {self.n_theta} entries, got {t.shape[-1]}")
+        out = np.zeros((*t.shape[:-1], self.dim_u))
+        start = self.order * (1 + self.dim_u)
+        out[..., list(self.feedthrough)] = t[..., start : start + len(self.feedthrough)]
+        return out
 
     def split(self, theta_esr) -> tuple[np.ndarray, np.ndarray, float]:
         """``(a (n,), b (m, n), c)`` from ESR parameters (``c = 0`` without offset).
@@ -488,10 +554,10 @@ class Structure:
         return a, b, (float(c) if np.ndim(c) == 0 else c)
 
     def public(self, theta_esr) -> np.ndarray:
-        """Transfer-function order ``[a, b_1, …, b_m, (c)]`` of ESR parameters."""
+        """Transfer-function order ``[a, b_1, …, b_m, (b0_j …), (c)]`` of ESR parameters."""
         t = np.asarray(theta_esr, dtype=float)
         a, b, c = self.split(t)
-        parts = [a, b.reshape(*t.shape[:-1], -1)]
+        parts = [a, b.reshape(*t.shape[:-1], -1), self.b0(t)[..., list(self.feedthrough)]]
         if self.offset:
             parts.append(np.asarray(c)[..., None])
         return np.concatenate(parts, axis=-1)
@@ -503,15 +569,18 @@ class Structure:
             raise ValueError(f"theta must have {self.n_theta} entries, got {t.size}")
         n, m = self.order, self.dim_u
         c = t[-1] if self.offset else 0.0
-        return self.theta_esr(t[:n], t[n : n * (1 + m)].reshape(m, n), c)
+        b0 = np.zeros(m)
+        b0[list(self.feedthrough)] = t[n * (1 + m) : n * (1 + m) + len(self.feedthrough)]
+        return self.theta_esr(t[:n], t[n : n * (1 + m)].reshape(m, n), c, b0)
 
     def names(self) -> list[str]:
         """Parameter names in public order: ``a1 … an``, ``b1 … bn`` (``b{j}_{i}`` for
-        several inputs) and ``c``."""
+        several inputs), ``b0`` (``b{j}_0``) of the feedthrough inputs and ``c``."""
         n, m = self.order, self.dim_u
         out = [f"a{i + 1}" for i in range(n)]
         for j in range(m):
             out += [f"b{i + 1}" if m == 1 else f"b{j + 1}_{i + 1}" for i in range(n)]
+        out += ["b0" if m == 1 else f"b{j + 1}_0" for j in self.feedthrough]
         return out + (["c"] if self.offset else [])
 
     def inputs(self, u) -> np.ndarray:
@@ -529,9 +598,10 @@ class Structure:
         """The delayed inputs ``ũ (N, m)`` of :func:`delay_inputs`."""
         return delay_inputs(self.inputs(u), self.delay)
 
-    def tf(self, a, b, dt: float = 1.0) -> control.TransferFunction:
-        """The plant ``B_j(z) / (A(z) z^(nk_j − 1))`` (1×m; SISO for ``m = 1``)."""
-        return tf_from_ab(a, self.as_b(b), dt=dt, delay=self.delay)
+    def tf(self, a, b, dt: float = 1.0, b0=None) -> control.TransferFunction:
+        """The plant ``B_j(z) / (A(z) z^(nk_j − 1))`` (1×m; SISO for ``m = 1``); proper
+        (``num = [b0_j, b1_j … bn_j]``) for ``nk_j = 0``."""
+        return tf_from_ab(a, self.as_b(b), dt=dt, delay=self.delay, b0=self.as_b0(b0))
 
     def dc_offset(self, a, c: float) -> float:
         """``y0 = c / A(1)``: the output level the offset alone settles at (``u = 0``)."""
@@ -553,10 +623,25 @@ class Structure:
             F[0, self.dim_x - 1] = 1.0
         return F
 
-    def measurement_matrix(self) -> np.ndarray:
-        """``H`` of shape ``(1, dim_x)``, picking ``x_n``."""
+    def measurement_matrix(self, u=None) -> np.ndarray:
+        """``H_k`` of shape ``(1, dim_x)``: picks ``x_n`` and, for each feedthrough input,
+        ``u_j[k] b0_j`` (:ref:`theory-every-plant`).
+
+        Parameters
+        ----------
+        u : array_like (m,), optional
+            The current raw input ``u[k]``; needed only with a feedthrough.
+        """
         H = np.zeros((1, self.dim_x))
         H[0, self.order - 1] = 1.0
+        if self.feedthrough:
+            if u is None:
+                raise ValueError(
+                    f"u: a structure with direct feedthrough (delay {self.delay}) needs the "
+                    "current input u[k] in its measurement"
+                )
+            u = np.asarray(u, dtype=float).reshape(-1)
+            H[0, self.feed_positions] = u[list(self.feedthrough)]
         return H
 
     def reconstruct_state(self, theta_esr, u_past, y_past) -> np.ndarray:

@@ -94,8 +94,9 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
     P: np.ndarray
 
     @abc.abstractmethod
-    def update(self, z) -> None:
-        """Measurement update with ``z[k]`` (None or NaN: a missing sample)."""
+    def update(self, z, u=None) -> None:
+        """Measurement update with ``z[k]`` (None or NaN: a missing sample) and, for a
+        structure with direct feedthrough (``delay`` 0), the current input ``u[k]``."""
 
     _pending = False  # an update is waiting for its predict
     _structure: esr.Structure | None = None
@@ -128,6 +129,17 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
             raise ValueError(f"u must be finite, got {v}")
         return v
 
+    def _current_input(self, u):
+        """``u[k]`` for the measurement of a feedthrough structure (None otherwise)."""
+        if not self.structure.feedthrough:
+            return None
+        if u is None:
+            raise ValueError(
+                f"u: update(z, u) needs the current input u[k] for a structure with direct "
+                f"feedthrough (delay {self.structure.delay})"
+            )
+        return np.atleast_1d(self._input(u))
+
     def predict(self, u=0.0) -> None:
         """Time update with the input ``u[k]`` (finite; None means 0, as in filterpy).
 
@@ -140,7 +152,10 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         """
         u = self._input(u)
         if not self._pending:
-            self.update(None)
+            if self.structure.feedthrough:
+                self.update(None, u)
+            else:
+                self.update(None)
         self._advance(u)
         self._pending = False
 
@@ -156,15 +171,20 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         """Current offset ``c`` (0 without one)."""
         return 0.0
 
+    def _b0(self) -> np.ndarray:
+        """Current feedthrough ``b0`` (m,) (zeros without one)."""
+        return np.zeros(self.structure.dim_u)
+
     def _theta_cov(self) -> np.ndarray:
         """Covariance of :attr:`theta` (subclasses that have one override this)."""
         raise NotImplementedError(f"{type(self).__name__} has no parameter covariance")
 
     @property
     def theta(self) -> np.ndarray:
-        """Parameters in public order ``[a1 … an, b_1 (n), …, b_m (n), (c)]``, (n_theta,)."""
+        """Parameters in public order ``[a1 … an, b_1 (n), …, b_m (n), (b0_j …), (c)]``,
+        (n_theta,); ``b0_j`` only for the inputs with direct feedthrough."""
         a, b = self._ab()
-        parts = [a, np.asarray(b).reshape(-1)]
+        parts = [a, np.asarray(b).reshape(-1), self._b0()[list(self.structure.feedthrough)]]
         if self.structure.offset:
             parts.append([self._c()])
         return np.concatenate(parts)
@@ -180,6 +200,11 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         per input) for ``dim_u >= 2``."""
         b = np.asarray(self._ab()[1])
         return b.reshape(-1) if self.structure.dim_u == 1 else b.reshape(self.structure.dim_u, -1)
+
+    @property
+    def b0(self) -> np.ndarray:
+        """Direct feedthrough ``b0_j`` of each input, shape (m,) (0 where ``nk_j >= 1``)."""
+        return np.asarray(self._b0(), dtype=float)
 
     @property
     def c(self) -> float:
@@ -206,9 +231,9 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
     @property
     def tf(self) -> control.TransferFunction:
         """The current estimate as a ``control.TransferFunction`` with sample time ``dt``:
-        ``B_j(z) / (A(z) z^(nk_j - 1))``, 1×m (SISO for one input)."""
+        ``B_j(z) / (A(z) z^(nk_j - 1))``, 1×m (SISO for one input); proper for ``nk_j = 0``."""
         a, b = self._ab()
-        return self.structure.tf(a, b, dt=self.dt)
+        return self.structure.tf(a, b, dt=self.dt, b0=self._b0())
 
     def batch_filter(self, zs, us, saver=None):
         """Run :meth:`update` then :meth:`predict` over whole sequences (filterpy style).
@@ -240,8 +265,12 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         N, d = zs.size, self.x.shape[0]
         means, means_p = np.zeros((N, d, 1)), np.zeros((N, d, 1))
         covs, covs_p = np.zeros((N, d, d)), np.zeros((N, d, d))
+        feed = bool(self.structure.feedthrough)
         for k in range(N):
-            self.update(zs[k])
+            if feed:
+                self.update(zs[k], us[k])
+            else:
+                self.update(zs[k])
             means[k], covs[k] = self.x, self.P
             self.predict(us[k])
             means_p[k], covs_p[k] = self.x, self.P

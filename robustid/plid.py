@@ -91,11 +91,14 @@ class RobustPLID(OnlineIdentifier):
     ----------
     order : int
         Plant order ``n`` >= 1. The extended state ``[x; θa; θb_1; …; θb_m; (θc)]`` has
-        ``dim_x = n (2 + m) + offset`` entries (:class:`robustid.esr.Structure`).
+        ``dim_x = n (2 + m) + m0 + offset`` entries (``m0``: the inputs with direct
+        feedthrough, whose constant ``b0_j`` follow ``θb_m``; :class:`robustid.esr.Structure`).
     dim_u : int
         Number of inputs ``m`` >= 1 (keyword only, like every argument below).
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1`` (MATLAB's ``nk``; 1: the input acts after one sample).
+        Input delays ``nk_j >= 0`` (MATLAB's ``nk``; 1: the input acts after one sample,
+        0: in the same sample, a direct feedthrough ``b0_j u_j[k]`` in the measurement,
+        :ref:`theory-every-plant`; then :meth:`update` needs ``u[k]`` too).
     offset : bool
         Estimate the constant ``c`` (an operating point) as a state of the filter.
     psi : None, str or statsmodels RobustNorm, optional
@@ -109,7 +112,7 @@ class RobustPLID(OnlineIdentifier):
         State-noise covariance ``E[w wᵀ]``; a scalar means that multiple of ``I``.
     Q_theta : float or array_like (n_theta, n_theta)
         Parameter random-walk covariance ``Q_θ`` in ESR order ``[θa; θb_1; …; (θc)]``
-        (default 0: constant parameters); ``n_theta = n (1 + m) + offset``.
+        (default 0: constant parameters); ``n_theta = n (1 + m) + m0 + offset``.
     R_u : float
         Input-noise variance ``E[η²]`` of every input (:ref:`theory-stochastic`; default 0).
     x0 : array_like (dim_x,), optional
@@ -227,10 +230,10 @@ class RobustPLID(OnlineIdentifier):
         *("x", "P", "F", "K", "y", "S", "x_prior", "P_prior", "x_post", "P_post"),
         *("weight", "scale", "z_clean", "log_likelihood", "mahalanobis"),
         *("n_missing", "n_resets", "n_samples", "divergence_events"),
-        *("_pending", "_nu_clean", "_PHt", "_n_rejected", "_z_last", "_u_buf"),
+        *("_pending", "_nu_clean", "_PHt", "_n_rejected", "_z_last", "_u_buf", "H"),
     )
     #: entries a checkpoint written before they existed may lack (defaults apply)
-    _checkpoint_optional = ("dim_u", "delay", "offset", "_u_buf")
+    _checkpoint_optional = ("dim_u", "delay", "offset", "_u_buf", "H")
 
     def __init__(
         self,
@@ -279,7 +282,7 @@ class RobustPLID(OnlineIdentifier):
         self.fading = check_fraction(fading, "fading")
         self.max_rejections = divergence._check_max_rejections(max_rejections)
 
-        self.H = st.measurement_matrix()
+        self.H = st.measurement_matrix(np.zeros(st.dim_u))  # H_k: u_j[k] enters with feedthrough
         self.F = np.eye(d)
         self.K = np.zeros((d, 1))
         self.y = np.zeros((1, 1))
@@ -303,7 +306,7 @@ class RobustPLID(OnlineIdentifier):
         self._PHt = self.P[:, n - 1].copy()
         # the inputs u[k-1], …, u[k-L] (most recent first, L = max(nk) - 1) that the
         # delayed regressors need; NaN until the first input is seen
-        self._u_buf = np.full((max(st.delay) - 1, st.dim_u), math.nan)
+        self._u_buf = np.full((max(st.lags), st.dim_u), math.nan)
 
     # ------------------------------------------------------------------ results
     @property
@@ -318,13 +321,16 @@ class RobustPLID(OnlineIdentifier):
     def _c(self) -> float:
         return float(self.x[-1, 0]) if self._structure.offset else 0.0
 
+    def _b0(self) -> np.ndarray:
+        return self._structure.b0(self.x[self.order :, 0])
+
     def _theta_cov(self) -> np.ndarray:
         n, st = self.order, self._structure
         Mt = st.public(np.eye(st.n_theta))  # row i: the public image of ESR entry i
         return Mt.T @ self.P[n:, n:] @ Mt
 
     # ------------------------------------------------------------ the recursion
-    def update(self, z) -> None:
+    def update(self, z, u=None) -> None:
         """Measurement update with the robust innovation (:ref:`theory-robust-plid`, T 125–135).
 
         Parameters
@@ -332,14 +338,24 @@ class RobustPLID(OnlineIdentifier):
         z : float or None
             The measurement ``z[k]``; None, NaN or ±inf (or a value whose normalised
             innovation overflows) is a missing sample.
+        u : float or array_like (m,), optional
+            The current input ``u[k]``: required (and only used) with a direct
+            feedthrough (``delay`` 0), whose ``H_k`` holds ``u_j[k]`` at the positions of
+            ``b0_j`` (:ref:`theory-every-plant`).
         """
         z = as_measurement(z)
+        u_now = self._current_input(u)
         n = self.order
         x, P = self.x[:, 0], self.P
-        PHt = P[:, n - 1].copy()
-        S = max(PHt[n - 1], 0.0) + self.R  # S >= R > 0 even when round-off makes P_nn < 0
+        if u_now is None:
+            PHt = P[:, n - 1].copy()
+            hph, prediction = PHt[n - 1], float(x[n - 1])
+        else:
+            self.H = H = self._structure.measurement_matrix(u_now)
+            PHt = P @ H[0]
+            hph, prediction = float(H[0] @ PHt), float(H[0] @ x)
+        S = max(hph, 0.0) + self.R  # S >= R > 0 even when round-off makes H P Hᵀ < 0
         scale = math.sqrt(S)
-        prediction = float(x[n - 1])
         nu = z - prediction
         r = nu / scale
         self.n_samples += 1
@@ -377,7 +393,7 @@ class RobustPLID(OnlineIdentifier):
             return u
         if math.isnan(buf[0, 0]):  # the first input: held backwards
             buf[:] = u
-        lags = [d - 1 for d in self._structure.delay]
+        lags = self._structure.lags
         reg = np.array([u[j] if lag == 0 else buf[lag - 1, j] for j, lag in enumerate(lags)])
         buf[1:] = buf[:-1].copy()
         buf[0] = u
@@ -410,7 +426,7 @@ class RobustPLID(OnlineIdentifier):
         F = self._structure.transition_matrix(self.z_clean, u_reg)
         F_cov = F.copy()
         if self.open_loop_correction:
-            F_cov[:n, n - 1] += (1.0 - w) * theta_a
+            F_cov[:n] += (1.0 - w) * np.outer(theta_a, self.H[0])
         C = np.zeros(d)
         Q_s = np.zeros((d, d))
         Q_s[:n, :n] = self.Q
@@ -458,7 +474,9 @@ class RobustPLID(OnlineIdentifier):
             code=int(code),
             params=tuple(float(p) for p in params),
             max_rejections=int(self.max_rejections or 0),
-            lags=np.array([d - 1 for d in self._structure.delay], dtype=np.int64),
+            lags=np.array(self._structure.lags, dtype=np.int64),
+            feed_pos=self._structure.feed_positions,
+            feed_in=np.array(self._structure.feedthrough, dtype=np.int64),
         )
 
     def _kernel_state(self) -> KernelState:
@@ -520,6 +538,8 @@ class RobustPLID(OnlineIdentifier):
             if state.reason:
                 events.append((state.n_samples - 1, divergence.REASONS[state.reason]))
         self._load_kernel_state(state)
+        if self._structure.feedthrough:  # H_k of the last sample, as update() leaves it
+            self.H = self._structure.measurement_matrix(us[N - 1])
         self.divergence_events.extend(events)
         if events:
             divergence._warn(type(self).__name__, events, stacklevel=3)
@@ -590,7 +610,7 @@ class RobustPLID(OnlineIdentifier):
             return keep
         u_rows = us[:, 0] if st.dim_u == 1 else us
         for k in range(N):
-            self.update(zs[k])
+            self.update(zs[k], u_rows[k] if st.feedthrough else None)
             if keep is not None:
                 keep.record(k, self)
             self.predict(u_rows[k])

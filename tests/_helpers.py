@@ -27,10 +27,12 @@ class Reference(NamedTuple):
 
 
 def python_loop(f, zs, us, *, history: bool = False) -> Reference:
-    """``for z, u in zip(zs, us): f.update(z); f.predict(u)``, recording every step.
+    """``for z, u in zip(zs, us): f.update(z); f.predict(u)``, recording every step
+    (``f.update(z, u)`` for a structure with direct feedthrough, which needs ``u[k]``).
 
     The estimator advances in place; warnings are the caller's to filter.
     """
+    feed = bool(f.structure.feedthrough)
     N, d = len(zs), f.x.shape[0]
     means, means_p = np.zeros((N, d, 1)), np.zeros((N, d, 1))
     covs, covs_p = np.zeros((N, d, d)), np.zeros((N, d, d))
@@ -38,7 +40,10 @@ def python_loop(f, zs, us, *, history: bool = False) -> Reference:
     weight = np.ones(N)
     hist = RunHistory.empty(N, f.structure.n_theta) if history else None
     for k in range(N):
-        f.update(zs[k])
+        if feed:
+            f.update(zs[k], us[k])
+        else:
+            f.update(zs[k])
         means[k], covs[k] = f.x, f.P
         theta[k], weight[k] = f.theta, getattr(f, "weight", 1.0)
         if hist is not None:

@@ -367,6 +367,76 @@ def test_robustid_import_graph_has_no_cycle():
     assert "robustid._plid_kernel_bridge" not in graph
 
 
+# --- direct feedthrough (spec §10): nk = 0, alone and mixed with delays and an offset
+
+FEED = [{"delay": 0}, {"dim_u": 2, "delay": (0, 2), "offset": True}, {"dim_u": 2, "delay": 0}]
+
+
+def _feed_data(opts, n_samples, seed, outliers=True):
+    """A plant of order 2 with the structure ``opts`` and known ``b0``, from
+    :func:`robustid.validation.simulate`, with noise, outliers and missing samples."""
+    from robustid.validation import simulate as free_run
+
+    st = esr.Structure(2, **opts)
+    m = st.dim_u
+    b = np.array([[1.0, 0.5], [0.3, -0.8]])[:m]
+    theta = st.public(st.theta_esr(np.poly([0.8, -0.5])[1:], b, 0.4, [0.7, -0.4][:m] * np.isin(
+        np.arange(m), st.feedthrough)))
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((n_samples, m))
+    z = free_run(st, theta, u) + 0.1 * rng.standard_normal(n_samples)
+    if outliers:
+        z[rng.random(n_samples) < 0.1] += 200.0
+    z[rng.choice(n_samples, 4, replace=False)] = np.nan
+    return z, (u[:, 0] if m == 1 else u)
+
+
+@pytest.mark.parametrize("opts", FEED)
+@pytest.mark.parametrize("psi", [None, "hampel"])
+@pytest.mark.parametrize("stochastic", [True, False])
+def test_kernel_reproduces_reference_path_with_direct_feedthrough(opts, psi, stochastic):
+    st = esr.Structure(2, **opts)
+    kw = {**opts, "psi": psi, "stochastic": stochastic, "R_u": 0.01, "fading": 0.995}
+    kw.update(Q=0.02 * _correlated(2), Q_theta=1e-5 * _correlated(st.n_theta))
+    zs, us = _feed_data(opts, 150, 3, outliers=psi is not None)
+    f = RobustPLID(2, R=0.05, P0=10.0, **kw)
+    got = f.batch_filter(zs, us)
+    assert got[0].shape == (150, st.dim_x, 1) and f.n_missing == 4
+    _assert_matches_reference(
+        got, lambda c, r: RobustPLID(2, R=0.05 * r, P0=10.0 * c, **kw), zs, us
+    )
+    g = RobustPLID(2, R=0.05, P0=10.0, **kw)
+    _reference(g, zs, us)
+    _same_state(f, g)
+    np.testing.assert_allclose(f.H, g.H, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("opts", FEED[1:])
+def test_feedthrough_chunks_equal_one_run(opts):
+    zs, us = _feed_data(opts, 200, 5)
+    f, g = (RobustPLID(2, R=0.05, Q=0.02, P0=10.0, psi="hampel", **opts) for _ in range(2))
+    hist = f.run(zs, us)
+    for k in range(0, 200, 37):
+        g.run(zs[k : k + 37], us[k : k + 37], history=False)
+    np.testing.assert_array_equal(g.x, f.x)
+    np.testing.assert_array_equal(g.P, f.P)
+    np.testing.assert_array_equal(hist.theta[-1], f.theta)
+
+
+def test_feedthrough_filter_recovers_b0_and_needs_the_current_input():
+    opts = FEED[1]
+    zs, us = _feed_data(opts, 3000, 11)
+    f = RobustPLID(2, R=0.01, Q=0.01, psi="hampel", **opts)
+    f.run(zs, us, history=False)
+    assert f.structure.names()[-2:] == ["b1_0", "c"]
+    np.testing.assert_allclose(f.b0, [0.7, 0.0], atol=0.03)
+    np.testing.assert_allclose(f.a, np.poly([0.8, -0.5])[1:], atol=0.03)
+    num = f.tf.num[0][0]
+    assert num.size == 3 and abs(num[0] - 0.7) < 0.03  # proper: [b0, b1, b2]
+    with pytest.raises(ValueError, match="u"):
+        f.update(1.0)
+
+
 def test_every_structure_runs_through_one_compiled_kernel():
     """The order, the inputs, the delays and the offset are data: a new structure, and
     each of batch_filter / run / run(history=False), reuse the one compiled kernel."""
@@ -376,7 +446,10 @@ def test_every_structure_runs_through_one_compiled_kernel():
     z, u = rng.standard_normal(40), rng.standard_normal((40, 3))
     RobustPLID(1, psi="hampel").batch_filter(z, u[:, 0])
     compiled = list(plid_kernel.signatures)
-    for order, m, delay, offset in ((7, 1, 1, False), (4, 2, (1, 2), False), (3, 3, 2, True)):
+    for order, m, delay, offset in (
+        (7, 1, 1, False), (4, 2, (1, 2), False), (3, 3, 2, True), (2, 2, (0, 2), True),
+        (3, 1, 0, False),
+    ):  # fmt: skip
         f = RobustPLID(order, dim_u=m, delay=delay, offset=offset, psi="huber")
         f.batch_filter(z, u[:, :m])
         f.run(z, u[:, :m])

@@ -115,7 +115,7 @@ class ARXIdentifier(OnlineIdentifier):
         # ũ_1[k] … ũ_1[k-n+1], …, ũ_m[k] … ũ_m[k-n+1]: the input part of φ
         self._u_past = np.full(self.order * st.dim_u, math.nan)
         # u[k-1] … u[k-L] (L = max(nk) - 1) for the delays; NaN until the first input
-        self._u_buf = np.full((max(st.delay) - 1, st.dim_u), math.nan)
+        self._u_buf = np.full((max(st.lags), st.dim_u), math.nan)
         self._z = math.nan
         self._pending = False
         self.weight = 1.0

@@ -42,7 +42,7 @@ class RLSConfig(NamedTuple):
     code: int  #: ψ code of robustid._kernels.psi_weight_kernel
     params: tuple  #: its 4 float parameters
     scale: float  #: σ
-    lags: np.ndarray  #: (m,) int64, ``nk_j - 1``
+    lags: np.ndarray  #: (m,) int64, ``max(nk_j - 1, 0)``
 
 
 class RLSState(NamedTuple):

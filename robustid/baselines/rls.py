@@ -197,7 +197,7 @@ class RLS(ARXIdentifier):
             int(spec[0]),
             tuple(float(v) for v in spec[1]),
             float(self.scale),
-            np.array([d - 1 for d in self._structure.delay], dtype=np.int64),
+            np.array(self._structure.lags, dtype=np.int64),
         )
         self._load_kernel_state(rls_kernel(config, self._kernel_state(), RLSData(zs, us), records))
         return means, covs, means_p, covs_p, weights

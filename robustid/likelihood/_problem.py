@@ -108,7 +108,7 @@ def _samples(st, uu, yy, flagged):
     # the inputs from before the record reach the state through the delay: the outputs
     # before they have all entered are left out, and the filter starts after them with a
     # free state (_Problem.lead), which frees the delay states
-    obs[: max(st.delay) - 1] = False
+    obs[: max(st.lags)] = False
     ur = np.ascontiguousarray(st.regressors(_held(uu)))
     y_used = np.ascontiguousarray(np.where(obs, yy, 0.0))
     return ur, y_used, obs, missing
@@ -153,7 +153,7 @@ class _Problem:
         # the filter starts where every input has entered through its delay (the outputs
         # before are left out by _samples): x0 is the state there, not a state max(nk) - 1
         # steps earlier seen through A^(max(nk) - 1) (ill-conditioned for a near-zero a_n)
-        self.lead = min(max(st.delay) - 1, max(y.size - 1, 0))
+        self.lead = min(max(st.lags), max(y.size - 1, 0))
         self.innov = innov
         self.n, self.m, self.nt = st.order, st.dim_u, st.n_theta
         self.nk = self.n if innov else 0

@@ -49,7 +49,9 @@ def _check_theta(structure: esr.Structure, theta) -> np.ndarray:
 
 
 class _Model:
-    """The canonical realisation ``A``, the drive ``d[k] = Σ θb_j ũ_j[k] + c e_1``.
+    """The canonical realisation ``A``, the drive ``d[k] = Σ θb_j ũ_j[k] + c e_1`` and the
+    direct term ``direct[k] = Σ_j b0_j u_j[k]`` of the inputs with ``nk_j = 0``
+    (``y[k] = x_n[k] + direct[k]``, :ref:`theory-every-plant`).
 
     With an input delay ``nk_j > 1`` the first ``nk_j − 1`` delayed inputs ``ũ_j[k]``
     come from before the record; the drive takes them equal to ``u_j[0]`` (rest), and
@@ -57,7 +59,10 @@ class _Model:
     :meth:`outputs`).
     """
 
-    __slots__ = ("structure", "theta", "A", "theta_a", "theta_b", "drive", "c", "n", "N", "u")
+    __slots__ = (
+        *("structure", "theta", "A", "theta_a", "theta_b", "drive", "direct", "c", "n", "N"),
+        "u",
+    )
 
     def __init__(self, structure, theta, u):
         s = _check_structure(structure)
@@ -81,20 +86,24 @@ class _Model:
         self.c = float(t[-1]) if s.offset else 0.0
         drive[:, 0] += self.c
         self.drive = drive
+        self.direct = v @ s.b0(t)
 
     def past_inputs(self) -> list[tuple[int, int]]:
         """``(k, j)`` of the delayed inputs ``ũ_j[k]`` from before the record."""
-        lags = [nk - 1 for nk in self.structure.delay]
+        lags = self.structure.lags
         return [(k, j) for j, lag in enumerate(lags) for k in range(min(lag, self.N))]
 
-    def outputs(self, y, K, X0, horizon, drive=None) -> np.ndarray:
+    def outputs(self, y, K, X0, horizon, drive=None, direct=None) -> np.ndarray:
         """Predicted outputs ``(N, p)`` for the ``p`` initial states in the columns of X0.
 
         ``horizon`` None: free run; else ``ŷ[k | k − horizon]`` of the predictor with
-        gain ``K`` (None: the ARX predictor). ``drive``: in place of :attr:`drive`.
+        gain ``K`` (None: the ARX predictor). ``drive``, ``direct``: in place of
+        :attr:`drive` and :attr:`direct` (the feedthrough ``Σ b0_j u_j[k]`` added to every
+        output and taken off ``y`` in the predictor's innovation).
         """
         n, N, A = self.n, self.N, self.A
         d = self.drive if drive is None else drive
+        f = (self.direct if direct is None else direct)[:, None]
         X0 = np.asarray(X0, dtype=float).reshape(n, -1)
         if horizon is None or horizon >= N:
             gain = None
@@ -104,11 +113,11 @@ class _Model:
             use, y_used, g = np.zeros(N, dtype=bool), np.zeros(N), np.zeros(n)
         else:
             use = np.isfinite(y)
-            y_used, g = np.where(use, y, 0.0), np.asarray(gain, dtype=float)
+            y_used, g = np.where(use, y - f[:, 0], 0.0), np.asarray(gain, dtype=float)
         P = _propagate(A, np.ascontiguousarray(d), np.ascontiguousarray(X0), y_used, g, use)
         with np.errstate(over="ignore", invalid="ignore"):
             if gain is None or horizon == 1:
-                return P[:N, n - 1, :]
+                return P[:N, n - 1, :] + f
             # ŷ[t | t-h]: the one-step state x̂[s | s-1], s = t - h + 1, run h - 1 steps
             t = np.arange(N)
             s = t - horizon + 1
@@ -117,7 +126,7 @@ class _Model:
                 tau = s + i
                 rows = tau >= 0
                 X[rows] = np.einsum("ij,tjp->tip", A, X[rows]) + d[tau[rows]][:, :, None]
-            return X[:, n - 1, :]
+            return X[:, n - 1, :] + f
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -220,17 +229,17 @@ def _fit_x0(
     # no drive and a zero output (the same samples missing), not a difference from the
     # output, which would cancel digits when the operating point is large
     y0 = y * 0.0
-    still = np.zeros_like(model.drive)
+    still, none = np.zeros_like(model.drive), np.zeros(model.N)
     past = model.past_inputs() if fit_state else []
-    columns = [model.outputs(y0, K, np.eye(n), horizon, still)] if fit_state else []
+    columns = [model.outputs(y0, K, np.eye(n), horizon, still, none)] if fit_state else []
     for k, j in past:  # the response to a unit change of ũ_j[k]
         impulse = still.copy()
         impulse[k] = model.theta_b[j]
-        columns.append(model.outputs(y0, K, np.zeros((n, 1)), horizon, impulse))
+        columns.append(model.outputs(y0, K, np.zeros((n, 1)), horizon, impulse, none))
     if offset == "estimate":  # the response to a unit constant c
         step = still.copy()
         step[:, 0] = 1.0
-        columns.append(model.outputs(y0, K, np.zeros((n, 1)), horizon, step))
+        columns.append(model.outputs(y0, K, np.zeros((n, 1)), horizon, step, none))
     if not columns:
         return x0, drive, c
     base = model.outputs(y, K, x0.reshape(n, 1), horizon, drive)[:, 0]
