@@ -289,3 +289,28 @@ def test_arx_baselines_identify_a_miso_plant_with_delays(make):
     assert f.tf.den[0][1].size == 5  # two delay poles at the origin
     with pytest.raises(ValueError, match="theta0"):
         make(2, dim_u=2, theta0=G[0, 0])
+
+
+@pytest.mark.parametrize("make", [RLS, KalmanParameterEstimator])
+def test_arx_baselines_identify_a_direct_feedthrough_with_mixed_delays(make):
+    """Noise-free data of the proper B_1(z) / A(z) (nk = 0) plus B_2(z) / (A(z) z) (nk = 2),
+    simulated by python-control; the compiled RLS agrees with its Python loop."""
+    a, b, b0 = np.array([-1.1, 0.3]), np.array([[1.0, 0.5], [-0.6, 0.8]]), np.array([0.7, 0.0])
+    G = esr.tf_from_ab(a, b, delay=(0, 2), b0=b0)
+    assert G.num[0][0].size == 3 and G.den[0][0].size == 3  # proper: num of degree n
+    u = np.random.default_rng(2).standard_normal((200, 2))
+    u[:3] = 0.0
+    y = sum(control.forced_response(G[0, j], U=u[:, j]).y[0] for j in range(2))
+    f = make(2, dim_u=2, delay=(0, 2))
+    f.batch_filter(y, u)
+    np.testing.assert_allclose(f.theta, np.r_[a, b.ravel(), b0[0]], atol=1e-4)
+    np.testing.assert_allclose(f.b0, b0, atol=1e-4)
+    assert f.theta_cov.shape == (7, 7)
+    np.testing.assert_allclose(np.ravel(f.tf.dcgain()), (b.sum(1) + b0) / (1 + a.sum()),
+                               rtol=1e-3)
+    robust = {"psi": "huber"} if make is RLS else {}  # RLS: the compiled path
+    ref = python_loop(make(2, dim_u=2, delay=(0, 2), **robust), y, u)
+    g = make(2, dim_u=2, delay=(0, 2), **robust)
+    np.testing.assert_allclose(g.batch_filter(y, u)[0], ref.means, rtol=1e-9, atol=1e-9)
+    with pytest.raises(ValueError, match="u"):
+        g.update(1.0)

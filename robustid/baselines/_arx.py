@@ -39,13 +39,15 @@ from ..online import OnlineIdentifier, bounded
 __all__ = ["ARXIdentifier"]
 
 
-def initial_theta(theta0, order: int, dim_u: int = 1) -> np.ndarray:
-    """``θ_arx`` from ``theta0`` (None: zeros; ``[a1 … an, b_1 (n), …, b_m (n)]`` or, for
-    one input, a TransferFunction)."""
+def initial_theta(theta0, order: int, dim_u: int = 1, n_feed: int = 0) -> np.ndarray:
+    """``θ_arx`` from ``theta0`` (None: zeros; ``[a1 … an, b_1 (n), …, b_m (n), (b0_j …)]``
+    with ``n_feed`` feedthrough coefficients or, for one strictly proper input, a
+    TransferFunction)."""
+    p = (1 + dim_u) * order + n_feed
     if theta0 is None:
-        return np.zeros((1 + dim_u) * order)
+        return np.zeros(p)
     if isinstance(theta0, control.TransferFunction):
-        if dim_u != 1:
+        if dim_u != 1 or n_feed:
             raise ValueError("theta0 may be a transfer function for one input only")
         try:
             a, b = esr.ab_from_tf(theta0, order)
@@ -54,7 +56,7 @@ def initial_theta(theta0, order: int, dim_u: int = 1) -> np.ndarray:
                 f"theta0 must be a transfer function of order <= {order}: {err}"
             ) from None
     else:
-        theta = as_vector(theta0, (1 + dim_u) * order, "theta0")
+        theta = as_vector(theta0, p, "theta0")
         a, b = theta[:order], theta[order:]
     return np.concatenate([-a, b])
 
@@ -134,14 +136,21 @@ class ARXIdentifier(OnlineIdentifier):
 
     @property
     def phi(self) -> np.ndarray:
-        """The regressor ``φ`` the next :meth:`update` will use (NaN entries: incomplete)."""
+        """The regressor ``φ`` the next :meth:`update` will use (NaN entries: incomplete;
+        without the ``u_j[k]`` of a direct feedthrough, which that update appends)."""
         return np.concatenate([self._y_past, self._u_past])
 
     def _ab(self) -> tuple[np.ndarray, np.ndarray]:
         theta = self.x[:, 0]
         n, m = self.order, self._structure.dim_u
-        b = theta[n:].copy()
+        b = theta[n : n * (1 + m)].copy()
         return -theta[:n].copy(), (b if m == 1 else b.reshape(m, n))
+
+    def _b0(self) -> np.ndarray:
+        st = self._structure
+        out = np.zeros(st.dim_u)
+        out[list(st.feedthrough)] = self.x[st.order * (1 + st.dim_u) :, 0]
+        return out
 
     def _theta_cov(self) -> np.ndarray:
         """``P`` with the signs of ``a`` flipped: the covariance of :attr:`theta` for
@@ -151,16 +160,22 @@ class ARXIdentifier(OnlineIdentifier):
         sign[: self.order] = -1.0
         return sign[:, None] * self.P * sign[None, :]
 
-    def update(self, z) -> None:
+    def update(self, z, u=None) -> None:
         """Estimator step on the row ``(φ_(k-1), z[k])`` (skipped while ``φ`` is incomplete).
 
         Parameters
         ----------
         z : float or None
             The measurement ``z[k]``; None, NaN or ±inf is a missing sample.
+        u : float or array_like (m,), optional
+            The current input ``u[k]``, required with a direct feedthrough (``delay`` 0):
+            its ``u_j[k]`` end the row.
         """
         z = as_measurement(z)
+        u_now = self._current_input(u)
         phi = self.phi
+        if u_now is not None:
+            phi = np.concatenate([phi, u_now[list(self._structure.feedthrough)]])
         self._z, self._pending = z, True
         if not math.isfinite(z):
             self._z, self.weight = math.nan, 0.0
@@ -183,7 +198,7 @@ class ARXIdentifier(OnlineIdentifier):
         if buf.shape[0]:
             if math.isnan(buf[0, 0]):  # the first input, held backwards
                 buf[:] = u
-            reg = [u[j] if d == 1 else buf[d - 2, j] for j, d in enumerate(self._structure.delay)]
+            reg = [u[j] if lag == 0 else buf[lag - 1, j] for j, lag in enumerate(self._structure.lags)]
             buf[1:] = buf[:-1].copy()
             buf[0] = u
         else:

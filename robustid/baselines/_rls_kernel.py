@@ -35,7 +35,7 @@ __all__ = ["RLSConfig", "RLSState", "RLSData", "RLSRecords", "rls_kernel"]
 
 
 class RLSConfig(NamedTuple):
-    """Constant inputs (``p = n (1 + m)`` parameters)."""
+    """Constant inputs (``p = n (1 + m) + m0`` parameters, ``m0`` direct feedthroughs)."""
 
     forgetting: float  #: λ
     robust: bool  #: a ψ is set (then ẽ = s ψ(r) and the regressor is cleaned)
@@ -43,6 +43,7 @@ class RLSConfig(NamedTuple):
     params: tuple  #: its 4 float parameters
     scale: float  #: σ
     lags: np.ndarray  #: (m,) int64, ``max(nk_j - 1, 0)``
+    feed_in: np.ndarray  #: (m0,) int64: inputs ``j`` with ``nk_j = 0``; ``u_j[k]`` ends φ
 
 
 class RLSState(NamedTuple):
@@ -85,7 +86,8 @@ def rls_kernel(config, state, data, records):
     Examples
     --------
     >>> p = 2
-    >>> config = RLSConfig(1.0, False, 0, (0.0,) * 4, 1.0, np.zeros(1, np.int64))
+    >>> config = RLSConfig(1.0, False, 0, (0.0,) * 4, 1.0, np.zeros(1, np.int64),
+    ...     np.zeros(0, np.int64))
     >>> state = RLSState(np.zeros(p), 1e3 * np.eye(p), np.zeros(p), np.full(1, np.nan),
     ...     np.full(1, np.nan), np.zeros((0, 1)), np.nan, 1.0, 0.0, 0, 0, 0)
     >>> u = np.sin(np.arange(50.0))
@@ -103,6 +105,7 @@ def rls_kernel(config, state, data, records):
     n_missing, n_rows, n_skipped = state.n_missing, state.n_rows, state.n_skipped
     N = zs.size
     n = y_past.size
+    feed_in = config.feed_in
     m = us.shape[1]
     L = u_buf.shape[0]
     d_x = theta.size
@@ -120,6 +123,8 @@ def rls_kernel(config, state, data, records):
         for i in range(n * m):
             phi[n + i] = u_past[i]
             complete &= math.isfinite(u_past[i])
+        for q in range(feed_in.shape[0]):  # the direct feedthrough: u_j[k] itself
+            phi[n * (1 + m) + q] = us[k, feed_in[q]]
         z_next = z
         if not math.isfinite(z):
             z_next, weight = math.nan, 0.0

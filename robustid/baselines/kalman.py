@@ -89,12 +89,13 @@ class KalmanParameterEstimator(ARXIdentifier):
         dt: float = 1.0,
     ):
         super().__init__(order, dt, dim_u=dim_u, delay=delay)
-        dim = (1 + self._structure.dim_u) * self.order
+        dim = self._structure.n_theta
         self.kf = KalmanFilter(dim_x=dim, dim_z=1)
         self.kf.Q = as_covariance(Q_theta, dim, "Q_theta")
         self.kf.R = np.array([[check_positive(R, "R")]])
         self.kf.P = as_covariance(P0, dim, "P0", definite=True)
-        self.kf.x = initial_theta(theta0, self.order, self._structure.dim_u).reshape(-1, 1)
+        m0 = len(self._structure.feedthrough)
+        self.kf.x = initial_theta(theta0, self.order, self._structure.dim_u, m0).reshape(-1, 1)
 
     @property
     def x(self) -> np.ndarray:

@@ -36,12 +36,15 @@ class RLS(ARXIdentifier):
     Parameters
     ----------
     order : int
-        Model order ``n`` >= 1; ``θ`` has ``n (1 + m)`` entries.
+        Model order ``n`` >= 1; ``θ`` has ``n (1 + m) + m0`` entries (``m0``: inputs with
+        direct feedthrough).
     dim_u : int
         Number of inputs ``m`` (keyword only, like every argument below).
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1``: the ARX regressor holds ``u_j[k - nk_j + 1] …``
-        (:ref:`theory-real-plant`); :attr:`tf` has the delay poles.
+        Input delays ``nk_j >= 0``: the ARX regressor holds ``u_j[k - nk_j + 1] …``
+        (:ref:`theory-real-plant`); :attr:`tf` has the delay poles. ``nk_j = 0`` (direct
+        feedthrough) adds ``u_j[k]`` to the row of ``z[k]`` and ``b0_j`` to ``θ``;
+        :meth:`update` then needs ``u[k]``.
     forgetting : float
         Forgetting factor ``λ ∈ (0, 1]`` (1: ordinary least squares).
     P0 : float or array_like (p, p)
@@ -126,10 +129,10 @@ class RLS(ARXIdentifier):
     ):
         super().__init__(order, dt, dim_u=dim_u, delay=delay)
         n, m = self.order, self._structure.dim_u
-        p = n * (1 + m)
+        p = self._structure.n_theta
         self.forgetting = check_fraction(forgetting, "forgetting")
         self.P = as_covariance(P0, p, "P0", definite=True)
-        self.x = initial_theta(theta0, n, m).reshape(-1, 1)
+        self.x = initial_theta(theta0, n, m, len(self._structure.feedthrough)).reshape(-1, 1)
         self.norm = as_norm(psi)
         self.scale = check_positive(scale, "scale")
         self.K = np.zeros((p, 1))
@@ -198,6 +201,7 @@ class RLS(ARXIdentifier):
             tuple(float(v) for v in spec[1]),
             float(self.scale),
             np.array(self._structure.lags, dtype=np.int64),
+            np.array(self._structure.feedthrough, dtype=np.int64),
         )
         self._load_kernel_state(rls_kernel(config, self._kernel_state(), RLSData(zs, us), records))
         return means, covs, means_p, covs_p, weights
