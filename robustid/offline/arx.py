@@ -67,13 +67,16 @@ def arx_regressors(
 
         y[k+1] = \varphi_k^T \theta_{arx} + e[k+1], \qquad
         \varphi_k = [y[k] \dots y[k-n+1],\ \tilde u_1[k] \dots \tilde u_1[k-n+1],\
-        \dots,\ \tilde u_m[k] \dots \tilde u_m[k-n+1],\ (1)]
+        \dots,\ \tilde u_m[k] \dots \tilde u_m[k-n+1],\ (u_j[k+1] \dots),\ (1)]
 
     with the delayed inputs :math:`\tilde u_j[k] = u_j[k - nk_j + 1]`
     (:func:`robustid.esr.delay_inputs`) and
     :math:`\theta_{arx} = [-a_1 \dots -a_n,\ b_{1,1} \dots b_{1,n},\ \dots,\
-    b_{m,1} \dots b_{m,n},\ (c)]` (the difference equation of sections 1 and 8). With one
-    input, delay 1 and no intercept this is ``[y[k] … y[k-n+1], u[k] … u[k-n+1]]``.
+    b_{m,1} \dots b_{m,n},\ (b_{0,j} \dots),\ (c)]` (the difference equation of sections
+    1 and 8). An input with direct feedthrough (``nk_j = 0``, :ref:`theory-every-plant`) has the
+    regressors of ``nk_j = 1`` and adds the column ``u_j[k+1]`` (its ``b0_j``) before the
+    intercept. With one input, delay 1 and no intercept this is
+    ``[y[k] … y[k-n+1], u[k] … u[k-n+1]]``.
 
     Parameters
     ----------
@@ -84,7 +87,7 @@ def arx_regressors(
     order : int
         Model order ``n >= 1``.
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1``. Rows that would need an input from before the record
+        Input delays ``nk_j >= 0``. Rows that would need an input from before the record
         (``k - n + 1 < nk_j - 1``) are left out.
     intercept : bool
         Append a constant column (the offset ``c`` of section 8).
@@ -94,7 +97,8 @@ def arx_regressors(
 
     Returns
     -------
-    phi : ndarray, shape (rows, n (1 + m) + intercept)
+    phi : ndarray, shape (rows, n (1 + m) + m0 + intercept)
+        (``m0``: the inputs with ``nk_j = 0``)
     target : ndarray, shape (rows,)
     index : ndarray of int, shape (rows,)
         The ``k`` of each row.
@@ -118,6 +122,9 @@ def arx_regressors(
     >>> phi, k
     (array([[6., 1., 1.],
            [7., 2., 1.]]), array([1, 2]))
+    >>> arx_regressors([1.0, 2.0, 3.0], [10.0, 20.0, 30.0], 1, delay=0)[0]
+    array([[10.,  1.,  2.],
+           [20.,  2.,  3.]])
     """
     n = check_order(order)
     u = as_inputs(u)
@@ -131,11 +138,12 @@ def arx_regressors(
         raise ValueError("u is all NaN")
     if np.all(np.isnan(y)):
         raise ValueError("y is all NaN")
-    nk = esr.check_delay(delay, u.shape[1])
-    ut = esr.delay_inputs(u, nk)
-    k = np.arange(n - 1 + max(nk) - 1, size - 1)
+    st = esr.Structure(n, dim_u=u.shape[1], delay=delay)
+    ut = esr.delay_inputs(u, st.delay)
+    k = np.arange(n - 1 + max(st.lags), size - 1)
     lags = k[:, None] - np.arange(n)
     cols = [y[lags], *(ut[lags, j] for j in range(u.shape[1]))]
+    cols += [u[k + 1, j][:, None] for j in st.feedthrough]
     if intercept:
         cols.append(np.ones((k.size, 1)))
     phi = np.hstack(cols)

@@ -67,10 +67,24 @@ def resolution(y) -> float:
 
 
 def _clean(structure, params, y, ut, gross, first, sigma):
-    """:func:`._kernels.sequential_clean` with the ARX coefficients ``params``."""
+    """:func:`._kernels.sequential_clean` with the ARX coefficients ``params``
+    (:func:`~robustid.offline.arx.arx_regressors` order).
+
+    A direct feedthrough ``b0_j u_j[t]`` enters the cleaner as one more input,
+    ``u_j[t]`` one sample early (``ũ'[t - 1] = u_j[t]``, weights ``[b0_j, 0, …]``): the
+    regressor of an ``nk_j = 0`` input is ``u_j`` itself.
+    """
     n, m = structure.order, structure.dim_u
     alpha = np.ascontiguousarray(params[:n])
-    beta = np.ascontiguousarray(params[n : n * (1 + m)].reshape(m, n))
+    beta = params[n : n * (1 + m)].reshape(m, n)
+    feed = list(structure.feedthrough)
+    if feed:
+        early = np.vstack([ut[1:, feed], ut[-1:, feed]])
+        ut = np.column_stack([ut, early])
+        b0 = np.zeros((len(feed), n))
+        b0[:, 0] = params[n * (1 + m) : n * (1 + m) + len(feed)]
+        beta = np.vstack([beta, b0])
+    beta = np.ascontiguousarray(beta)
     c0 = float(params[-1]) if structure.offset else 0.0
     max_run = 2 * n + 3
     y, ut, gross = (np.ascontiguousarray(v) for v in (y, ut, gross))
@@ -103,7 +117,7 @@ def model_screen(
     ----------
     structure : robustid.esr.Structure
     theta : array_like (n_theta,)
-        Parameters in public order ``[a, b_1, …, b_m, (c)]``.
+        Parameters in public order ``[a, b_1, …, b_m, (b0_j …), (c)]``.
     u : array_like (N,) or (N, m)
         Inputs (finite).
     y : array_like (N,)
@@ -137,9 +151,10 @@ def model_screen(
     y = np.asarray(y, dtype=float)
     ut = structure.regressors(u)
     a, b, c = structure.split(structure.from_public(theta))
-    params = np.concatenate([-a, b.reshape(-1), [c] if structure.offset else []])
+    b0 = structure.b0(structure.from_public(theta))[list(structure.feedthrough)]
+    params = np.concatenate([-a, b.reshape(-1), b0, [c] if structure.offset else []])
     nk = structure.delay
-    first = n - 1 + max(nk) - 1
+    first = n - 1 + max(structure.lags)
     if gross is None:
         gross = gross_screen(y, min(screen_window, max(3, y.size // 5)))
     gross = np.asarray(gross, dtype=bool)

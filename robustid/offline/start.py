@@ -110,10 +110,13 @@ class InitialGuess:
         ``σ_e``: robust (MAD) scale of the one-step prediction errors of the accepted
         samples.
     theta : ndarray, shape (structure.n_theta,)
-        Parameters in public (transfer-function) order ``[a1 … an, b_1 …, …, b_m …, (c)]``
+        Parameters in public (transfer-function) order
+        ``[a1 … an, b_1 …, …, b_m …, (b0_j …), (c)]``
         (:meth:`robustid.esr.Structure.public`; the ESR order is ``x0[n:]``).
     a : ndarray, shape (n,)
     b : ndarray, shape (n,) for one input, (m, n) for several
+    b0 : ndarray, shape (m,)
+        Direct feedthrough ``b0_j`` (0 for the inputs with ``nk_j >= 1``).
     c : float
         Offset (0 without one).
     tf : control.TransferFunction
@@ -179,9 +182,10 @@ class InitialGuess:
         a, b, c = s.split(theta_esr)
         self.a = a
         self.b = b[0] if s.dim_u == 1 else b
+        self.b0 = s.b0(theta_esr)
         self.c = float(c)
         self.theta = s.public(theta_esr)
-        self.tf = s.tf(a, b, dt=dt)
+        self.tf = s.tf(a, b, dt=dt, b0=self.b0)
         self.x0 = np.concatenate([state, theta_esr])
         P0 = np.zeros((s.dim_x, s.dim_x))
         P0[:n, :n] = max(sigma_e**2, P0_FLOOR) * np.eye(n)
@@ -214,7 +218,8 @@ def minimum_samples(
 
     Rows ``k`` need ``y[k-n+1 … k+1]`` and the delayed inputs ``ũ[k-L+1 … k]`` (which
     exist from sample ``max(nk) - 1`` on), and the robust regression more than ``2p``
-    rows, ``p = n (1 + m) + offset``. For one input, delay 1 and no offset:
+    rows, ``p = n (1 + m) + m0 + offset`` (``m0``: inputs with ``nk_j = 0``, whose
+    regressors are those of ``nk_j = 1``). For one input, delay 1 and no offset:
     ``max(n, L) + 4n + 1``.
 
     Examples
@@ -222,26 +227,27 @@ def minimum_samples(
     >>> minimum_samples(3, 12), minimum_samples(2, 8, dim_u=2, offset=True, delay=3)
     (25, 25)
     """
-    n = check_order(order)
-    m = check_order(dim_u, "dim_u")
-    p = n * (1 + m) + int(bool(offset))
-    return max(n, int(instruments)) + max(esr.check_delay(delay, m)) - 1 + 2 * p + 1
+    st = esr.Structure(order, dim_u=dim_u, delay=delay, offset=bool(offset))
+    return max(st.order, int(instruments)) + max(st.lags) + 2 * st.n_theta + 1
 
 
 def _esr_index(structure: esr.Structure) -> np.ndarray:
-    """Index map from ARX order ``[-a1 … -an, b_1 …, …, b_m …, (c)]`` to ESR order."""
+    """Index map from ARX order ``[-a1 … -an, b_1 …, …, b_m …, (b0_j …), (c)]`` to ESR order."""
     n, m = structure.order, structure.dim_u
     rev = np.arange(n)[::-1]
     idx = [rev + j * n for j in range(1 + m)]
-    if structure.offset:
-        idx.append(np.array([n * (1 + m)]))
+    idx.append(np.arange(n * (1 + m), structure.n_theta))  # b0 (and c): in place
     return np.concatenate(idx)
 
 
-def _instruments(ut: np.ndarray, rows: np.ndarray, lags: int, first: int, offset: bool):
-    """Instruments ``ũ_j[k] … ũ_j[k-L+1]`` of every input (and 1), NaN before ``first``."""
+def _instruments(ut: np.ndarray, rows: np.ndarray, lags: int, first: int, offset: bool,
+                 feed=()):
+    """Instruments ``ũ_j[k] … ũ_j[k-L+1]`` of every input, ``u_j[k+1]`` of the inputs
+    ``feed`` with direct feedthrough (their regressor is ``u_j`` itself) and 1, NaN before
+    ``first``."""
     back = rows[:, None] - np.arange(lags)
-    Z = np.concatenate([ut[np.maximum(back, 0), j] for j in range(ut.shape[1])], axis=1)
+    Z = np.concatenate([ut[np.maximum(back, 0), j] for j in range(ut.shape[1])]
+                       + [ut[rows + 1, j][:, None] for j in feed], axis=1)
     Z[back.min(axis=1) < first] = np.nan
     if offset:
         Z = np.column_stack([Z, np.ones(rows.size)])
@@ -466,7 +472,7 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
     the model judges those samples later. Returns ``phi, target, rows, flags, threshold,
     mode``.
     """
-    p = n * (1 + u.shape[1]) + int(offset)
+    p = esr.Structure(n, dim_u=u.shape[1], delay=nk, offset=bool(offset)).n_theta
     last = "no complete row"
     for threshold in GROSS_THRESHOLDS:
         flags = flags_for(threshold)
@@ -551,7 +557,8 @@ def initial_guess(
     method : {"lts", "lms", "mm", "huber"}
         Robust regression of the first fit (:func:`fit_robust`).
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1`` (samples before input ``j`` acts).
+        Input delays ``nk_j >= 0`` (samples before input ``j`` acts; 0: direct
+        feedthrough, the column ``u_j[k+1]`` in the ARX row).
     offset : bool
         Estimate the constant ``c`` (an intercept column): use it for raw records with an
         operating point; the fit of ``(u + u0, y + y0)`` then equals that of ``(u, y)``
@@ -688,10 +695,11 @@ def initial_guess(
     # 3. candidates: the robust fit refined by 2SLS on the rows it kept, and 2SLS (least
     # squares without instruments) on all screened rows, trimmed iteratively
     ut = structure.regressors(u)
-    first_input = max(nk) - 1
-    first = n - 1 + max(nk) - 1
+    first_input = max(structure.lags)
+    first = n - 1 + first_input
+    feed = structure.feedthrough
     floor = _scale_floor(y)
-    Z = _instruments(ut, rows, lags, first_input, structure.offset) if lags else None
+    Z = _instruments(ut, rows, lags, first_input, structure.offset, feed) if lags else None
     cand1, iv = (params, cov), False
     if Z is not None:
         fitted = _iv_fit(Z, phi, target, keep, thin)
@@ -727,7 +735,7 @@ def initial_guess(
     keep2 = ~flags[rows2 + 1] & np.isfinite(y[rows2 + 1])
     refit = None
     if lags:
-        Z2 = _instruments(ut, rows2, lags, first_input, structure.offset)
+        Z2 = _instruments(ut, rows2, lags, first_input, structure.offset, feed)
         refit = _iv_fit(Z2, phi2, target2, keep2, thin)
         if refit is None:  # rank deficient without the flagged targets: the cleaned signal
             keep2 = np.ones(rows2.size, dtype=bool)

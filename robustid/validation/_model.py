@@ -49,9 +49,10 @@ def _check_theta(structure: esr.Structure, theta) -> np.ndarray:
 
 
 class _Model:
-    """The canonical realisation ``A``, the drive ``d[k] = Σ θb_j ũ_j[k] + c e_1`` and the
-    direct term ``direct[k] = Σ_j b0_j u_j[k]`` of the inputs with ``nk_j = 0``
-    (``y[k] = x_n[k] + direct[k]``, :ref:`theory-every-plant`).
+    """The canonical realisation ``A``, the drive ``d[k] = Σ θb_j ũ_j[k] + c e_1 + θa
+    direct[k]`` and the direct term ``direct[k] = Σ_j b0_j u_j[k]`` of the inputs with
+    ``nk_j = 0`` (``y[k] = x_n[k] + direct[k]``, :ref:`theory-every-plant`; ``A`` feeds
+    back ``x_n``, so the drive adds the direct term's share ``θa direct[k]``).
 
     With an input delay ``nk_j > 1`` the first ``nk_j − 1`` delayed inputs ``ũ_j[k]``
     come from before the record; the drive takes them equal to ``u_j[0]`` (rest), and
@@ -85,8 +86,9 @@ class _Model:
         drive = s.regressors(v) @ self.theta_b
         self.c = float(t[-1]) if s.offset else 0.0
         drive[:, 0] += self.c
-        self.drive = drive
         self.direct = v @ s.b0(t)
+        drive += np.outer(self.direct, self.theta_a)  # A feeds back x_n, the output less it
+        self.drive = drive
 
     def past_inputs(self) -> list[tuple[int, int]]:
         """``(k, j)`` of the delayed inputs ``ũ_j[k]`` from before the record."""

@@ -1,0 +1,76 @@
+"""Direct feedthrough (``delay=0``, spec §10 first bullet) through every layer.
+
+Independent facts: python-control's simulation of the proper transfer function,
+statsmodels' OLS of the ARX row with the ``u[k]`` column, and a simulated plant with a
+known ``b0``.
+"""
+
+import control
+import numpy as np
+import pytest
+import statsmodels.api as sm
+
+from robustid import arx_regressors, esr, initial_guess
+from robustid.validation import simulate
+
+#: A 2-input plant of order 2: input 1 acts in the same sample (nk = 0), input 2 after
+#: two samples (nk = 2), with an offset.
+A = np.poly([0.8, -0.5])[1:]
+B = np.array([[1.0, 0.5], [0.3, -0.8]])
+B0 = np.array([0.7, 0.0])
+C = 0.4
+STRUCT = esr.Structure(2, dim_u=2, delay=(0, 2), offset=True)
+THETA = STRUCT.public(STRUCT.theta_esr(A, B, C, B0))
+
+
+def feed_record(seed, n_samples=1500, noise=0.05, spikes=0.0):
+    """``(u, y, z)``: white inputs, the noise-free output ``y`` and ``z`` with white noise
+    and ``spikes`` of the samples shifted by ±10 standard deviations of ``y``."""
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((n_samples, 2))
+    y = simulate(STRUCT, THETA, u)
+    z = y + noise * rng.standard_normal(n_samples)
+    hit = rng.random(n_samples) < spikes
+    z[hit] += 10.0 * np.std(y) * rng.choice([-1.0, 1.0], hit.sum())
+    return u, y, z
+
+
+def test_structure_and_tf_match_python_control():
+    G = STRUCT.tf(A, B, b0=B0)
+    assert G.num[0][0].size == 3 and G.den[0][0].size == 3  # proper, num of degree n
+    assert G.den[0][1].size == 4  # nk = 2: one pole at the origin
+    u = np.random.default_rng(0).standard_normal((300, 2))
+    u[:4] = 0.0  # at rest at 0, as python-control starts
+    ref = sum(control.forced_response(G[0, j], U=u[:, j]).y[0] for j in range(2))
+    no_offset = esr.Structure(2, dim_u=2, delay=(0, 2))
+    free = simulate(no_offset, no_offset.public(no_offset.theta_esr(A, B, 0.0, B0)), u)
+    np.testing.assert_allclose(free, ref, atol=1e-10)
+    assert STRUCT.names() == ["a1", "a2", "b1_1", "b1_2", "b2_1", "b2_2", "b1_0", "c"]
+    np.testing.assert_array_equal(STRUCT.from_public(THETA), STRUCT.theta_esr(A, B, C, B0))
+
+
+@pytest.mark.parametrize(
+    ("delay", "dim_u", "shape"),
+    [(-1, 1, "(1,)"), ((0, 2, 1), 2, "(3,)"), ((1, -2), 2, "(2,)")],
+)
+def test_bad_delay_names_the_argument_and_the_shapes(delay, dim_u, shape):
+    with pytest.raises(ValueError, match=r"delay.*" + shape.replace("(", r"\(").replace(")", r"\)")):
+        esr.Structure(2, dim_u=dim_u, delay=delay)
+
+
+def test_arx_row_with_the_current_input_column_is_statsmodels_ols():
+    u, _, z = feed_record(1, 400)
+    phi, target, k = arx_regressors(u, z, 2, delay=(0, 2), intercept=True)
+    assert phi.shape[1] == STRUCT.n_theta
+    np.testing.assert_array_equal(phi[:, 6], u[k + 1, 0])  # the u_1[k+1] column
+    ols = sm.OLS(target, phi).fit()
+    np.testing.assert_allclose(ols.params, np.r_[-A, B.ravel(), B0[0], C], atol=0.05)
+
+
+def test_initial_guess_recovers_b0_through_spikes():
+    u, _, z = feed_record(2, 1500, spikes=0.1)
+    g = initial_guess(u, z, 2, delay=(0, 2), offset=True, random_state=0)
+    np.testing.assert_allclose(g.b0, B0, atol=0.03)
+    np.testing.assert_allclose(g.a, A, atol=0.03)
+    np.testing.assert_allclose(g.theta, THETA, atol=0.05)
+    assert g.tf.num[0][0].size == 3
