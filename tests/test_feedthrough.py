@@ -11,6 +11,7 @@ import pytest
 import statsmodels.api as sm
 
 from robustid import arx_regressors, esr, initial_guess
+from robustid.likelihood import refine
 from robustid.validation import simulate
 
 #: A 2-input plant of order 2: input 1 acts in the same sample (nk = 0), input 2 after
@@ -74,3 +75,14 @@ def test_initial_guess_recovers_b0_through_spikes():
     np.testing.assert_allclose(g.a, A, atol=0.03)
     np.testing.assert_allclose(g.theta, THETA, atol=0.05)
     assert g.tf.num[0][0].size == 3
+
+
+def test_refine_recovers_b0_with_the_true_flags():
+    u, _, z = feed_record(3, 1500, spikes=0.1)
+    flags = np.abs(z - simulate(STRUCT, THETA, u)) > 1.0
+    start = THETA + 0.05 * np.random.default_rng(0).standard_normal(THETA.size)
+    res = refine(u, z, STRUCT, start, outliers=flags)
+    assert res.converged
+    np.testing.assert_allclose(res.params, THETA, atol=4 * res.bse.max())
+    assert res.bse.max() < 0.02 and abs(res.b0[0] - B0[0]) < 4 * res.bse[6]
+    assert res.tf.num[0][0].size == 3

@@ -102,9 +102,10 @@ def _record(seed, N=600, sigma=0.1, kind="arx"):
 # the compiled pass
 
 
+@pytest.mark.parametrize("delay", [[1, 2], [0, 2]])  # [0, 2]: a direct feedthrough (§10)
 @pytest.mark.parametrize("noise", ["innovations", "state"])
-def test_sensitivities_match_finite_differences(noise):
-    st = Structure(2, dim_u=2, delay=[1, 2], offset=True)
+def test_sensitivities_match_finite_differences(noise, delay):
+    st = Structure(2, dim_u=2, delay=delay, offset=True)
     rng = np.random.default_rng(4)
     N = 120
     u = rng.normal(size=(N, 2))
@@ -115,7 +116,8 @@ def test_sensitivities_match_finite_differences(noise):
     innov = noise == "innovations"
     Q = None if innov else np.array([[0.3, 0.1], [0.1, 0.2]])
     problem = _Problem(st, ur, y_used, obs, innov, Q, 0.5)
-    theta = st.from_public([-1.2, 0.5, 1.0, 0.3, -0.4, 0.8, 0.2])
+    feed = [0.6] if st.feedthrough else []
+    theta = st.from_public([-1.2, 0.5, 1.0, 0.3, -0.4, 0.8, *feed, 0.2])
     parts = [theta, [0.3, -0.2]] if innov else [theta]
     phi = np.concatenate([*parts, [0.1, -0.3]])
     _, nu, s, dnu, ds = problem.run(phi, True)

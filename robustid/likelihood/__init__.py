@@ -272,7 +272,7 @@ def refine(
             f"{n_params + n + 1} are needed for {n_params} parameters and the initial state"
         )
     problem = _Problem(st, ur, y_used, obs, innov, Qm, Rv)
-    problem.unidentified = unidentified_count(ur, n, offset=st.offset)
+    problem.unidentified = unidentified_count(ur[:, : st.dim_u], n, offset=st.offset)
 
     parts = [theta_esr0] + ([K_start] if innov else [])
     x_start = np.zeros(n) if x0 is None else _vector(x0, "x0", n)

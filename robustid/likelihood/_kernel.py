@@ -5,10 +5,12 @@ One pass over the record of the parameter-fixed state-space model of :ref:`theor
 
 .. math::
 
-    x[k+1] = A x[k] + \sum_j \theta_{b_j} \tilde u_j[k] + \theta_c e_1 + w[k],
-    \qquad y[k] = x_n[k] + v[k],
+    x[k+1] = A x[k] + \sum_j \theta_{b_j} \tilde u_j[k] + \theta_a D u[k] + \theta_c e_1 + w[k],
+    \qquad y[k] = x_n[k] + D u[k] + v[k],
 
-with ``A = J + θa e_nᵀ``, ``cov(w) = Q``, ``cov(v) = R`` and ``cov(w, v) = M``. Two cases:
+with ``A = J + θa e_nᵀ``, ``cov(w) = Q``, ``cov(v) = R`` and ``cov(w, v) = M``; ``D = b0ᵀ``
+is the direct feedthrough of the inputs with ``nk_j = 0`` (:ref:`theory-every-plant`; the
+companion ``A`` feeds back ``x_n``, so ``θa`` meets ``D u`` in the drive). Two cases:
 
 * innovations form (``innov=True``): ``w = K ν``, ``v = ν``, i.e. ``Q = K Kᵀ``,
   ``M = K``, every covariance proportional to ``R_ν``; the recursion runs with ``R = 1``
@@ -70,13 +72,14 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
 
     Parameters
     ----------
-    theta : (n_theta,) ESR parameters ``[θa; θb_1; …; θb_m; (θc)]``.
+    theta : (n_theta,) ESR parameters ``[θa; θb_1; …; θb_m; (b0); (θc)]``.
     n, m : order and number of inputs.
     K : (n,) gain of the innovations form (ignored with ``innov=False``).
     x0 : (n,) initial state ``x̂[0]`` (``P[0] = 0``).
     Q : (n, n) state-noise covariance (``innov=False``).
     R : measurement variance (1 in the innovations form).
-    ur : (N, m) regressor inputs ``ũ`` (finite).
+    ur : (N, m + m0) regressor inputs ``ũ`` (finite), then the current inputs ``u_j[k]`` of
+        the ``m0`` inputs with direct feedthrough (in the order of their ``b0``).
     y : (N,) outputs (read only where ``obs``).
     obs : (N,) bool, False: update skipped (missing / flagged).
     jac : bool, compute the sensitivities.
@@ -93,7 +96,9 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
     """
     N = y.shape[0]
     nt = theta.shape[0]
-    has_c = nt > n * (1 + m)
+    nb = n * (1 + m)  # θa and θb; then b0 (m0 entries)
+    m0 = ur.shape[1] - m
+    has_c = nt > nb + m0
     nk = n if innov else 0
     npar = nt + nk + n
     npp = n + nk  # parameters that move P: θa, then K
@@ -131,8 +136,11 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
         started = started or ok
         v = 0.0
         sk = 1.0
+        direct = 0.0  # D u[k]
+        for j in range(m0):
+            direct += theta[nb + j] * ur[k, m + j]
         if ok:
-            v = y[k] - x[n - 1]
+            v = y[k] - x[n - 1] - direct
             sk = p[n - 1, n - 1] + R
             if not sk > 0.0:  # a wild θ can cancel the variance: a diverged predictor
                 return 1
@@ -142,6 +150,8 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
                 for q in range(npar):
                     dnu[c, q] = -dx[q, n - 1]
                     ds[c, q] = 0.0
+                for j in range(m0):
+                    dnu[c, nb + j] -= ur[k, m + j]
                 if pjac and not pzero:
                     for q in range(n):
                         ds[c, q] = dp[q, n - 1, n - 1]
@@ -160,7 +170,7 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
             L[i] = g[i] / sk if ok else 0.0
         last = x[n - 1]
         for i in range(n):
-            acc = ta[i] * last + L[i] * v
+            acc = ta[i] * (last + direct) + L[i] * v
             if i > 0:
                 acc += x[i - 1]
             for j in range(m):
@@ -193,18 +203,22 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
                     dg[n + i, i] += 1.0
             for q in range(q0, npar):
                 dlast = dx[q, n - 1]
+                if nb <= q < nb + m0:  # b0_j: ∂(D u[k]) = u_j[k]
+                    dlast += ur[k, m + q - nb]
                 dv = -dlast
                 for i in range(n):
                     acc = ta[i] * dlast + L[i] * dv
                     if i > 0:
                         acc += dx[q, i - 1]
                     dxn[i] = acc
-                if q < n:  # θa_q: dA x = e_q x_n
-                    dxn[q] += last
-                elif q < n * (1 + m):  # θb_j,i
+                if q < n:  # θa_q: dA x = e_q x_n, and θa meets D u[k]
+                    dxn[q] += last + direct
+                elif q < nb:  # θb_j,i
                     j = (q - n) // n
                     i = (q - n) % n
                     dxn[i] += ur[k, j]
+                elif q < nb + m0:  # b0: in dlast above
+                    pass
                 elif q < nt:  # θc
                     dxn[0] += 1.0
                 if ok and pjac:

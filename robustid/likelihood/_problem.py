@@ -95,7 +95,8 @@ def _mask(outliers, N: int) -> np.ndarray:
 
 
 def _samples(st, uu, yy, flagged):
-    """``(ũ held, y with 0 where unused, obs, missing)``: which samples enter ℓ."""
+    """``(ũ held [, u_j held for nk_j = 0], y with 0 where unused, obs, missing)``: which
+    samples enter ℓ."""
     n, N = st.order, yy.size
     y_missing = ~np.isfinite(yy)
     u_missing = ~np.all(np.isfinite(uu), axis=1)
@@ -109,7 +110,9 @@ def _samples(st, uu, yy, flagged):
     # before they have all entered are left out, and the filter starts after them with a
     # free state (_Problem.lead), which frees the delay states
     obs[: max(st.lags)] = False
-    ur = np.ascontiguousarray(st.regressors(_held(uu)))
+    held = _held(uu)
+    # the regressors, then the current inputs of the direct feedthroughs (filter_pass)
+    ur = np.ascontiguousarray(np.column_stack([st.regressors(held), held[:, list(st.feedthrough)]]))
     y_used = np.ascontiguousarray(np.where(obs, yy, 0.0))
     return ur, y_used, obs, missing
 

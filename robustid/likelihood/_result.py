@@ -22,12 +22,12 @@ class MLResult:
     Attributes
     ----------
     params : ndarray (n_theta,)
-        ``θ̂`` in public order ``[a1 … an, b_1, …, b_m, (c)]``.
+        ``θ̂`` in public order ``[a1 … an, b_1, …, b_m, (b0_j …), (c)]``.
     names : list of str
         Their names (:meth:`robustid.esr.Structure.names`).
     structure : robustid.esr.Structure
-    a, b, c : ndarray (n,), ndarray (m, n), float
-        ``params`` split.
+    a, b, b0, c : ndarray (n,), ndarray (m, n), ndarray (m,), float
+        ``params`` split (``b0``: the direct feedthrough, 0 for ``nk_j >= 1``).
     K : ndarray (n,) or None
         Gain of the innovations form (None with ``noise="state"``).
     R : float
@@ -100,13 +100,19 @@ class MLResult:
         return self.params[n : n * (1 + m)].reshape(m, n).copy()
 
     @property
+    def b0(self) -> np.ndarray:
+        st = self.structure
+        return st.b0(st.from_public(self.params))
+
+    @property
     def c(self) -> float:
         return float(self.params[-1]) if self.structure.offset else 0.0
 
     @property
     def tf(self):
-        """The plant as a ``control.TransferFunction`` (sample time ``dt``)."""
-        return self.structure.tf(self.a, self.b, dt=self.dt)
+        """The plant as a ``control.TransferFunction`` (sample time ``dt``; proper with a
+        direct feedthrough)."""
+        return self.structure.tf(self.a, self.b, dt=self.dt, b0=self.b0)
 
     def cov_params(self, mask: bool = True) -> np.ndarray:
         """Covariance matrix of ``params`` (public order): with ``mask``, NaN in the rows
