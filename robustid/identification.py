@@ -421,8 +421,9 @@ def identify(
     u : str, list of str or array_like, optional
         Input column(s) with a DataFrame, or the input itself (``identify(u=…, y=…)``).
     delay : int, sequence of int or "auto"
-        Input delay ``nk >= 1`` per input (MATLAB's ``nk``; 1: the input acts after one
-        sample); ``"auto"`` chooses it first: with one input the delay 1–10 that
+        Input delay ``nk >= 0`` per input (MATLAB's ``nk``; 1: the input acts after one
+        sample, 0: in the same sample, a direct feedthrough ``b0``); ``"auto"`` chooses it
+        first: with one input the delay 0–10 that
         :func:`~robustid.select_structure` ranks best (``criterion``) for ``order`` (for
         order 2 when the order is chosen too, then the order for that delay), with several
         inputs :func:`~robustid.estimate_delay` (robust ARX fits, input by input).
@@ -664,7 +665,7 @@ def identify(
 
 
 def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
-    """``delay="auto"``: one input — the delay ``1 … AUTO_MAX_DELAY`` that
+    """``delay="auto"``: one input — the delay ``0 … AUTO_MAX_DELAY`` that
     :func:`~robustid.select_structure` ranks best for ``order`` (2 when the order is
     chosen too: the delay first, then the order for it); several inputs —
     :func:`~robustid.estimate_delay`, input by input."""
@@ -676,7 +677,7 @@ def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExcitationWarning)  # identify warns once
             delay = select_structure(
-                rec.u, rec.y, orders=[n], delays=range(1, AUTO_MAX_DELAY + 1),
+                rec.u, rec.y, orders=[n], delays=range(AUTO_MAX_DELAY + 1),
                 criterion=criterion, offset=offset, random_state=seed,
             ).delay
         if delay == AUTO_MAX_DELAY:

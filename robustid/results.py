@@ -223,23 +223,31 @@ class Model:
         return b[0] if self.dim_u == 1 else b
 
     @property
+    def b0(self) -> np.ndarray:
+        """Direct feedthrough ``b0_j`` of each input, ``(m,)`` (0 where ``nk_j >= 1``)."""
+        return self.structure.b0(self._theta_esr())
+
+    @property
     def offset(self) -> float:
         """The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` (0 without offset)."""
         return float(self._split()[2])
 
     @property
     def y0(self) -> float:
-        """Output of the operating point: ``A(1) y0 = Σ_j B_j(1) u0_j + c``."""
+        """Output of the operating point: ``A(1) y0 = Σ_j B_j(1) u0_j + c`` (``B_j(1)``
+        with its ``b0_j``)."""
         a, b, c = self._split()
         A1 = 1.0 + float(np.sum(a))
-        return (float(b.sum(axis=1) @ self.u0) + c) / A1 if A1 != 0.0 else math.nan
+        gains = b.sum(axis=1) + self.b0
+        return (float(gains @ self.u0) + c) / A1 if A1 != 0.0 else math.nan
 
     @property
     def tf(self):
-        """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0), its
-        ``input_labels`` / ``output_labels`` the names of the inputs and the output."""
+        """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0, proper
+        for a direct feedthrough), its ``input_labels`` / ``output_labels`` the names of
+        the inputs and the output."""
         a, b, _ = self._split()
-        tf = self.structure.tf(a, b, self.dt)
+        tf = self.structure.tf(a, b, self.dt, b0=self.b0)
         tf.input_labels, tf.output_labels = list(self.u_names), [self.y_name]
         return tf
 
@@ -466,16 +474,20 @@ class Model:
             )
         z = np.exp(1j * omega * self.dt)
         a, b, _ = self._split()
+        b0 = self.b0
+        feed = {j: n * (1 + m) + i for i, j in enumerate(self.structure.feedthrough)}
         powers = z[None, :] ** -np.arange(1, n + 1)[:, None]  # z^{-i}, i = 1…n
         A = 1.0 + a @ powers
         G = np.empty((m, omega.size), complex)
         jac = np.zeros((m, self.structure.n_theta, omega.size), complex)
         for j in range(m):
-            lag = z ** -(self.delay[j] - 1)
-            Bj = b[j] @ powers
+            lag = z ** -self.structure.lags[j]
+            Bj = b0[j] + b[j] @ powers
             G[j] = Bj * lag / A
             jac[j, :n] = -G[j] * powers / A
             jac[j, n * (1 + j) : n * (2 + j)] = powers * lag / A
+            if j in feed:
+                jac[j, feed[j]] = lag / A
         if self.cov is None:
             return FrequencyResponse(omega, G, None, None, alpha)
         from scipy.stats import norm
@@ -576,6 +588,7 @@ class Model:
             "den": [np.asarray(tf.den[0][j], float).tolist() for j in range(self.dim_u)],
             "a": a.tolist(),
             "b": b.tolist(),
+            "b0": self.b0.tolist(),
             "c": float(c),
             "y0": self.y0,
             "u0": self.u0.tolist(),
@@ -593,7 +606,8 @@ class Model:
 
         Returns a :class:`Model` (also from :class:`~robustid.Identification`: the run's
         history is not in the JSON). Every entry is checked, and the derived ones (``a``,
-        ``b``, ``c``, ``num``, ``den``) must agree with ``theta``.
+        ``b``, ``b0``, ``c``, ``num``, ``den``) must agree with ``theta``; a file written
+        before ``b0`` existed (every delay >= 1) has none and reads as before.
 
         Examples
         --------
@@ -645,7 +659,7 @@ class Model:
         agree with its ``theta`` (which alone rebuilds the model): one edited by hand
         would otherwise be ignored without a word."""
         mine = self.to_dict()
-        for key in ("a", "b", "c", "num", "den"):
+        for key in ("a", "b", "b0", "c", "num", "den"):
             if key not in d:
                 continue
             ok = _same_numbers(d[key], mine[key])

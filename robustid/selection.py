@@ -91,16 +91,16 @@ class StructureSelection:
         )
 
 
-def _candidates(values, name: str) -> list[int]:
+def _candidates(values, name: str, minimum: int = 1) -> list[int]:
     try:
         out = sorted({int(v) for v in values})
     except TypeError:
         out = [int(values)]
-    if not out or out[0] < 1:
-        raise ValueError(f"{name} must hold integers >= 1, got {values!r}")
+    if not out or out[0] < minimum:
+        raise ValueError(f"{name} must hold integers >= {minimum}, got {values!r}")
     for v in values if np.iterable(values) else [values]:
         if isinstance(v, bool) or int(v) != v:
-            raise ValueError(f"{name} must hold integers >= 1, got {values!r}")
+            raise ValueError(f"{name} must hold integers >= {minimum}, got {values!r}")
     return out
 
 
@@ -161,12 +161,14 @@ def _start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
 
 
 def _public(structure: esr.Structure, params: np.ndarray) -> np.ndarray:
-    """ARX coefficients ``[-a, b_1, …, b_m, (c)]`` in the public order."""
-    n = structure.order
+    """ARX coefficients ``[-a, b_1, …, b_m, (b0_j …), (c)]`` in the public order."""
+    n, m = structure.order, structure.dim_u
     a = -params[:n]
-    b = params[n : n * (1 + structure.dim_u)].reshape(structure.dim_u, n)
+    b = params[n : n * (1 + m)].reshape(m, n)
+    b0 = np.zeros(m)
+    b0[list(structure.feedthrough)] = params[n * (1 + m) : n * (1 + m) + len(structure.feedthrough)]
     c = params[-1] if structure.offset else 0.0
-    return structure.public(structure.theta_esr(a, b, c))
+    return structure.public(structure.theta_esr(a, b, c, b0))
 
 
 @one_blas_thread
@@ -175,7 +177,7 @@ def select_structure(
     y,
     *,
     orders=range(1, 9),
-    delays=range(1, 6),
+    delays=range(6),
     criterion: str = "bic",
     offset: bool = True,
     holdout: float = 1.0 / 3.0,
@@ -190,7 +192,8 @@ def select_structure(
     y : array_like (N,)
         Output (NaN: missing).
     orders, delays : iterables of int
-        Candidate orders ``n >= 1`` and delays ``nk >= 1`` (with several inputs every
+        Candidate orders ``n >= 1`` and delays ``nk >= 0`` (0: direct feedthrough; with
+        several inputs every
         combination of one delay per input is tried; a delay given as a tuple of one
         delay per input is tried as it is).
     criterion : {"bic", "aic", "validation"}
@@ -252,7 +255,8 @@ def select_structure(
     orders = _candidates(orders, "orders")
     delays = list(delays) if np.iterable(delays) else [delays]
     fixed = [tuple(int(v) for v in d) for d in delays if np.ndim(d) == 1]  # one per input
-    delays = sorted({v for d in fixed for v in d}) if fixed else _candidates(delays, "delays")
+    delays = (sorted({v for d in fixed for v in d}) if fixed
+              else _candidates(delays, "delays", minimum=0))
     y = as_real_array(y, "y").reshape(-1)
     u = as_real_array(u, "u")
     m = 1 if u.ndim == 1 else u.shape[1]

@@ -406,7 +406,7 @@ def test_estimate_delay_rejects_10_percent_outliers():
         y[rng.choice(N, N // 10, replace=False)] += 25.0 * rng.choice([-1, 1], N // 10)
         found, loss = estimate_delay(u, y, max_delay=8, return_loss=True)
         assert found == true
-        assert loss.shape == (8,) and np.argmin(loss) == true - 1
+        assert loss.shape == (9,) and np.argmin(loss) == true  # entry d: delay d
 
 
 def test_estimate_delay_two_inputs():
@@ -418,7 +418,7 @@ def test_estimate_delay_two_inputs():
     y[rng.choice(N, 60, replace=False)] += 20.0
     found, loss = estimate_delay(u, y, max_delay=6, return_loss=True)
     assert found == (2, 4)
-    assert loss.shape == (2, 6)
+    assert loss.shape == (2, 7)
 
 
 def test_plots_return_figures():

@@ -78,7 +78,8 @@ def estimate_delay(
 ):
     r"""Input delay ``nk`` by robust ARX fits (MATLAB's ``delayest``, made robust).
 
-    For each delay ``d = 1 … max_delay`` an ARX model of ``order`` (``na = nb = order``,
+    For each delay ``d = 0 … max_delay`` (0: direct feedthrough, :ref:`theory-every-plant`)
+    an ARX model of ``order`` (``na = nb = order``,
     an intercept column for the operating point with ``offset``) is fitted on the same
     rows — those free of gross outliers (the gross screen of the robust start; under heavy
     contamination those of clean targets, :func:`_screened_rows`) — with a
@@ -109,9 +110,9 @@ def estimate_delay(
     random_state : None, int or Generator
         Seed of the LTS / LMS search.
     return_loss : bool
-        Also return the loss (robust scale) per delay: shape ``(max_delay,)``, or
-        ``(m, max_delay)`` with several inputs (each row with the other inputs at their
-        chosen delays).
+        Also return the loss (robust scale) per delay ``0 … max_delay`` (entry ``d`` for
+        delay ``d``): shape ``(max_delay + 1,)``, or ``(m, max_delay + 1)`` with several
+        inputs (each row with the other inputs at their chosen delays).
 
     Returns
     -------
@@ -173,13 +174,13 @@ def estimate_delay(
         return fit(delays)[1]
 
     delays = [1] * m
-    losses = np.empty((m, D))
+    losses = np.empty((m, D + 1))
     for _sweep in range(5):
         changed = False
         for j in range(m):
-            for d in range(1, D + 1):
+            for d in range(D + 1):
                 trial = tuple(delays[:j] + [d] + delays[j + 1 :])
-                losses[j, d - 1] = loss(trial)
+                losses[j, d] = loss(trial)
             if np.all(np.isnan(losses[j])):
                 raise ValueError(
                     f"estimate_delay: the {method!r} fit failed for every delay of input "
@@ -189,7 +190,7 @@ def estimate_delay(
             # a model of delay d covers the lags d … d + n - 1, so it fits the delays up
             # to n - 1 longer with leading coefficients 0: while the best delay's leading
             # coefficient is not significant (|b_1| < LEAD_T se), the next delay is taken
-            best = int(np.nanargmin(losses[j])) + 1
+            best = int(np.nanargmin(losses[j]))
             for _ in range(n - 1):
                 trial = tuple(delays[:j] + [best] + delays[j + 1 :])
                 t = leads(trial)
@@ -201,8 +202,8 @@ def estimate_delay(
         if not changed or m == 1:
             break
     for j in range(m):  # the reported losses: the other inputs at their final delays
-        for d in range(1, D + 1):
-            losses[j, d - 1] = loss(tuple(delays[:j] + [d] + delays[j + 1 :]))
+        for d in range(D + 1):
+            losses[j, d] = loss(tuple(delays[:j] + [d] + delays[j + 1 :]))
     out = delays[0] if siso else tuple(delays)
     if return_loss:
         return out, (losses[0] if siso else losses)
