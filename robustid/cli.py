@@ -371,7 +371,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     ident.add_argument(
         "--delay", type=_int_or_auto("--delay"), default=1,
-        help="input delay nk (one, or one per input: 1,3), or auto (1)",
+        help="input delay nk (one, or one per input: 0,3; 0 is a direct feedthrough), or auto (1)",
     )
     ident.add_argument("--u", default="u", help="input column(s), comma-separated (u)")
     ident.add_argument("--y", default="y", help="output column (y)")

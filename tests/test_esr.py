@@ -126,10 +126,25 @@ def test_structure_tf_has_delay_poles_and_dc_offset():
     assert s.dc_offset([-0.5], 1.0) == pytest.approx(2.0)
 
 
-@pytest.mark.parametrize("bad", [0, -1, 1.5, [1, 2, 3], True])
+@pytest.mark.parametrize("bad", [-1, 1.5, [1, 2, 3], [0, -2], True])
 def test_check_delay_rejects(bad):
     with pytest.raises(ValueError, match="delay"):
         esr.check_delay(bad, 2)
+
+
+def test_delay_0_is_a_direct_feedthrough():
+    """nk = 0: the regressors of nk = 1, the ESR with b0 at the end of θb, H_k with u[k]."""
+    assert esr.check_delay(0, 2) == (0, 0)
+    s = esr.Structure(2, dim_u=2, delay=(0, 3))
+    assert (s.feedthrough, s.lags, s.n_theta, s.dim_x) == ((0,), (0, 2), 7, 9)
+    np.testing.assert_array_equal(s.regressors(np.arange(8.0).reshape(4, 2))[:, 0], [0, 2, 4, 6])
+    H = s.measurement_matrix([2.0, 5.0])
+    np.testing.assert_array_equal(np.flatnonzero(H[0]), [1, 8])
+    assert H[0, 8] == 2.0
+    with pytest.raises(ValueError, match="u"):
+        s.measurement_matrix()
+    with pytest.raises(ValueError, match="b0"):
+        s.theta_esr([0.1, 0.2], np.ones((2, 2)), b0=[0.0, 1.0])  # input 2 has nk = 3
 
 
 def test_structure_inputs_shape_error_names_both():

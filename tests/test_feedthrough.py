@@ -86,3 +86,78 @@ def test_refine_recovers_b0_with_the_true_flags():
     np.testing.assert_allclose(res.params, THETA, atol=4 * res.bse.max())
     assert res.bse.max() < 0.02 and abs(res.b0[0] - B0[0]) < 4 * res.bse[6]
     assert res.tf.num[0][0].size == 3
+
+
+def _relative_fr_error(model, j, truth=STRUCT.tf(A, B, b0=B0)):
+    """Relative 2-norm of the frequency-response error of input ``j`` over the unit circle."""
+    w = np.linspace(0.0, np.pi, 512)
+    est = model.tf[0, j](np.exp(1j * w))
+    ref = truth[0, j](np.exp(1j * w))
+    return float(np.linalg.norm(np.ravel(est) - np.ravel(ref)) / np.linalg.norm(np.ravel(ref)))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_identify_miso_with_feedthrough_offset_and_spikes(seed):
+    """The figure of issue 23 on two seeds (the 10-seed study: benchmarks/feedthrough.py):
+    both channels' frequency responses within 5 %, and delay='auto' finds (0, 2)."""
+    import robustid
+
+    u, _, z = feed_record(seed, 1500, spikes=0.1)
+    res = robustid.identify(u=u, y=z, order=2, delay=(0, 2), offset=True, random_state=0)
+    assert max(_relative_fr_error(res, j) for j in range(2)) < 0.05
+    np.testing.assert_allclose(res.b0, B0, atol=0.05)
+    auto = robustid.identify(u=u, y=z, order=2, delay="auto", offset=True, random_state=0)
+    assert auto.delay == (0, 2)
+
+
+def test_model_json_keeps_b0_and_reads_files_without_it(tmp_path):
+    from robustid.results import Model
+
+    m = Model(STRUCT, THETA, 0.5)
+    d = m.to_dict()
+    assert d["b0"] == [0.7, 0.0] and len(d["num"][0]) == 3
+    back = Model.from_dict(d)
+    np.testing.assert_array_equal(back.theta, THETA)
+    np.testing.assert_array_equal(back.b0, B0)
+    # y0: A(1) y0 = Σ (B_j(1) + b0_j) u0_j + c
+    m.u0 = np.array([1.0, 0.0])
+    assert m.y0 == pytest.approx((B[0].sum() + B0[0] + C) / (1.0 + A.sum()))
+    d["b0"] = [0.6, 0.0]
+    with pytest.raises(ValueError, match="b0"):
+        Model.from_dict(d)
+    old = Model(esr.Structure(2, delay=3), [-1.2, 0.5, 1.0, 0.4]).to_dict()
+    del old["b0"]  # written before b0 existed
+    assert Model.from_dict(old).b0.tolist() == [0.0]
+
+
+def test_frequency_response_of_a_feedthrough_is_the_proper_tf():
+    from robustid.results import Model
+
+    m = Model(STRUCT, THETA, 1.0)
+    w = np.linspace(0.01, np.pi, 50)
+    fr = m.frequency_response(w)
+    G = STRUCT.tf(A, B, b0=B0)
+    for j in range(2):
+        np.testing.assert_allclose(fr.response[j], np.ravel(G[0, j](np.exp(1j * w))),
+                                   rtol=1e-12)
+
+
+def test_cli_identifies_with_delay_0(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    from robustid.cli import main
+
+    u, _, z = feed_record(4, 1200)
+    path = tmp_path / "rec.csv"
+    pd.DataFrame({"u1": u[:, 0], "u2": u[:, 1], "y": z}).to_csv(path, index=False)
+    out = tmp_path / "model.json"
+    argv = ["identify", str(path), "--order", "2", "--delay", "0,2", "--u", "u1,u2",
+            "--json", str(out)]
+    assert main(argv) == 0
+    assert "delay [0, 2]" in capsys.readouterr().out
+    model = json.loads(out.read_text())
+    assert model["delay"] == [0, 2] and abs(model["b0"][0] - 0.7) < 0.03
+    assert main(["identify", str(path), "--order", "2", "--delay", "-1", "--u", "u1,u2"]) != 0
+    assert "delay" in capsys.readouterr().err
