@@ -102,7 +102,7 @@ def test_identify_miso_with_feedthrough_offset_and_spikes(seed):
     both channels' frequency responses within 5 %, and delay='auto' finds (0, 2)."""
     import robustid
 
-    u, _, z = feed_record(seed, 1500, spikes=0.1)
+    u, _, z = feed_record(seed, 1500, noise=0.25, spikes=0.1)  # about 20 dB SNR
     res = robustid.identify(u=u, y=z, order=2, delay=(0, 2), offset=True, random_state=0)
     assert max(_relative_fr_error(res, j) for j in range(2)) < 0.05
     np.testing.assert_allclose(res.b0, B0, atol=0.05)

@@ -294,7 +294,7 @@ def test_theta_cov_is_P_theta_in_public_order():
 def test_general_model_validation_and_repr():
     with pytest.raises(TypeError):
         RobustPLID(2, "huber")  # keyword-only after order
-    for bad in (0, 1.5, [1, 2]):
+    for bad in (-1, 1.5, [1, 2]):
         with pytest.raises(ValueError, match="delay"):
             RobustPLID(2, delay=bad)
     with pytest.raises(ValueError, match="Q_theta"):
