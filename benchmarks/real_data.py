@@ -98,14 +98,12 @@ def contaminate(y: np.ndarray, percent: int, seed: int) -> np.ndarray:
 
 
 def ls_arx(u: np.ndarray, y: np.ndarray, order: int, delay: int) -> np.ndarray:
-    """Least-squares ARX ``y[k+1] = -Σ a_i y[k+1-i] + Σ_j Σ_i b_ji u_j[k+2-i-nk]``:
-    ``[a, b_1, …, b_m]`` (``u`` of shape (N,) or (N, m), one delay for every input)."""
-    n, d = order, delay
-    v = u.reshape(y.size, -1)
-    k = np.arange(n + d - 2, y.size - 1)
-    lagged = (k[:, None] + 1 - d) - np.arange(n)
-    phi = np.hstack([y[k[:, None] - np.arange(n)]] + [v[lagged, j] for j in range(v.shape[1])])
-    p = np.linalg.lstsq(phi, y[k + 1], rcond=None)[0]
+    """Least-squares ARX ``y[k+1] = -Σ a_i y[k+1-i] + Σ_j Σ_i b_ji u_j[k+2-i-nk]`` (and
+    ``b0_j u_j[k+1]`` for ``nk = 0``): ``[a, b_1, …, b_m, (b0_j …)]`` (``u`` of shape (N,)
+    or (N, m), one delay for every input)."""
+    n = order
+    phi, target, _ = robustid.arx_regressors(u.reshape(y.size, -1), y, n, delay=delay)
+    p = np.linalg.lstsq(phi, target, rcond=None)[0]
     return np.r_[-p[:n], p[n:]]
 
 
@@ -199,14 +197,15 @@ def table(records, native: bool) -> tuple[list[str], int]:
 
 # The further shared records (../shared/data/daisy/README.md): label, file, columns,
 # orders (several: the best clean validation fit among them, as the README's "best order
-# of each"), delay, and the README's clean-data peers (LS ARX, SIPPY, N4SID, best).
+# of each"), the delays the README lists (one row each), and the README's clean-data
+# peers (LS ARX, SIPPY, N4SID, best).
 CORPUS = [
-    ("ballbeam", "ballbeam", {"u": 0, "y": 1}, range(1, 11), 1, (84.3, 79.9, 85.1, 85.1)),
-    ("CD arm u1 → y1", "CD_player_arm", {"u": 0, "y": 2}, (7,), 1, (68.7, 70.3, 69.0, 70.3)),
-    ("CD arm u2 → y2", "CD_player_arm", {"u": 1, "y": 3}, (5,), 1, (78.5, 81.9, 81.0, 81.9)),
-    ("thermic wall (2 inputs)", "thermic_res_wall", {"u": [0, 1], "y": 2}, (4,), 1,
+    ("ballbeam", "ballbeam", {"u": 0, "y": 1}, range(1, 11), (1,), (84.3, 79.9, 85.1, 85.1)),
+    ("CD arm u1 → y1", "CD_player_arm", {"u": 0, "y": 2}, (7,), (1,), (68.7, 70.3, 69.0, 70.3)),
+    ("CD arm u2 → y2", "CD_player_arm", {"u": 1, "y": 3}, (5,), (1,), (78.5, 81.9, 81.0, 81.9)),
+    ("thermic wall (2 inputs)", "thermic_res_wall", {"u": [0, 1], "y": 2}, (4,), (1, 0),
      (70.6, 75.2, 84.4, 84.4)),
-    ("CD arm 2 inputs → 2 outputs", "CD_player_arm", {"u": [0, 1], "y": [2, 3]}, (5,), 1,
+    ("CD arm 2 inputs → 2 outputs", "CD_player_arm", {"u": [0, 1], "y": [2, 3]}, (5,), (1,),
      (None, None, 75.6, 75.6)),
 ]
 CORPUS_LEVELS = (0, 15, 30)
@@ -220,7 +219,8 @@ def corpus(data_dir: Path) -> tuple[list[str], int]:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     failures, notes = [], []
-    for label, file, columns, orders, d, peers in CORPUS:
+    runs = [(row, d) for row in CORPUS for d in row[4]]
+    for (label, file, columns, orders, _, peers), d in runs:
         peer = ["—" if p is None else f"{p:.1f}" for p in peers]
         path = data_dir / f"{file}.dat"
         if not path.is_file():
@@ -282,9 +282,9 @@ def corpus_header() -> list[str]:
         "part (the project's data README) for least-squares ARX, SIPPY's output-error "
         "model and N4SID (nfoursid), each at the same order (ballbeam: each at its best "
         "order; SIPPY's ARMAX reaches 83.6 there). "
-        "The thermic wall responds within the sample (delay 0, direct feedthrough), which "
-        "robustid's models do not have yet: delay 1 here (N4SID's 84.4 uses D; 70.2 "
-        "without). A failed run counts as NaN (left out of the median).",
+        "The thermic wall responds within the sample (the README lists delay 0 or 1; "
+        "delay 0 is a direct feedthrough b0, as N4SID's D: its 84.4 uses D, 70.2 "
+        "without): both rows. A failed run counts as NaN (left out of the median).",
         "",
     ]
 
