@@ -5,6 +5,8 @@ statsmodels' OLS of the ARX row with the ``u[k]`` column, and a simulated plant 
 known ``b0``.
 """
 
+import re
+
 import control
 import numpy as np
 import pytest
@@ -22,6 +24,7 @@ B0 = np.array([0.7, 0.0])
 C = 0.4
 STRUCT = esr.Structure(2, dim_u=2, delay=(0, 2), offset=True)
 THETA = STRUCT.public(STRUCT.theta_esr(A, B, C, B0))
+TRUTH = STRUCT.tf(A, B, b0=B0)
 
 
 def feed_record(seed, n_samples=1500, noise=0.05, spikes=0.0):
@@ -55,7 +58,7 @@ def test_structure_and_tf_match_python_control():
     [(-1, 1, "(1,)"), ((0, 2, 1), 2, "(3,)"), ((1, -2), 2, "(2,)")],
 )
 def test_bad_delay_names_the_argument_and_the_shapes(delay, dim_u, shape):
-    with pytest.raises(ValueError, match=r"delay.*" + shape.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ValueError, match=r"delay.*" + re.escape(shape)):
         esr.Structure(2, dim_u=dim_u, delay=delay)
 
 
@@ -88,11 +91,11 @@ def test_refine_recovers_b0_with_the_true_flags():
     assert res.tf.num[0][0].size == 3
 
 
-def _relative_fr_error(model, j, truth=STRUCT.tf(A, B, b0=B0)):
+def _relative_fr_error(model, j):
     """Relative 2-norm of the frequency-response error of input ``j`` over the unit circle."""
     w = np.linspace(0.0, np.pi, 512)
     est = model.tf[0, j](np.exp(1j * w))
-    ref = truth[0, j](np.exp(1j * w))
+    ref = TRUTH[0, j](np.exp(1j * w))
     return float(np.linalg.norm(np.ravel(est) - np.ravel(ref)) / np.linalg.norm(np.ravel(ref)))
 
 

@@ -198,7 +198,8 @@ class ARXIdentifier(OnlineIdentifier):
         if buf.shape[0]:
             if math.isnan(buf[0, 0]):  # the first input, held backwards
                 buf[:] = u
-            reg = [u[j] if lag == 0 else buf[lag - 1, j] for j, lag in enumerate(self._structure.lags)]
+            lags = self._structure.lags
+            reg = [u[j] if lag == 0 else buf[lag - 1, j] for j, lag in enumerate(lags)]
             buf[1:] = buf[:-1].copy()
             buf[0] = u
         else:
