@@ -45,6 +45,12 @@ inputs; before that many were seen, the first input stands in, as in
 state entry and enters the first plant state (``F[0, -1] = 1``); the stochastic terms ``C``
 and ``Q_s`` concern ``θa`` and ``θb`` only.
 
+Direct feedthrough (``nk_j = 0``, :ref:`theory-every-plant`): the constants ``b0_j`` follow
+``θb_m`` in ``ŝ`` (identity rows of ``F``) and the measurement row is
+``H_k = e_n + Σ_j u_j[k] e_(b0_j)``, so ``update(z, u)`` takes the current input: ``P Hᵀ``,
+``S``, the prediction ``H_k ŝ`` and the open-loop correction ``(1 − w) [θ̂a; 0; …] H_k``
+use it. The input noise ``R_u`` enters through ``θb`` only (not ``b0_j² R_u`` in ``S``).
+
 The methods below are the readable reference path of the recursion;
 :meth:`RobustPLID.batch_filter` and :meth:`RobustPLID.run` run the same recursion over
 whole sequences, compiled (:mod:`robustid._plid_kernel`) for the built-in ψ family.
@@ -140,16 +146,17 @@ class RobustPLID(OnlineIdentifier):
     structure : robustid.esr.Structure
         Order, inputs, delays and offset.
     theta : ndarray (n_theta,)
-        Parameters in public order ``[a1 … an, b_1 (n), …, b_m (n), (c)]``.
-    a, b, c : ndarray (n,), ndarray (n,) or (m, n), float
-        Denominator, numerators (one row per input when ``dim_u >= 2``), offset (0.0
-        without one).
+        Parameters in public order ``[a1 … an, b_1 (n), …, b_m (n), (b0_j …), (c)]``.
+    a, b, b0, c : ndarray (n,), ndarray (n,) or (m, n), ndarray (m,), float
+        Denominator, numerators (one row per input when ``dim_u >= 2``), direct
+        feedthrough (0 for ``nk_j >= 1``), offset (0.0 without one).
     y0 : float
         ``c / A(1)``, the output level of the operating point for ``u = 0``.
     delay : tuple of int
         ``nk_j``.
     tf : control.TransferFunction
-        ``B_j(z) / (A(z) z^(nk_j − 1))`` with ``dt`` (1×m; SISO for one input).
+        ``B_j(z) / (A(z) z^(nk_j − 1))`` with ``dt`` (1×m; SISO for one input; proper,
+        ``num = [b0_j, b1_j … bn_j]``, for ``nk_j = 0``).
     theta_cov : ndarray (n_theta, n_theta)
         The filter's ``P_θθ`` block in public order: its own approximation of the
         covariance of :attr:`theta`.
@@ -163,7 +170,8 @@ class RobustPLID(OnlineIdentifier):
     F : ndarray (dim_x, dim_x)
         Last transition matrix ``F(z̃, ũ)``.
     H : ndarray (1, dim_x)
-        Measurement matrix.
+        Measurement matrix ``H_k`` of the last update (with ``u_j[k]`` at the positions of
+        ``b0_j`` for a direct feedthrough).
     K : ndarray (dim_x, 1)
         Last update gain ``P Hᵀ / S``.
     y, S : ndarray (1, 1)

@@ -167,8 +167,12 @@ def _loop(est: OnlineIdentifier, zs: np.ndarray, us: np.ndarray):
     N = zs.size
     theta = np.empty((N, est.theta.size))
     weight = np.ones(N)
+    feed = bool(est.structure.feedthrough)  # update(z, u) needs u[k] with delay 0
     for k in range(N):
-        est.update(zs[k])
+        if feed:
+            est.update(zs[k], us[k])
+        else:
+            est.update(zs[k])
         theta[k] = est.theta
         weight[k] = getattr(est, "weight", 1.0)
         est.predict(us[k])

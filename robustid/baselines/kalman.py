@@ -33,7 +33,8 @@ class KalmanParameterEstimator(ARXIdentifier):
     dim_u : int
         Number of inputs ``m`` (keyword only, like every argument below).
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1`` of the ARX regressor (:ref:`theory-real-plant`).
+        Input delays ``nk_j >= 0`` of the ARX regressor (:ref:`theory-real-plant`; 0: a
+        direct feedthrough, :ref:`theory-every-plant`, whose ``update`` needs ``u[k]``).
     Q_theta : float or array_like (p, p)
         Random-walk covariance ``Q_θ`` (0: constant parameters).
     R : float

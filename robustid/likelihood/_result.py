@@ -101,6 +101,7 @@ class MLResult:
 
     @property
     def b0(self) -> np.ndarray:
+        """Direct feedthrough ``b0_j`` per input (m,), 0 for ``nk_j >= 1``."""
         st = self.structure
         return st.b0(st.from_public(self.params))
 
