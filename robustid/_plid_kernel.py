@@ -29,10 +29,12 @@ number of inputs ``m`` the width of ``KernelData.us``, the input delays are
 time-varying ``H_k = e_n + Σ u_j[k] e_(feed_pos)``, empty arrays for none), and the offset
 the one entry of ``x`` beyond ``n (2 + m) + m0``. :func:`plid_kernel`
 is therefore compiled once (on its first call, then loaded from numba's disk cache) and a
-new order, number of inputs, delay or offset costs no compilation. The loops over the
-blocks of the state are written with block offsets computed at run time (``(2 + q) n``
-for input ``q``), not with a fixed layout, so that further blocks (a direct feedthrough,
-more outputs) extend them without making the kernel per-structure again.
+new order, number of inputs, delay, feedthrough or offset costs no compilation. The loops
+over the blocks of the state are written with block offsets computed at run time
+(``(2 + q) n`` for input ``q``, ``feed_pos`` for the ``b0_j``), not with a fixed layout, so
+that further blocks (more outputs) extend them without making the kernel per-structure
+again. Without a feedthrough its loops run zero times and ``H_k = e_n``: the rows
+``H P`` and ``P Hᵀ`` are the copies of row and column ``n - 1`` that the step read before.
 """
 
 from __future__ import annotations

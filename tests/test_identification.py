@@ -303,7 +303,7 @@ def test_missing_samples_and_a_thesis_start():
     [
         ((np.zeros(100), np.zeros(99), 3), {}, r"\(100,\).*\(99,\)"),
         ((np.zeros((100, 2)), np.zeros(100), 3), {"delay": [1, 2, 3]}, "delay"),
-        ((np.zeros(100), np.zeros(100), 1), {"delay": 0}, "delay must be >= 1"),
+        ((np.zeros(100), np.zeros(100), 1), {"delay": -1}, "delay must be >= 0"),
         ((np.zeros(100), np.zeros(100), 1), {"delay": 1.5}, "delay"),
         ((np.zeros(100), np.zeros(100), 0), {}, "order must be an integer >= 1"),
         ((np.zeros(100), np.zeros(100), 1), {"init": "xyz"}, "init must be None or one of"),
