@@ -33,13 +33,15 @@ def _flag(errors: np.ndarray) -> np.ndarray:
 
 
 def _rest_state(structure: esr.Structure, theta_esr, u0, y0) -> np.ndarray:
-    """Plant state at rest at ``(u0, y0)``: the partial sums of the steady state, ``x_n = y0``."""
+    """Plant state at rest at ``(u0, y0)``: the partial sums of the steady state,
+    ``x_n = y0 − Σ b0_j u0_j`` (the output less a direct feedthrough)."""
     n, m = structure.order, structure.dim_u
-    inc = theta_esr[:n] * y0 + np.asarray(u0, float) @ theta_esr[n : n * (1 + m)].reshape(m, n)
+    u0 = np.asarray(u0, float)
+    inc = theta_esr[:n] * y0 + u0 @ theta_esr[n : n * (1 + m)].reshape(m, n)
     if structure.offset:
         inc[0] += theta_esr[-1]
     x = np.cumsum(inc)
-    x[-1] = y0
+    x[-1] = y0 - float(u0 @ structure.b0(theta_esr))
     return x
 
 
