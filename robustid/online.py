@@ -140,6 +140,14 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
             )
         return np.atleast_1d(self._input(u))
 
+    def _update_at(self, z, u) -> None:
+        """``update(z, u)`` for a structure with direct feedthrough, else ``update(z)`` (a
+        subclass written before the feedthrough takes no ``u``)."""
+        if self.structure.feedthrough:
+            self.update(z, u)
+        else:
+            self.update(z)
+
     def predict(self, u=0.0) -> None:
         """Time update with the input ``u[k]`` (finite; None means 0, as in filterpy).
 
@@ -152,10 +160,7 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         """
         u = self._input(u)
         if not self._pending:
-            if self.structure.feedthrough:
-                self.update(None, u)
-            else:
-                self.update(None)
+            self._update_at(None, u)
         self._advance(u)
         self._pending = False
 
@@ -265,12 +270,8 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         N, d = zs.size, self.x.shape[0]
         means, means_p = np.zeros((N, d, 1)), np.zeros((N, d, 1))
         covs, covs_p = np.zeros((N, d, d)), np.zeros((N, d, d))
-        feed = bool(self.structure.feedthrough)
         for k in range(N):
-            if feed:
-                self.update(zs[k], us[k])
-            else:
-                self.update(zs[k])
+            self._update_at(zs[k], us[k])
             means[k], covs[k] = self.x, self.P
             self.predict(us[k])
             means_p[k], covs_p[k] = self.x, self.P

@@ -618,7 +618,7 @@ class RobustPLID(OnlineIdentifier):
             return keep
         u_rows = us[:, 0] if st.dim_u == 1 else us
         for k in range(N):
-            self.update(zs[k], u_rows[k] if st.feedthrough else None)
+            self._update_at(zs[k], u_rows[k])
             if keep is not None:
                 keep.record(k, self)
             self.predict(u_rows[k])

@@ -32,7 +32,6 @@ def python_loop(f, zs, us, *, history: bool = False) -> Reference:
 
     The estimator advances in place; warnings are the caller's to filter.
     """
-    feed = bool(f.structure.feedthrough)
     N, d = len(zs), f.x.shape[0]
     means, means_p = np.zeros((N, d, 1)), np.zeros((N, d, 1))
     covs, covs_p = np.zeros((N, d, d)), np.zeros((N, d, d))
@@ -40,7 +39,7 @@ def python_loop(f, zs, us, *, history: bool = False) -> Reference:
     weight = np.ones(N)
     hist = RunHistory.empty(N, f.structure.n_theta) if history else None
     for k in range(N):
-        if feed:
+        if f.structure.feedthrough:
             f.update(zs[k], us[k])
         else:
             f.update(zs[k])

@@ -167,12 +167,8 @@ def _loop(est: OnlineIdentifier, zs: np.ndarray, us: np.ndarray):
     N = zs.size
     theta = np.empty((N, est.theta.size))
     weight = np.ones(N)
-    feed = bool(est.structure.feedthrough)  # update(z, u) needs u[k] with delay 0
     for k in range(N):
-        if feed:
-            est.update(zs[k], us[k])
-        else:
-            est.update(zs[k])
+        est._update_at(zs[k], us[k])  # update(z, u) with a direct feedthrough
         theta[k] = est.theta
         weight[k] = getattr(est, "weight", 1.0)
         est.predict(us[k])
