@@ -164,3 +164,21 @@ def test_cli_identifies_with_delay_0(tmp_path, capsys):
     assert model["delay"] == [0, 2] and abs(model["b0"][0] - 0.7) < 0.03
     assert main(["identify", str(path), "--order", "2", "--delay", "-1", "--u", "u1,u2"]) != 0
     assert "delay" in capsys.readouterr().err
+
+
+def test_checkpoint_between_update_and_predict_keeps_H_k():
+    """A checkpoint taken after update(z, u) carries H_k (with u[k]) to the predict."""
+    import json
+
+    from robustid import RobustPLID
+
+    u, _, z = feed_record(5, 60)
+    f = RobustPLID(2, dim_u=2, delay=(0, 2), offset=True, psi="huber")
+    f.batch_filter(z[:20], u[:20])
+    f.update(z[20], u[20])
+    g = RobustPLID.from_dict(json.loads(json.dumps(f.to_dict())))
+    np.testing.assert_array_equal(g.H, f.H)
+    for h in (f, g):
+        h.predict(u[20])
+        h.batch_filter(z[21:], u[21:])
+    np.testing.assert_array_equal(g.x, f.x)
