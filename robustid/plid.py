@@ -45,6 +45,12 @@ inputs; before that many were seen, the first input stands in, as in
 state entry and enters the first plant state (``F[0, -1] = 1``); the stochastic terms ``C``
 and ``Q_s`` concern ``θa`` and ``θb`` only.
 
+Direct feedthrough (``nk_j = 0``, :ref:`theory-every-plant`): the constants ``b0_j`` follow
+``θb_m`` in ``ŝ`` (identity rows of ``F``) and the measurement row is
+``H_k = e_n + Σ_j u_j[k] e_(b0_j)``, so ``update(z, u)`` takes the current input: ``P Hᵀ``,
+``S``, the prediction ``H_k ŝ`` and the open-loop correction ``(1 − w) [θ̂a; 0; …] H_k``
+use it. The input noise ``R_u`` enters through ``θb`` only (not ``b0_j² R_u`` in ``S``).
+
 The methods below are the readable reference path of the recursion;
 :meth:`RobustPLID.batch_filter` and :meth:`RobustPLID.run` run the same recursion over
 whole sequences, compiled (:mod:`robustid._plid_kernel`) for the built-in ψ family.
@@ -91,11 +97,14 @@ class RobustPLID(OnlineIdentifier):
     ----------
     order : int
         Plant order ``n`` >= 1. The extended state ``[x; θa; θb_1; …; θb_m; (θc)]`` has
-        ``dim_x = n (2 + m) + offset`` entries (:class:`robustid.esr.Structure`).
+        ``dim_x = n (2 + m) + m0 + offset`` entries (``m0``: the inputs with direct
+        feedthrough, whose constant ``b0_j`` follow ``θb_m``; :class:`robustid.esr.Structure`).
     dim_u : int
         Number of inputs ``m`` >= 1 (keyword only, like every argument below).
     delay : int or sequence of m ints
-        Input delays ``nk_j >= 1`` (MATLAB's ``nk``; 1: the input acts after one sample).
+        Input delays ``nk_j >= 0`` (MATLAB's ``nk``; 1: the input acts after one sample,
+        0: in the same sample, a direct feedthrough ``b0_j u_j[k]`` in the measurement,
+        :ref:`theory-every-plant`; then :meth:`update` needs ``u[k]`` too).
     offset : bool
         Estimate the constant ``c`` (an operating point) as a state of the filter.
     psi : None, str or statsmodels RobustNorm, optional
@@ -109,7 +118,7 @@ class RobustPLID(OnlineIdentifier):
         State-noise covariance ``E[w wᵀ]``; a scalar means that multiple of ``I``.
     Q_theta : float or array_like (n_theta, n_theta)
         Parameter random-walk covariance ``Q_θ`` in ESR order ``[θa; θb_1; …; (θc)]``
-        (default 0: constant parameters); ``n_theta = n (1 + m) + offset``.
+        (default 0: constant parameters); ``n_theta = n (1 + m) + m0 + offset``.
     R_u : float
         Input-noise variance ``E[η²]`` of every input (:ref:`theory-stochastic`; default 0).
     x0 : array_like (dim_x,), optional
@@ -137,16 +146,17 @@ class RobustPLID(OnlineIdentifier):
     structure : robustid.esr.Structure
         Order, inputs, delays and offset.
     theta : ndarray (n_theta,)
-        Parameters in public order ``[a1 … an, b_1 (n), …, b_m (n), (c)]``.
-    a, b, c : ndarray (n,), ndarray (n,) or (m, n), float
-        Denominator, numerators (one row per input when ``dim_u >= 2``), offset (0.0
-        without one).
+        Parameters in public order ``[a1 … an, b_1 (n), …, b_m (n), (b0_j …), (c)]``.
+    a, b, b0, c : ndarray (n,), ndarray (n,) or (m, n), ndarray (m,), float
+        Denominator, numerators (one row per input when ``dim_u >= 2``), direct
+        feedthrough (0 for ``nk_j >= 1``), offset (0.0 without one).
     y0 : float
         ``c / A(1)``, the output level of the operating point for ``u = 0``.
     delay : tuple of int
         ``nk_j``.
     tf : control.TransferFunction
-        ``B_j(z) / (A(z) z^(nk_j − 1))`` with ``dt`` (1×m; SISO for one input).
+        ``B_j(z) / (A(z) z^(nk_j − 1))`` with ``dt`` (1×m; SISO for one input; proper,
+        ``num = [b0_j, b1_j … bn_j]``, for ``nk_j = 0``).
     theta_cov : ndarray (n_theta, n_theta)
         The filter's ``P_θθ`` block in public order: its own approximation of the
         covariance of :attr:`theta`.
@@ -160,7 +170,8 @@ class RobustPLID(OnlineIdentifier):
     F : ndarray (dim_x, dim_x)
         Last transition matrix ``F(z̃, ũ)``.
     H : ndarray (1, dim_x)
-        Measurement matrix.
+        Measurement matrix ``H_k`` of the last update (with ``u_j[k]`` at the positions of
+        ``b0_j`` for a direct feedthrough).
     K : ndarray (dim_x, 1)
         Last update gain ``P Hᵀ / S``.
     y, S : ndarray (1, 1)
@@ -227,10 +238,10 @@ class RobustPLID(OnlineIdentifier):
         *("x", "P", "F", "K", "y", "S", "x_prior", "P_prior", "x_post", "P_post"),
         *("weight", "scale", "z_clean", "log_likelihood", "mahalanobis"),
         *("n_missing", "n_resets", "n_samples", "divergence_events"),
-        *("_pending", "_nu_clean", "_PHt", "_n_rejected", "_z_last", "_u_buf"),
+        *("_pending", "_nu_clean", "_PHt", "_n_rejected", "_z_last", "_u_buf", "H"),
     )
     #: entries a checkpoint written before they existed may lack (defaults apply)
-    _checkpoint_optional = ("dim_u", "delay", "offset", "_u_buf")
+    _checkpoint_optional = ("dim_u", "delay", "offset", "_u_buf", "H")
 
     def __init__(
         self,
@@ -279,7 +290,7 @@ class RobustPLID(OnlineIdentifier):
         self.fading = check_fraction(fading, "fading")
         self.max_rejections = divergence._check_max_rejections(max_rejections)
 
-        self.H = st.measurement_matrix()
+        self.H = st.measurement_matrix(np.zeros(st.dim_u))  # H_k: u_j[k] enters with feedthrough
         self.F = np.eye(d)
         self.K = np.zeros((d, 1))
         self.y = np.zeros((1, 1))
@@ -303,7 +314,7 @@ class RobustPLID(OnlineIdentifier):
         self._PHt = self.P[:, n - 1].copy()
         # the inputs u[k-1], …, u[k-L] (most recent first, L = max(nk) - 1) that the
         # delayed regressors need; NaN until the first input is seen
-        self._u_buf = np.full((max(st.delay) - 1, st.dim_u), math.nan)
+        self._u_buf = np.full((max(st.lags), st.dim_u), math.nan)
 
     # ------------------------------------------------------------------ results
     @property
@@ -318,13 +329,16 @@ class RobustPLID(OnlineIdentifier):
     def _c(self) -> float:
         return float(self.x[-1, 0]) if self._structure.offset else 0.0
 
+    def _b0(self) -> np.ndarray:
+        return self._structure.b0(self.x[self.order :, 0])
+
     def _theta_cov(self) -> np.ndarray:
         n, st = self.order, self._structure
         Mt = st.public(np.eye(st.n_theta))  # row i: the public image of ESR entry i
         return Mt.T @ self.P[n:, n:] @ Mt
 
     # ------------------------------------------------------------ the recursion
-    def update(self, z) -> None:
+    def update(self, z, u=None) -> None:
         """Measurement update with the robust innovation (:ref:`theory-robust-plid`, T 125–135).
 
         Parameters
@@ -332,14 +346,24 @@ class RobustPLID(OnlineIdentifier):
         z : float or None
             The measurement ``z[k]``; None, NaN or ±inf (or a value whose normalised
             innovation overflows) is a missing sample.
+        u : float or array_like (m,), optional
+            The current input ``u[k]``: required (and only used) with a direct
+            feedthrough (``delay`` 0), whose ``H_k`` holds ``u_j[k]`` at the positions of
+            ``b0_j`` (:ref:`theory-every-plant`).
         """
         z = as_measurement(z)
+        u_now = self._current_input(u)
         n = self.order
         x, P = self.x[:, 0], self.P
-        PHt = P[:, n - 1].copy()
-        S = max(PHt[n - 1], 0.0) + self.R  # S >= R > 0 even when round-off makes P_nn < 0
+        if u_now is None:
+            PHt = P[:, n - 1].copy()
+            hph, prediction = PHt[n - 1], float(x[n - 1])
+        else:
+            self.H = H = self._structure.measurement_matrix(u_now)
+            PHt = P @ H[0]
+            hph, prediction = float(H[0] @ PHt), float(H[0] @ x)
+        S = max(hph, 0.0) + self.R  # S >= R > 0 even when round-off makes H P Hᵀ < 0
         scale = math.sqrt(S)
-        prediction = float(x[n - 1])
         nu = z - prediction
         r = nu / scale
         self.n_samples += 1
@@ -377,7 +401,7 @@ class RobustPLID(OnlineIdentifier):
             return u
         if math.isnan(buf[0, 0]):  # the first input: held backwards
             buf[:] = u
-        lags = [d - 1 for d in self._structure.delay]
+        lags = self._structure.lags
         reg = np.array([u[j] if lag == 0 else buf[lag - 1, j] for j, lag in enumerate(lags)])
         buf[1:] = buf[:-1].copy()
         buf[0] = u
@@ -410,7 +434,7 @@ class RobustPLID(OnlineIdentifier):
         F = self._structure.transition_matrix(self.z_clean, u_reg)
         F_cov = F.copy()
         if self.open_loop_correction:
-            F_cov[:n, n - 1] += (1.0 - w) * theta_a
+            F_cov[:n] += (1.0 - w) * np.outer(theta_a, self.H[0])
         C = np.zeros(d)
         Q_s = np.zeros((d, d))
         Q_s[:n, :n] = self.Q
@@ -458,7 +482,9 @@ class RobustPLID(OnlineIdentifier):
             code=int(code),
             params=tuple(float(p) for p in params),
             max_rejections=int(self.max_rejections or 0),
-            lags=np.array([d - 1 for d in self._structure.delay], dtype=np.int64),
+            lags=np.array(self._structure.lags, dtype=np.int64),
+            feed_pos=self._structure.feed_positions,
+            feed_in=np.array(self._structure.feedthrough, dtype=np.int64),
         )
 
     def _kernel_state(self) -> KernelState:
@@ -520,6 +546,8 @@ class RobustPLID(OnlineIdentifier):
             if state.reason:
                 events.append((state.n_samples - 1, divergence.REASONS[state.reason]))
         self._load_kernel_state(state)
+        if self._structure.feedthrough:  # H_k of the last sample, as update() leaves it
+            self.H = self._structure.measurement_matrix(us[N - 1])
         self.divergence_events.extend(events)
         if events:
             divergence._warn(type(self).__name__, events, stacklevel=3)
@@ -590,7 +618,7 @@ class RobustPLID(OnlineIdentifier):
             return keep
         u_rows = us[:, 0] if st.dim_u == 1 else us
         for k in range(N):
-            self.update(zs[k])
+            self._update_at(zs[k], u_rows[k])
             if keep is not None:
                 keep.record(k, self)
             self.predict(u_rows[k])

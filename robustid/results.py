@@ -239,23 +239,31 @@ class Model(ParameterStatistics):
         return b[0] if self.dim_u == 1 else b
 
     @property
+    def b0(self) -> np.ndarray:
+        """Direct feedthrough ``b0_j`` of each input, ``(m,)`` (0 where ``nk_j >= 1``)."""
+        return self.structure.b0(self._theta_esr())
+
+    @property
     def offset(self) -> float:
         """The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` (0 without offset)."""
         return float(self._split()[2])
 
     @property
     def y0(self) -> float:
-        """Output of the operating point: ``A(1) y0 = Σ_j B_j(1) u0_j + c``."""
+        """Output of the operating point: ``A(1) y0 = Σ_j B_j(1) u0_j + c`` (``B_j(1)``
+        with its ``b0_j``)."""
         a, b, c = self._split()
         A1 = 1.0 + float(np.sum(a))
-        return (float(b.sum(axis=1) @ self.u0) + c) / A1 if A1 != 0.0 else math.nan
+        gains = b.sum(axis=1) + self.b0
+        return (float(gains @ self.u0) + c) / A1 if A1 != 0.0 else math.nan
 
     @property
     def tf(self):
-        """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0), its
-        ``input_labels`` / ``output_labels`` the names of the inputs and the output."""
+        """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0, proper
+        for a direct feedthrough), its ``input_labels`` / ``output_labels`` the names of
+        the inputs and the output."""
         a, b, _ = self._split()
-        tf = self.structure.tf(a, b, self.dt)
+        tf = self.structure.tf(a, b, self.dt, b0=self.b0)
         tf.input_labels, tf.output_labels = list(self.u_names), [self.y_name]
         return tf
 
@@ -490,16 +498,20 @@ class Model(ParameterStatistics):
             )
         z = np.exp(1j * omega * self.dt)
         a, b, _ = self._split()
+        b0 = self.b0
+        feed = {j: n * (1 + m) + i for i, j in enumerate(self.structure.feedthrough)}
         powers = z[None, :] ** -np.arange(1, n + 1)[:, None]  # z^{-i}, i = 1…n
         A = 1.0 + a @ powers
         G = np.empty((m, omega.size), complex)
         jac = np.zeros((m, self.structure.n_theta, omega.size), complex)
         for j in range(m):
-            lag = z ** -(self.delay[j] - 1)
-            Bj = b[j] @ powers
+            lag = z ** -self.structure.lags[j]
+            Bj = b0[j] + b[j] @ powers
             G[j] = Bj * lag / A
             jac[j, :n] = -G[j] * powers / A
             jac[j, n * (1 + j) : n * (2 + j)] = powers * lag / A
+            if j in feed:
+                jac[j, feed[j]] = lag / A
         if self.cov is None:
             return FrequencyResponse(omega, G, None, None, alpha)
         from scipy.stats import norm
@@ -600,6 +612,7 @@ class Model(ParameterStatistics):
             "den": [np.asarray(tf.den[0][j], float).tolist() for j in range(self.dim_u)],
             "a": a.tolist(),
             "b": b.tolist(),
+            "b0": self.b0.tolist(),
             "c": float(c),
             "y0": self.y0,
             "u0": self.u0.tolist(),
@@ -617,9 +630,9 @@ class Model(ParameterStatistics):
 
         Returns a :class:`Model`, also for the JSON of an identify result (without its
         statistics; :meth:`robustid.Identification.from_dict` restores those). Every entry
-        is checked, and the derived ones (``a``, ``b``, ``c``, ``num``, ``den``) must agree
-        with ``theta``. Files written by 0.1 read unchanged (the format is still
-        ``robustid.model/1``; keys added since are optional).
+        is checked, and the derived ones (``a``, ``b``, ``b0``, ``c``, ``num``, ``den``) must
+        agree with ``theta``. Files written by 0.1 (every delay >= 1, no ``b0``) read
+        unchanged (the format is still ``robustid.model/1``; keys added since are optional).
 
         Examples
         --------
@@ -671,7 +684,7 @@ class Model(ParameterStatistics):
         agree with its ``theta`` (which alone rebuilds the model): one edited by hand
         would otherwise be ignored without a word."""
         mine = self.to_dict()
-        for key in ("a", "b", "c", "num", "den"):
+        for key in ("a", "b", "b0", "c", "num", "den"):
             if key not in d:
                 continue
             ok = _same_numbers(d[key], mine[key])

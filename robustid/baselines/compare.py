@@ -168,7 +168,7 @@ def _loop(est: OnlineIdentifier, zs: np.ndarray, us: np.ndarray):
     theta = np.empty((N, est.theta.size))
     weight = np.ones(N)
     for k in range(N):
-        est.update(zs[k])
+        est._update_at(zs[k], us[k])  # update(z, u) with a direct feedthrough
         theta[k] = est.theta
         weight[k] = getattr(est, "weight", 1.0)
         est.predict(us[k])

@@ -95,7 +95,8 @@ def _mask(outliers, N: int) -> np.ndarray:
 
 
 def _samples(st, uu, yy, flagged):
-    """``(ũ held, y with 0 where unused, obs, missing)``: which samples enter ℓ."""
+    """``(ũ held [, u_j held for nk_j = 0], y with 0 where unused, obs, missing)``: which
+    samples enter ℓ."""
     n, N = st.order, yy.size
     y_missing = ~np.isfinite(yy)
     u_missing = ~np.all(np.isfinite(uu), axis=1)
@@ -108,8 +109,10 @@ def _samples(st, uu, yy, flagged):
     # the inputs from before the record reach the state through the delay: the outputs
     # before they have all entered are left out, and the filter starts after them with a
     # free state (_Problem.lead), which frees the delay states
-    obs[: max(st.delay) - 1] = False
-    ur = np.ascontiguousarray(st.regressors(_held(uu)))
+    obs[: max(st.lags)] = False
+    held = _held(uu)
+    # the regressors, then the current inputs of the direct feedthroughs (filter_pass)
+    ur = np.ascontiguousarray(np.column_stack([st.regressors(held), held[:, list(st.feedthrough)]]))
     y_used = np.ascontiguousarray(np.where(obs, yy, 0.0))
     return ur, y_used, obs, missing
 
@@ -153,7 +156,7 @@ class _Problem:
         # the filter starts where every input has entered through its delay (the outputs
         # before are left out by _samples): x0 is the state there, not a state max(nk) - 1
         # steps earlier seen through A^(max(nk) - 1) (ill-conditioned for a near-zero a_n)
-        self.lead = min(max(st.delay) - 1, max(y.size - 1, 0))
+        self.lead = min(max(st.lags), max(y.size - 1, 0))
         self.innov = innov
         self.n, self.m, self.nt = st.order, st.dim_u, st.n_theta
         self.nk = self.n if innov else 0

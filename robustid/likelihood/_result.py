@@ -25,7 +25,8 @@ class MLResult(ParameterStatistics):
     Attributes
     ----------
     params : ndarray (n_theta,)
-        ``θ̂`` in public order ``[a1 … an, b_1, …, b_m, (c)]``.
+        ``θ̂`` in public order ``[a1 … an, b_1, …, b_m, (b0_j …), (c)]`` (``b0``: the
+        direct feedthrough of the inputs with ``nk_j = 0``).
     cov : ndarray (n_theta, n_theta)
         The covariance of ``params`` (the pseudo-inverse of the information with
         :attr:`unidentified` directions); :meth:`cov_params` masks those.
@@ -153,15 +154,22 @@ class MLResult(ParameterStatistics):
         return b[0] if self.structure.dim_u == 1 else b
 
     @property
+    def b0(self) -> np.ndarray:
+        """Direct feedthrough ``b0_j`` per input (m,), 0 for ``nk_j >= 1``."""
+        st = self.structure
+        return st.b0(st.from_public(self.params))
+
+    @property
     def c(self) -> float:
         """The operating-point constant (0 without offset)."""
         return float(self._split()[2])
 
     @property
     def tf(self):
-        """The plant as a ``control.TransferFunction`` (sample time ``dt``)."""
+        """The plant as a ``control.TransferFunction`` (sample time ``dt``; proper with a
+        direct feedthrough)."""
         a, b, _ = self._split()
-        return self.structure.tf(a, b, dt=self.dt)
+        return self.structure.tf(a, b, dt=self.dt, b0=self.b0)
 
     def cov_params(self, mask: bool = True) -> np.ndarray:
         """Covariance matrix of ``params`` (public order): with ``mask``, NaN in the rows
