@@ -9,8 +9,11 @@ magnitude 1000. For each record
 :func:`robustid.select_structure` with its defaults (orders 1–8, delays 1–5, BIC) is run;
 the script prints, per plant, the share of seeds where the true structure was chosen
 (clean / with outliers) and the share where the choice with outliers equals the clean one.
+Beside them: how many plant draws the filter of the first sentence rejected (they are
+redrawn), and the same shares on every seed's first draw, rejected or not (unfiltered).
 
-Run: ``python benchmarks/structure.py --seeds 20`` (a few minutes on 2 cores).
+Run: ``python benchmarks/structure.py --seeds 20`` (~30 min on 2 cores; longer
+where draws were rejected: their first draws are scored too).
 """
 
 from __future__ import annotations
@@ -26,20 +29,27 @@ import scipy.linalg
 import robustid
 
 
-def plant(order: int, rng) -> tuple[np.ndarray, np.ndarray]:
-    """``(a, b)`` of a random stable plant of ``order`` that is of that order to within
-    40 dB: no zero within 0.2 of a pole (a near pole-zero cancellation makes the true
-    order unidentifiable from any data) and Hankel singular values ``σ_n / σ_1 >= 0.01``
-    (a weaker mode is 20 dB below the measurement noise: the plant is then order ``n - 1``
-    for any data set of this benchmark)."""
+def plant(order: int, rng, filtered: bool = True) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(a, b, rejected)``: a random stable plant of ``order`` that is of that order to
+    within 40 dB, and the number of draws rejected before it. Rejected: a zero within 0.2
+    of a pole (a near pole-zero cancellation makes the true order unidentifiable from any
+    data) and Hankel singular values ``σ_n / σ_1 < 0.01`` (a weaker mode is 20 dB below
+    the measurement noise: the plant is then order ``n - 1`` for any data set of this
+    benchmark). ``filtered=False``: the first draw, whatever it is (``rejected`` 0)."""
+    rejected = 0
     while True:
         a, b = _draw(order, rng)
-        zeros = np.roots(b) if order > 1 else np.zeros(0)
-        poles = np.roots(np.r_[1.0, a])
-        if zeros.size and np.min(np.abs(zeros[:, None] - poles[None, :])) <= 0.2:
-            continue
-        if hankel_ratio(a, b) >= 0.01:
-            return a, b
+        if not filtered or _of_its_order(a, b):
+            return a, b, rejected
+        rejected += 1
+
+
+def _of_its_order(a: np.ndarray, b: np.ndarray) -> bool:
+    zeros = np.roots(b) if len(a) > 1 else np.zeros(0)
+    poles = np.roots(np.r_[1.0, a])
+    if zeros.size and np.min(np.abs(zeros[:, None] - poles[None, :])) <= 0.2:
+        return False
+    return hankel_ratio(a, b) >= 0.01
 
 
 def hankel_ratio(a: np.ndarray, b: np.ndarray) -> float:
@@ -72,9 +82,12 @@ def _draw(order: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
-def record(order: int, delay: int, seed: int, samples: int, outliers: float):
+def record(order: int, delay: int, seed: int, samples: int, outliers: float,
+           filtered: bool = True):
+    """``(u, z)``: the record of the plant of ``(order, delay, seed)`` (``filtered=False``:
+    the plant's first draw, rejected or not), with ``outliers`` one-sided outliers of 1000."""
     rng = np.random.default_rng([order, delay, seed])
-    a, b = plant(order, rng)
+    a, b, _ = plant(order, rng, filtered)
     u = rng.normal(size=samples)
     s = robustid.esr.Structure(order, delay=delay, offset=True)
     ur = s.regressors(u)[:, 0]
@@ -95,6 +108,13 @@ def choose(u, z, seed) -> tuple[int, int]:
     return sel.order, sel.delay
 
 
+def hits(order: int, delay: int, seed: int, samples: int, filtered: bool) -> np.ndarray:
+    """``[true clean, true with outliers, same]`` (0/1) of the record of ``seed``."""
+    clean = choose(*record(order, delay, seed, samples, 0.0, filtered), seed)
+    dirty = choose(*record(order, delay, seed, samples, 0.1, filtered), seed)
+    return np.array([clean == (order, delay), dirty == (order, delay), clean == dirty], float)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
@@ -107,22 +127,34 @@ def main() -> None:
         f"select_structure(u, y) (orders 1-8, delays 1-5, BIC); {args.seeds} seeds x "
         f"{args.samples} samples; outliers: 10 % one-sided of 1000"
     )
-    print(f"{'order':>5} {'delay':>5} {'true, clean':>12} {'true, outliers':>15} {'same':>6}")
+    print("plants of their order (rejected draws redrawn) | every first draw (unfiltered)")
+    columns = f"{'true, clean':>12} {'true, outliers':>15} {'same':>6}"
+    print(f"{'order':>5} {'delay':>5} {columns} {'rejected':>9} | {columns}")
     t0 = time.perf_counter()
-    totals = np.zeros(3)
+    totals = np.zeros((2, 3))
+    total_rejected = 0
     for order, delay in itertools.product(args.orders, args.delays):
-        hits = np.zeros(3)
+        row = np.zeros((2, 3))
+        rejected = 0
         for seed in range(args.seeds):
-            clean = choose(*record(order, delay, seed, args.samples, 0.0), seed)
-            dirty = choose(*record(order, delay, seed, args.samples, 0.1), seed)
-            hits += [clean == (order, delay), dirty == (order, delay), clean == dirty]
-        totals += hits
-        share = 100.0 * hits / args.seeds
-        print(f"{order:>5} {delay:>5} {share[0]:>11.0f}% {share[1]:>14.0f}% {share[2]:>5.0f}%")
+            n = plant(order, np.random.default_rng([order, delay, seed]))[2]
+            rejected += n
+            kept = hits(order, delay, seed, args.samples, True)
+            first = kept if n == 0 else hits(order, delay, seed, args.samples, False)
+            row += [kept, first]
+        totals += row
+        total_rejected += rejected
+        print(f"{order:>5} {delay:>5} {_shares(row[0], args.seeds, 0)} {rejected:>9} | "
+              f"{_shares(row[1], args.seeds, 0)}")
     n = args.seeds * len(args.orders) * len(args.delays)
-    share = 100.0 * totals / n
-    print(f"{'all':>11} {share[0]:>11.1f}% {share[1]:>14.1f}% {share[2]:>5.1f}%")
+    print(f"{'all':>11} {_shares(totals[0], n, 1)} {total_rejected:>9} | "
+          f"{_shares(totals[1], n, 1)}")
     print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+def _shares(hits: np.ndarray, n: int, digits: int) -> str:
+    share = 100.0 * hits / n
+    return f"{share[0]:>11.{digits}f}% {share[1]:>14.{digits}f}% {share[2]:>5.{digits}f}%"
 
 
 if __name__ == "__main__":
