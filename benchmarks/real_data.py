@@ -77,11 +77,13 @@ SHORT = {"dryer": "dryer", "heating_system": "heating"}
 
 
 def load(data_dir: Path):
-    records = {}
-    for name in ("dryer", "heating_system"):
-        rec = robustid.load_daisy(data_dir / f"{name}.dat")
-        records[name] = rec.split(2 / 3)
-    return records
+    """``{name: (estimation, validation)}`` of the two records of the table."""
+    return {name: load_one(data_dir, name) for name in ("dryer", "heating_system")}
+
+
+def load_one(data_dir: Path, name: str):
+    """``(estimation, validation)``: the first 2/3 and the last 1/3 of record ``name``."""
+    return robustid.load_daisy(data_dir / f"{name}.dat").split(2 / 3)
 
 
 def contaminate(y: np.ndarray, percent: int, seed: int) -> np.ndarray:
@@ -157,6 +159,30 @@ def fmt(values) -> str:
     return f"{med:.1f} [{lo:.1f}, {hi:.1f}]"
 
 
+def row(records, name: str, n: int, d: int, level: int, native: bool,
+        failures: list[str]) -> list[str]:
+    """The cells of one row of the table: record ``name``, order ``n``, delay ``d``,
+    ``level`` % spikes, seeds :data:`SEEDS`; a failed identify is appended to ``failures``."""
+    est, val = records[name]
+    arx, ident, raw = [], [], []
+    for seed in SEEDS:
+        y_c = contaminate(est.y, level, seed)
+        th = ls_arx(est.u - est.u.mean(), y_c - y_c.mean(), n, d)
+        arx.append(score(robustid.Model(esr.Structure(n, delay=d), th), val.u, val.y))
+        try:
+            model, native = run_identify(est.u, y_c, n, d, seed, native)
+            ident.append(score(model, val.u, val.y))
+            raw.append(score_raw(model, val.u, val.y))
+        except Exception:  # reported under the table, not hidden
+            last = traceback.format_exc().strip().splitlines()[-1]
+            failures.append(f"{SHORT[name]} order {n} delay {d} {level}% seed {seed}: {last}")
+            ident.append(np.nan)
+            raw.append(np.nan)
+    peer = PEERS.get((name, n)) if level == 0 else None
+    peers = ["—"] * 3 if peer is None else [f"{p:.1f}" for p in peer]
+    return [SHORT[name], str(n), str(d), str(level), fmt(arx), fmt(ident), fmt(raw), *peers]
+
+
 def table(records, native: bool) -> tuple[list[str], int]:
     lines = [
         "| data set | order | delay | spikes % | LS ARX | robustid identify "
@@ -165,30 +191,9 @@ def table(records, native: bool) -> tuple[list[str], int]:
     ]
     failures = []
     for name, n, d in CONFIGS:
-        (est, val) = records[name]
         for level in LEVELS:
-            arx, ident, raw = [], [], []
-            for seed in SEEDS:
-                y_c = contaminate(est.y, level, seed)
-                th = ls_arx(est.u - est.u.mean(), y_c - y_c.mean(), n, d)
-                arx.append(score(robustid.Model(esr.Structure(n, delay=d), th), val.u, val.y))
-                try:
-                    model, native = run_identify(est.u, y_c, n, d, seed, native)
-                    ident.append(score(model, val.u, val.y))
-                    raw.append(score_raw(model, val.u, val.y))
-                except Exception:  # reported under the table, not hidden
-                    last = traceback.format_exc().strip().splitlines()[-1]
-                    failures.append(
-                        f"{SHORT[name]} order {n} delay {d} {level}% seed {seed}: {last}"
-                    )
-                    ident.append(np.nan)
-                    raw.append(np.nan)
-            peer = PEERS.get((name, n)) if level == 0 else None
-            peers = ["—"] * 3 if peer is None else [f"{p:.1f}" for p in peer]
-            lines.append(
-                f"| {SHORT[name]} | {n} | {d} | {level} | {fmt(arx)} | {fmt(ident)} | "
-                f"{fmt(raw)} | " + " | ".join(peers) + " |"
-            )
+            cells = row(records, name, n, d, level, native, failures)
+            lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     lines.append(
         f"identify exceptions: {len(failures)} of {len(CONFIGS) * len(LEVELS) * len(SEEDS)} runs."

@@ -1,0 +1,76 @@
+"""The committed Real data table is what ``benchmarks/real_data.py`` computes today.
+
+The docs page includes ``docs/_static/real_data_table.rst``, converted from the
+benchmark's output ``docs/_static/real_data.md`` (both committed: the docs build without
+the DaISy records). One row is regenerated here through the benchmark's own code path
+(:func:`real_data.row`, which its ``table`` calls for every row) and compared cell by cell,
+at the printed precision, with the committed table: the cheapest fully determined row,
+the dryer at order 2, delay 3, clean (five seeds of ``identify`` on 667 samples; the
+clean row's LS ARX is deterministic), and the same at 5 % spikes.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+import sys
+
+import pytest
+from _daisy import DAISY, has_record
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+STATIC = ROOT / "docs" / "_static"
+
+
+def _benchmark(name: str):
+    """``benchmarks/<name>.py`` as a module."""
+    path = ROOT / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # real_data_figure imports real_data by name
+    spec.loader.exec_module(module)
+    return module
+
+
+def rst_rows(text: str) -> list[list[str]]:
+    """The rows (header first) of the first RST list-table of ``text``."""
+    rows: list[list[str]] = []
+    for line in text.splitlines():
+        if line.startswith("   * - "):
+            rows.append([line[len("   * - ") :]])
+        elif line.startswith("     - ") and rows:
+            rows[-1].append(line[len("     - ") :])
+    return rows
+
+
+def md_rows(text: str) -> list[list[str]]:
+    """The rows (header first) of the first markdown table of ``text``."""
+    lines = [ln for ln in text.splitlines() if ln.startswith("|")]
+    return [[c.strip() for c in ln.strip("|").split("|")] for ln in lines if "---" not in ln]
+
+
+def test_page_table_is_the_benchmark_output_converted():
+    md = (STATIC / "real_data.md").read_text(encoding="utf-8")
+    rst = (STATIC / "real_data_table.rst").read_text(encoding="utf-8")
+    figure = _benchmark("real_data_figure")
+    assert rst == figure.markdown_to_rst(md)
+    assert rst_rows(rst) == md_rows(md) and len(md_rows(md)) == 17  # header + 16 rows
+
+
+def test_parsers_read_one_table():
+    md = "text\n\n| a | b |\n|---|---|\n| 1 | 2 [1, 3] |\n"
+    rst = ".. list-table::\n\n   * - a\n     - b\n   * - 1\n     - 2 [1, 3]\n"
+    assert md_rows(md) == rst_rows(rst) == [["a", "b"], ["1", "2 [1, 3]"]]
+
+
+@pytest.mark.skipif(not has_record("dryer"), reason=f"the DaISy records are not in {DAISY}")
+@pytest.mark.parametrize("level", [0, 5])
+def test_one_row_of_the_table_is_regenerated(level):
+    real_data = _benchmark("real_data")
+    records = {"dryer": real_data.load_one(DAISY, "dryer")}
+    failures: list[str] = []
+    cells = real_data.row(records, "dryer", 2, 3, level, True, failures)
+    rows = rst_rows((STATIC / "real_data_table.rst").read_text(encoding="utf-8"))
+    committed = next(r for r in rows[1:] if r[:4] == ["dryer", "2", "3", str(level)])
+    assert not failures
+    assert dict(zip(rows[0], cells, strict=True)) == dict(zip(rows[0], committed, strict=True))
