@@ -20,8 +20,10 @@ import re
 import sys
 import textwrap
 import types
+import typing
 import warnings
 
+import _docs_shell
 import matplotlib
 import pytest
 from _daisy import DAISY, has_record
@@ -90,12 +92,15 @@ def test_gallery_has_enough_examples():
 
 # --- the code snippets of README.md and docs/*.rst run ---------------------------------
 #
-# Every ``python`` / ``pycon`` block of a page runs, in order, in one namespace per page
-# (a page is read top to bottom: later snippets use the names of earlier ones), in a
-# temporary directory (snippets may write files). A block with ``>>>`` prompts is a
-# doctest: what it prints must be what the page shows. No snippet may warn with one of
-# robustid's warnings (OutlierWarning, ConvergenceWarning, ...) that the page does not
-# mention. Shell blocks (``bash``) are not run.
+# Every code block of a page runs, in order, in one namespace per page (a page is read
+# top to bottom: later snippets use the names and the files of earlier ones), in a
+# temporary directory (snippets may write files). A ``python`` / ``pycon`` block with
+# ``>>>`` prompts is a doctest: what it prints must be what the page shows. No snippet
+# may warn with one of robustid's warnings (OutlierWarning, ConvergenceWarning, ...)
+# that the page does not mention. A shell block (``bash``, ``console``, ...) runs its
+# ``robustid`` commands and checks what the page says they print; the commands that
+# cannot run in a test are listed with the reason (tests/_docs_shell.py). A block in any
+# other language, or a bare reST literal block (``::``), fails: say what it is.
 
 DOC_PAGES = [
     ROOT / "README.md",
@@ -103,21 +108,37 @@ DOC_PAGES = [
 ]  # (sphinx-gallery writes sg_execution_times.rst into docs/ when the docs are built)
 # Pages whose snippets need something a checkout does not have: page -> (reason, ready).
 NEEDS = {"real_data.rst": (f"the DaISy records (in {DAISY})", has_record("dryer"))}
-_RST_BLOCK = re.compile(r"^( *)\.\. code-block:: (python|pycon)\s*$")
-_MD_BLOCK = re.compile(r"^```(python|pycon)\s*$")
+PYTHON = {"python", "pycon"}
+_RST_BLOCK = re.compile(r"^( *)\.\. code-block:: *(\S*)\s*$")
+_RST_LITERAL = re.compile(r"^( *)(?!\.\. )\S.*::\s*$")  # a paragraph ending in "::"
+_MD_BLOCK = re.compile(r"^```(\S*)\s*$")
 
 
-def snippets(path: pathlib.Path) -> list[tuple[int, str]]:
-    """(line number, code) of the Python blocks of a reST or Markdown page."""
+class Block(typing.NamedTuple):
+    """A code block of a page: its first line (1-based), language, code and the page's
+    text around it (from the previous block to the next)."""
+
+    line: int
+    language: str
+    code: str
+    context: str = ""
+
+
+def blocks(path: pathlib.Path) -> list[Block]:
+    """The code blocks of a reST or Markdown page, in order (a bare ``::`` literal
+    block has language ``"::"``)."""
     lines = path.read_text(encoding="utf-8").splitlines()
-    found = []
+    found = []  # (line, language, code, first and last line index)
     i = 0
     while i < len(lines):
-        if path.suffix == ".md" and _MD_BLOCK.match(lines[i]):
+        if path.suffix == ".md" and (m := _MD_BLOCK.match(lines[i])):
             end = next(j for j in range(i + 1, len(lines)) if lines[j].startswith("```"))
-            found.append((i + 2, "\n".join(lines[i + 1 : end])))
+            found.append((i + 2, m.group(1), "\n".join(lines[i + 1 : end]), i, end))
             i = end
-        elif path.suffix == ".rst" and (m := _RST_BLOCK.match(lines[i])):
+        elif path.suffix == ".rst" and (
+            (m := _RST_BLOCK.match(lines[i])) or (m := _RST_LITERAL.match(lines[i]))
+        ):
+            language = m.group(2) if m.re is _RST_BLOCK else "::"
             indent = len(m.group(1))
             j = i + 1
             while j < len(lines) and lines[j].strip().startswith(":"):  # directive options
@@ -130,13 +151,24 @@ def snippets(path: pathlib.Path) -> list[tuple[int, str]]:
                 j += 1
             while body and not body[-1].strip():
                 body.pop()
-            found.append((i + 1, textwrap.dedent("\n".join(body)).strip("\n")))
+            code = textwrap.dedent("\n".join(body)).strip("\n")
+            if code:  # a "::" that introduces nothing is not a block
+                found.append((i + 1, language, code, i, j - 1))
             i = j - 1
         i += 1
-    return found
+    edges = [0, *(x for *_, first, last in found for x in (first, last)), len(lines)]
+    return [  # the text from the end of the previous block to the start of the next one
+        Block(line, language, code, "\n".join(lines[edges[2 * k] : edges[2 * k + 3]]))
+        for k, (line, language, code, _, _) in enumerate(found)
+    ]
 
 
-PAGES_WITH_SNIPPETS = [p for p in DOC_PAGES if snippets(p)]
+def snippets(path: pathlib.Path) -> list[tuple[int, str]]:
+    """(line number, code) of the Python blocks of a reST or Markdown page."""
+    return [(b.line, b.code) for b in blocks(path) if b.language in PYTHON]
+
+
+PAGES_WITH_SNIPPETS = [p for p in DOC_PAGES if blocks(p)]
 
 
 def _robustid_warnings(caught) -> list[str]:
@@ -154,11 +186,13 @@ def _run_page(path: pathlib.Path) -> None:
     runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     parser = doctest.DocTestParser()
     try:
-        for line, code in snippets(path):
+        for line, language, code, context in blocks(path):
             where = f"{path.name}:{line}"
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                if ">>>" in code:
+                if language in _docs_shell.SHELL:
+                    _docs_shell.run_block(code, where, context)
+                elif ">>>" in code:
                     test = parser.get_doctest(code, namespace, where, str(path), line)
                     out = io.StringIO()
                     result = runner.run(test, out=out.write, clear_globs=False)
@@ -166,6 +200,7 @@ def _run_page(path: pathlib.Path) -> None:
                         f"{where}: the page shows other output\n{out.getvalue()}"
                     )
                 else:
+                    assert language in PYTHON, f"{where}: a {language!r} block (which?)"
                     exec(compile(code, where, "exec"), namespace)
             unexpected = _robustid_warnings(caught)
             assert not unexpected, f"{where} warns: {unexpected}"
@@ -194,6 +229,72 @@ def test_snippets_are_found():
     assert counts["README.md"] == 3 and counts["user_guide.rst"] >= 6
     assert all(code.strip() for p in DOC_PAGES for _, code in snippets(p))
     assert "pd.read_csv" in "".join(code for _, code in snippets(ROOT / "README.md"))
+
+
+def _shell_commands() -> list[tuple[str, str]]:
+    """(page:line, command) of every shell block of every page."""
+    return [
+        (f"{p.name}:{b.line}", command)
+        for p in DOC_PAGES
+        for b in blocks(p)
+        if b.language in _docs_shell.SHELL
+        for command in _docs_shell.commands(b.code)
+    ]
+
+
+def test_every_block_is_python_or_shell():
+    found = {f"{p.name}:{b.line}": b.language for p in DOC_PAGES for b in blocks(p)}
+    assert set(found.values()) <= PYTHON | _docs_shell.SHELL, found
+    assert "real_data.rst:124" in found  # its benchmark commands, a bash block
+
+
+def test_every_shell_command_runs_or_is_listed():
+    # also for the pages whose run is skipped here (real_data.rst without the records)
+    kinds = {command: _docs_shell.classify(command) for _, command in _shell_commands()}
+    assert "robustid demo" in kinds and kinds["robustid demo"] == "run"
+    listed = _docs_shell.NOT_RUN.keys() | _docs_shell.PARSED_ONLY.keys()
+    assert listed <= kinds.keys(), f"listed, no longer on any page: {listed - kinds.keys()}"
+    with pytest.raises(AssertionError, match="neither runs"):
+        _docs_shell.classify("python benchmarks/speed.py")
+
+
+def test_shell_commands_are_split_as_a_shell_does():
+    code = (
+        'pip install ".[test]" && pytest\n'
+        "robustid identify a.csv --u u1,u2 \\\n    --json m.json   # a comment\n"
+        "# a comment line\n$ robustid validate m.json a.csv\n"
+    )
+    assert _docs_shell.commands(code) == [
+        'pip install ".[test]"', "pytest", "robustid identify a.csv --u u1,u2 --json m.json",
+        "robustid validate m.json a.csv",
+    ]
+
+
+def test_ci_runs_the_commands_the_pages_leave_to_it():
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert 'pip install ".[test]" && pytest' in ci  # the README's test command, as it is
+    ci_commands = [c for line in ci for c in _docs_shell.commands(line)]
+    positions = [ci_commands.index(c) for c in _docs_shell.CI]  # each one, in this order
+    assert positions == sorted(positions)
+    assert set(_docs_shell.CI) <= _docs_shell.NOT_RUN.keys() & {c for _, c in _shell_commands()}
+
+
+def test_parsed_only_commands_parse():
+    for command in _docs_shell.PARSED_ONLY:
+        args = _docs_shell.cli._parser().parse_args(command.split()[1:])
+        assert args.func is not None
+
+
+def test_demo_check_reads_the_page():
+    out = "10 % one-sided outliers of magnitude 1000\n" + "".join(
+        f"  x   log10 error {e:+.2f}   (0.1 s)\n" for e in (0.38, -1.48, -1.77)
+    )
+    page = "through 10 % one-sided outliers of\nmagnitude 1000 (around :math:`+0.4`), {} {}"
+    _docs_shell._check_demo(out, page.format("(around :math:`-1.5`)", "(around :math:`-1.8`)"))
+    with pytest.raises(AssertionError):
+        _docs_shell._check_demo(out, page.format("(around :math:`-1.5`)", "(around :math:`-1.7`)"))
+    with pytest.raises(AssertionError):
+        _docs_shell._check_demo(out, "through 5 % one-sided outliers of magnitude 1000")
 
 
 def test_identify_example_does_not_warn():
