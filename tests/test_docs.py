@@ -2,8 +2,9 @@
 
 Every name exported by :mod:`robustid` and by its public submodules appears in the API
 reference (``docs/api.rst``), and every public class and function has an ``Examples``
-section in its docstring. Gallery scripts parse and have a title docstring. Every Python
-snippet of README.md and docs/*.rst runs and prints what its page shows.
+section in its docstring. Gallery scripts parse and have a title docstring. Every code
+snippet of README.md and docs/*.rst (Python and shell) runs and prints what its page
+shows, or is listed with the reason it cannot run in a test.
 """
 
 from __future__ import annotations
@@ -168,7 +169,7 @@ def snippets(path: pathlib.Path) -> list[tuple[int, str]]:
     return [(b.line, b.code) for b in blocks(path) if b.language in PYTHON]
 
 
-PAGES_WITH_SNIPPETS = [p for p in DOC_PAGES if blocks(p)]
+PAGES_WITH_BLOCKS = [p for p in DOC_PAGES if blocks(p)]
 
 
 def _robustid_warnings(caught) -> list[str]:
@@ -211,7 +212,7 @@ def _run_page(path: pathlib.Path) -> None:
                 value.close()
 
 
-@pytest.mark.parametrize("path", PAGES_WITH_SNIPPETS, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", PAGES_WITH_BLOCKS, ids=lambda p: p.name)
 def test_page_snippets_run(path, tmp_path, monkeypatch):
     reason, ready = NEEDS.get(path.name, ("", True))
     if not ready:
