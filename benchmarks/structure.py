@@ -11,6 +11,8 @@ the script prints, per plant, the share of seeds where the true structure was ch
 (clean / with outliers) and the share where the choice with outliers equals the clean one.
 Beside them: how many plant draws the filter of the first sentence rejected (they are
 redrawn), and the same shares on every seed's first draw, rejected or not (unfiltered).
+The plants come from a random stream of their own (:func:`streams`): a seed's record has
+the same input, noise and outliers with the redrawn plant and with its first draw.
 
 Run: ``python benchmarks/structure.py --seeds 20`` (~30 min on 2 cores; longer
 where draws were rejected: their first draws are scored too).
@@ -82,12 +84,22 @@ def _draw(order: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
+def streams(order: int, delay: int, seed: int) -> tuple[np.random.Generator, ...]:
+    """The plant's random stream and the record's (input, noise, outliers): two children
+    of ``SeedSequence([order, delay, seed])``. A rejected plant draw is redrawn from the
+    first alone, so a seed's record has the same input, noise draws (scaled to the
+    plant's 20 dB SNR) and outliers whichever plant it ends with: filtered and
+    unfiltered scores are paired."""
+    plant_seq, record_seq = np.random.SeedSequence([order, delay, seed]).spawn(2)
+    return np.random.default_rng(plant_seq), np.random.default_rng(record_seq)
+
+
 def record(order: int, delay: int, seed: int, samples: int, outliers: float,
            filtered: bool = True):
     """``(u, z)``: the record of the plant of ``(order, delay, seed)`` (``filtered=False``:
     the plant's first draw, rejected or not), with ``outliers`` one-sided outliers of 1000."""
-    rng = np.random.default_rng([order, delay, seed])
-    a, b, _ = plant(order, rng, filtered)
+    plant_rng, rng = streams(order, delay, seed)
+    a, b, _ = plant(order, plant_rng, filtered)
     u = rng.normal(size=samples)
     s = robustid.esr.Structure(order, delay=delay, offset=True)
     ur = s.regressors(u)[:, 0]
@@ -137,7 +149,7 @@ def main() -> None:
         row = np.zeros((2, 3))
         rejected = 0
         for seed in range(args.seeds):
-            n = plant(order, np.random.default_rng([order, delay, seed]))[2]
+            n = plant(order, streams(order, delay, seed)[0])[2]
             rejected += n
             kept = hits(order, delay, seed, args.samples, True)
             first = kept if n == 0 else hits(order, delay, seed, args.samples, False)

@@ -765,7 +765,9 @@ def test_common_flags_keep_the_absurd_values_the_start_flagged(order, delay, see
     delay; on these records of the structure benchmark its one-step predictions let two
     or three outliers of 1000 through (they then ruled every candidate's likelihood: the
     chosen structures were (2, 5) and (4, 5)). Samples that the gross pre-screen and the
-    start both flag stay flagged."""
+    start both flag stay flagged. (Those were the records of these seeds before the
+    benchmark drew its plants from a random stream of their own; the seeds now give other
+    plants, inputs and noise, on which the same must hold.)"""
     from robustid.offline.screen import model_screen
     from robustid.offline.start import initial_guess
     from robustid.selection import _common_flags
