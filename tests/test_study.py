@@ -144,3 +144,9 @@ def test_initial_conditions_close_start_low_sensitivity_is_best_robust_start_mat
     assert close < -1.5
     assert _median(r, cond, "Huber, s(0)=10, P(0)=1e3") > close + 0.5  # Huber from afar: slow
     assert _median(r, cond, "robustid identify") < -1.5
+
+
+@pytest.mark.parametrize("n_samples", [150, 200])
+def test_burst_refuses_a_record_that_ends_before_the_recovery(n_samples):
+    with pytest.raises(ValueError, match="n_samples must exceed 200"):
+        study.burst(seeds=1, n_samples=n_samples)

@@ -172,6 +172,11 @@ def burst(*, seeds=10, n_samples=1000, executor=None, progress=False) -> StudyRe
     200
     """
     start, stop = 100, 200
+    if isinstance(n_samples, (int, np.integer)) and n_samples <= stop:
+        raise ValueError(
+            f"n_samples must exceed {stop} (the burst covers samples {start} to {stop - 1} and "
+            f"the recovery is measured after it), got {n_samples}"
+        )
     conditions = [Condition("burst of 100 outliers at k = 100", {"burst": (start, stop)})]
     estimators = [
         _thesis_plid(None),
