@@ -19,31 +19,42 @@ Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
     start plus the entries whose innovation exceeds ``CLEAN_CUTOFF``
     (:mod:`robustid.offline.screen`'s 3.5) robust (MAD) standard deviations of its
     output's innovations (:func:`model_flags`, after the start and after each round), with
-    a Huber bound ``c``
-    on the whitened innovations ``Λ^{-1/2} e[k]``: for a given ``Λ``, scipy's
-    ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
-    ``(A, B, C, D, K, y0, x0)`` in the *full* parametrisation, then ``Λ`` is re-estimated
-    from the innovations and the flags from the refined model (``OUTER`` times). The full
-    parametrisation keeps one code path for every ``p``; its ``n²`` non-identified
-    directions (a change of state basis) leave the criterion flat, which the
-    trust-region solver's damping absorbs. The Jacobian is a forward difference whose
-    ``P + 1`` models run as one batch through the samples.
+    a Huber bound ``c`` on the whitened innovations ``Λ^{-1/2} e[k]``: for a given ``Λ``,
+    scipy's ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
+    ``φ = (A, B, C, D, K, y0, x0)``, then ``Λ`` is re-estimated from the innovations and
+    the flags from the refined model (``OUTER`` times). ``output_error=True`` fixes
+    ``K = 0``: the criterion is then the free-run simulation error.
+
+    Data-driven local coordinates (McKelvey, Helmersson & Ribarits 2004): a change of
+    state basis ``T = I + X`` moves ``φ`` along the ``n²`` tangent directions
+    ``(XA − AX, XB, −CX, 0, XK, 0, Xx0)`` without changing the criterion. Each round
+    searches only the orthogonal complement of these directions at its start ``φ_s``,
+    ``φ = φ_0 + Q β`` (:func:`local_coordinates`; ``φ_0`` the part of ``φ_s`` along the
+    tangent directions, ``β`` starting at ``Qᵀ φ_s``, so that the solver's first trust
+    region has the size of the model's parameters): ``n²`` fewer parameters (the
+    forward-difference Jacobian's ``P + 1`` models, which run as one batch through the
+    samples, and the solver's SVD are the cost), and no flat directions, whose damping had
+    the full parametrisation stop at its evaluation cap far from the optimum (on the
+    CD-player arm at order 5: 500 evaluations without convergence).
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 import scipy.optimize
 
 from .._blas import one_blas_thread
 from .._scale import mad_scale
+from ..likelihood import ConvergenceWarning
 from ..offline.arx import gross_screen
 from ..offline.screen import CLEAN_CUTOFF
 from ._model import StateSpaceModel
 from ._n4sid import n4sid
 from ._predictor import Patterns, innovations
 
-__all__ = ["ROUNDS", "OUTER", "gross_flags", "refine_ss", "robust_start"]
+__all__ = ["ROUNDS", "OUTER", "gross_flags", "local_coordinates", "refine_ss", "robust_start"]
 
 #: Re-flag-and-refit rounds of the robust start after the first N4SID.
 ROUNDS = 2
@@ -150,15 +161,16 @@ def robust_start(u, y, order: int, *, delay=0, offset: bool = True,
 
 
 class _Packing:
-    """The vector ``φ = [A, B, C, (D), K, (y0), x0]`` of the refinement and back."""
+    """The vector ``φ = [A, B, C, (D), (K), (y0), x0]`` of the refinement and back."""
 
-    def __init__(self, n, m, p, feedthrough, offset):
+    def __init__(self, n, m, p, feedthrough, offset, gain=True):
         self.d_free = np.asarray(feedthrough, dtype=bool)  # the free columns of D, (m,)
         self.shapes = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m), "K": (n, p),
                        "y0": (p,), "x0": (n,)}
         self.sizes = {k: int(np.prod(v)) for k, v in self.shapes.items()}
         self.sizes["D"] = p * int(self.d_free.sum())
-        self.free = [k for k in self.shapes if self.sizes[k] and (k != "y0" or offset)]
+        off = {"y0": offset, "K": gain}
+        self.free = [k for k in self.shapes if self.sizes[k] and off.get(k, True)]
 
     def pack(self, values: dict) -> np.ndarray:
         parts = {**values, "D": values["D"][:, self.d_free]}
@@ -182,6 +194,49 @@ class _Packing:
         return out
 
 
+def local_coordinates(packing: _Packing, values: dict) -> np.ndarray:
+    r"""Orthonormal basis of the data-driven local coordinates at ``values``.
+
+    A change of state basis ``T = I + X`` changes ``φ`` to first order by
+    ``(XA − AX, XB, −CX, 0, XK, 0, X x_0)`` (the tangent directions, one per entry of
+    ``X``); the criterion is flat along them. The columns of the result span the
+    orthogonal complement of these directions: ``φ = φ_0 + Q β`` keeps every model of
+    the class near ``φ_0`` up to a change of basis.
+
+    Parameters
+    ----------
+    packing : _Packing
+    values : dict
+        ``A, B, C, D, K, y0, x0`` at the centre ``φ_0``.
+
+    Returns
+    -------
+    Q : ndarray, shape (P, P − r)
+        ``r`` the rank of the tangent directions (``n²`` for a minimal model).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> packing = _Packing(2, 1, 1, [False], offset=False)
+    >>> values = dict(A=np.diag([0.5, 0.2]), B=np.ones((2, 1)), C=np.ones((1, 2)),
+    ...               D=np.zeros((1, 1)), K=np.zeros((2, 1)), y0=np.zeros(1), x0=np.zeros(2))
+    >>> packing.pack(values).size, local_coordinates(packing, values).shape
+    (12, (12, 8))
+    """
+    A, B, C, K, x0 = (values[k] for k in ("A", "B", "C", "K", "x0"))
+    n = A.shape[0]
+    zero = {"D": np.zeros_like(values["D"]), "y0": np.zeros_like(values["y0"])}
+    tangent = np.empty((packing.pack(values).size, n * n))
+    for idx in range(n * n):
+        X = np.zeros((n, n))
+        X.flat[idx] = 1.0
+        tangent[:, idx] = packing.pack({"A": X @ A - A @ X, "B": X @ B, "C": -C @ X,
+                                        "K": X @ K, "x0": X @ x0, **zero})
+    U, s, _ = np.linalg.svd(tangent, full_matrices=True)
+    rank = int(np.sum(s > 1e-10 * max(s[0], 1e-300)))
+    return U[:, rank:]
+
+
 def _whitened(packing, fixed, phi, u1, y, obs, pat) -> np.ndarray:
     """Whitened innovations of the measured entries, one row per model of the batch ``phi``.
 
@@ -197,22 +252,31 @@ def _whitened(packing, fixed, phi, u1, y, obs, pat) -> np.ndarray:
     return np.clip(np.nan_to_num(w[:, obs], nan=1e50), -1e50, 1e50)
 
 
-def _residual(phi, packing, fixed, *data) -> np.ndarray:
-    """:func:`_whitened` of one model ``phi`` (P,): the residual vector of the criterion."""
-    return _whitened(packing, fixed, phi[None], *data)[0]
+def _residual(beta, phi0, Q, packing, fixed, *data) -> np.ndarray:
+    """:func:`_whitened` of the model ``φ_0 + Q β``: the residual vector of the criterion;
+    a free gain ``K`` whose predictor ``A − K C`` is not stable gives residuals of
+    ``1e50`` (the solver rejects the step)."""
+    phi = phi0 + Q @ beta
+    w = _whitened(packing, fixed, phi[None], *data)[0]
+    if "K" in packing.free:
+        v = packing.unpack(phi[None], fixed)
+        if np.max(np.abs(np.linalg.eigvals(v["A"][0] - v["K"][0] @ v["C"][0]))) >= 1.0:
+            w[:] = 1e50
+    return w
 
 
-def _jacobian(phi, packing, fixed, *data) -> np.ndarray:
-    """Forward differences of :func:`_whitened`, every perturbed model in one batch."""
-    h = 1e-7 * (1.0 + np.abs(phi))
-    batch = np.vstack([phi, phi + np.diag(h)])
-    w = _whitened(packing, fixed, batch, *data)
+def _jacobian(beta, phi0, Q, packing, fixed, *data) -> np.ndarray:
+    """Forward differences of :func:`_whitened` along the columns of ``Q`` (steps of
+    ``1e-7`` times the ``|Q|``-weighted size of ``φ``), every model in one batch."""
+    phi = phi0 + Q @ beta
+    h = 1e-7 * (1.0 + np.abs(Q).T @ np.abs(phi))
+    w = _whitened(packing, fixed, np.vstack([phi, phi + (Q * h).T]), *data)
     return ((w[1:] - w[0]) / h[:, None]).T
 
 
 @one_blas_thread
 def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float | None = 3.0,
-              maxiter: int = 50, outliers=None) -> StateSpaceModel:
+              maxiter: int = 50, outliers=None, output_error: bool = False) -> StateSpaceModel:
     """Maximum-likelihood refinement of ``model`` on ``(u, y)`` (module docstring).
 
     Parameters
@@ -232,36 +296,45 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
         Known outlier entries: these alone are missing (no model-based flags; with
         ``huber=None`` the efficiency reference of spec §9). Default: the start's flags
         and the model-based ones.
+    output_error : bool
+        Fix ``K = 0`` (the output-error model: the free-run simulation error is minimised)
+        instead of refining the innovations gain.
 
     Returns
     -------
     StateSpaceModel
         ``stage="ml"``; a round whose innovations diverge is dropped (the previous
         round's model, or the start, is returned).
+
+    Warns
+    -----
+    robustid.ConvergenceWarning
+        The last round stopped at ``maxiter`` evaluations before the criterion settled.
     """
     n, (p, m) = model.order, model.shape
-    packing = _Packing(n, m, p, model.delay == 0, offset)
-    fixed = {"D": model.D, "y0": model.y0}
-    values = {k: getattr(model, k) for k in ("A", "B", "C", "D", "K", "y0")}
-    values["x0"] = model.x0
-    phi = packing.pack(values)
+    packing = _Packing(n, m, p, model.delay == 0, offset, gain=not output_error)
+    fixed = {"D": model.D, "y0": model.y0, "K": np.zeros((n, p))}
+    values = {k: getattr(model, k) for k in ("A", "B", "C", "D", "K", "y0", "x0")}
     u1 = np.column_stack([model._deviations(u), np.ones(u.shape[0])])
     screen = outliers is None
     if screen:
         flags = model_flags(model.residuals, model.flags)
     else:
         flags = np.asarray(outliers, dtype=bool).reshape(y.shape) | ~np.isfinite(y)
-    Lam, best = model.Lam, model
+    Lam, best, capped = model.Lam, model, False
     for _ in range(OUTER):
         obs = ~flags
         pat = Patterns(obs, Lam)
+        phi, Q = packing.pack(values), local_coordinates(packing, values)
+        beta = Q.T @ phi
+        phi0 = phi - Q @ beta  # φ = φ_0 + Q β, φ_0 along the change of basis
         data = (u1, np.where(obs, y, 0.0), obs, pat)
         res = scipy.optimize.least_squares(
-            _residual, phi, jac=_jacobian, args=(packing, fixed, *data), method="trf",
-            loss="linear" if huber is None else "huber", f_scale=huber or 1.0,
+            _residual, beta, jac=_jacobian, args=(phi0, Q, packing, fixed, *data),
+            method="trf", loss="linear" if huber is None else "huber", f_scale=huber or 1.0,
             max_nfev=maxiter, x_scale="jac", ftol=FTOL,
         )
-        v = {k: a[0] for k, a in packing.unpack(res.x[None], fixed).items()}
+        v = {k: a[0] for k, a in packing.unpack((phi0 + Q @ res.x)[None], fixed).items()}
         trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,
                                 v["y0"], dt=model.dt, delay=model.delay)
         e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
@@ -272,31 +345,32 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
             Lam = np.cov(e[complete], rowvar=False).reshape(p, p)
         if screen:
             flags = model_flags(e, flags)
-        phi = res.x
+        values, capped = v, res.status == 0
         best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
                        flags, v["x0"], model.dt, "ml", model.delay)
-        best.cov = _plant_cov(packing, res, huber)
+        best.cov = _plant_cov(packing, Q, res, huber)
+    if capped:
+        warnings.warn(
+            f"refine_ss: the state-space refinement stopped at maxiter={maxiter} function "
+            "evaluations before its criterion settled (the model is the last iterate); "
+            "raise maxiter", ConvergenceWarning, stacklevel=3,
+        )
     return best
 
 
-def _plant_cov(packing: _Packing, res, huber) -> np.ndarray:
+def _plant_cov(packing: _Packing, Q: np.ndarray, res, huber) -> np.ndarray:
     """Covariance of ``[vec A, vec B, vec C, vec D]`` from the last round's Jacobian.
 
-    ``κ (JᵀJ)⁺``, ``κ`` the Huber factor ``mean ψ² / (mean ψ')²`` of the whitened
-    innovations (1 for the Gaussian criterion). The pseudo-inverse drops the ``n²`` smallest
-    eigenvalues of ``JᵀJ``: the directions of a change of state basis are not identified
-    (flat up to the rounding of the differences), and the frequency response, the only
-    quantity :meth:`StateSpaceModel.frequency_band` reads from it, does not move along them.
-    A fixed column of ``D`` gets zero rows.
+    ``κ Q (J_βᵀ J_β)⁺ Qᵀ`` in the local coordinates ``φ = φ_0 + Q β``, ``κ`` the Huber
+    factor ``mean ψ² / (mean ψ')²`` of the whitened innovations (1 for the Gaussian
+    criterion). It is singular along a change of state basis, which is not identified;
+    the frequency response, the only quantity :meth:`StateSpaceModel.frequency_band`
+    reads from it, does not move along it. A fixed column of ``D`` gets zero rows.
     """
     from ..likelihood._problem import _huber_factor
 
     J = res.jac
-    w, V = np.linalg.eigh(J.T @ J)
-    n = packing.shapes["A"][0]
-    w_inv = np.zeros_like(w)
-    w_inv[n * n :] = 1.0 / w[n * n :]  # the n² smallest: the change of basis, flat
-    cov = _huber_factor(res.fun, huber) * (V * w_inv) @ V.T
+    cov = _huber_factor(res.fun, huber) * Q @ np.linalg.pinv(J.T @ J, hermitian=True) @ Q.T
     start = dict(zip(packing.free, np.cumsum([0] + [packing.sizes[k] for k in packing.free]),
                      strict=False))
     idx = [start[k] + np.arange(packing.sizes[k]) for k in ("A", "B", "C")]

@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import math
+import warnings
+
+import numpy as np
+
 from .._blas import one_blas_thread
+from .._stages import FOCUS_RATIO
 from .._validation import check_order
 from ._fit import refine_ss, robust_start
 from ._model import StateSpaceModel, as_delay, as_io
 from ._n4sid import block_rows
 
-__all__ = ["identify_ss"]
+__all__ = ["FOCUS", "identify_ss", "simulation_error"]
+
+#: The ``focus`` values of :func:`identify_ss` (those of :func:`robustid.identify`).
+FOCUS = ("auto", "prediction", "simulation")
 
 
 @one_blas_thread
@@ -24,6 +33,7 @@ def identify_ss(
     huber: float | None = 3.0,
     dt: float | None = None,
     maxiter: int = 50,
+    focus: str = "auto",
 ) -> StateSpaceModel:
     r"""Identify a state-space model with several inputs and outputs, robustly.
 
@@ -32,7 +42,8 @@ def identify_ss(
     output, flagged entries replaced by their one-step prediction, model-based flags at
     3.5 robust standard deviations of each output's innovations), then the
     maximum-likelihood (prediction-error) refinement with the flagged entries missing and a
-    Huber bound on the whitened innovations (:mod:`robustid.subspace`).
+    Huber bound on the whitened innovations (:mod:`robustid.subspace`), with the
+    output-error check of ``focus``.
 
     Parameters
     ----------
@@ -59,6 +70,15 @@ def identify_ss(
         Sample time (default: 1, or the step of a pandas time index).
     maxiter : int
         Function evaluations per round of the refinement.
+    focus : {"auto", "prediction", "simulation"}
+        What the refinement is for, as in :func:`robustid.identify`: ``"prediction"``
+        refines the innovations form (free ``K``: the efficient estimate when the
+        structure is right); ``"simulation"`` the output-error model (``K = 0``: the best
+        free run); ``"auto"`` (default) refines the innovations form and, when its free-run
+        simulation error on the estimation data (:func:`simulation_error`) exceeds that of
+        the subspace start (the refinement lost against its start: the noise model absorbs
+        misfit, the sign of a structure too simple for the plant), also the output-error
+        model from the start, kept when its error is ``FOCUS_RATIO`` (1.25) times smaller.
 
     Returns
     -------
@@ -95,15 +115,51 @@ def identify_ss(
         )
     if refine not in ("ml", None):
         raise ValueError(f"refine must be 'ml' or None, got {refine!r}")
+    if focus not in FOCUS:
+        raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
     if dt is None:
         index = getattr(y, "index", None)
         dt = _index_step(index)
     model = robust_start(u_arr, y_arr, n, delay=as_delay(delay, m), offset=offset,
                          robust=robust, dt=dt)
-    if refine == "ml":
-        model = refine_ss(model, u_arr, y_arr, offset=offset,
-                          huber=huber if robust else None, maxiter=maxiter)
-    return model
+    if refine is None:
+        return model
+    options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
+    if focus == "simulation":
+        return refine_ss(model, u_arr, y_arr, output_error=True, **options)
+    if focus == "prediction":
+        return refine_ss(model, u_arr, y_arr, **options)
+    ml, caught = _quiet(refine_ss, model, u_arr, y_arr, **options)
+    e_ml = simulation_error(ml, u_arr, y_arr)
+    if e_ml > simulation_error(model, u_arr, y_arr):
+        oe, oe_caught = _quiet(refine_ss, model, u_arr, y_arr, output_error=True, **options)
+        if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < e_ml:
+            ml, caught = oe, oe_caught
+    for w in caught:  # the warnings of the model kept only
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return ml
+
+
+def _quiet(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` and the warnings it raised (held back)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        return fn(*args, **kwargs), caught
+
+
+def simulation_error(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> float:
+    """Free-run simulation error on the estimation record: the mean over the outputs of
+    ``100 − fit`` (:meth:`StateSpaceModel.compare`, the model's flagged entries left out);
+    ``inf`` where it cannot be scored.
+
+    Returns
+    -------
+    float
+    """
+    y_used = np.where(model.flags, np.nan, y)
+    with np.errstate(all="ignore"):
+        error = float(np.mean(100.0 - model.compare(u, y_used).fit))
+    return error if math.isfinite(error) else math.inf
 
 
 def _index_step(index) -> float:
