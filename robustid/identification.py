@@ -400,6 +400,7 @@ def identify(
     random_state=None,
     instruments: int | None = None,
     criterion: str = "bic",
+    model: str = "tf",
     **plid_options,
 ) -> Identification:
     r"""Identify a plant robustly: robust start, robust PLID, maximum likelihood.
@@ -464,6 +465,13 @@ def identify(
         Lagged inputs of the 2SLS step of :func:`~robustid.offline.initial_guess`.
     criterion : {"bic", "aic", "validation"}
         Of the structure selection with ``order="auto"`` / ``delay="auto"``.
+    model : {"tf", "ss", "auto"}
+        The model family: ``"tf"`` (default) the transfer function of this page, one
+        output; ``"ss"`` the state-space family with several outputs,
+        :func:`~robustid.identify_ss` (``order``, ``delay``, ``offset``, ``dt``, ``focus``
+        are passed on; it returns a :class:`~robustid.subspace.StateSpaceModel`);
+        ``"auto"`` the family of the better hold-out fit on the estimation data
+        (:mod:`robustid.subspace._family`; several outputs: ``"ss"``).
     **plid_options
         Passed to the :class:`~robustid.RobustPLID` passes (``stochastic``,
         ``open_loop_correction``, ``fading``, ``Q_theta``, ``R_u``; ``x0`` and ``P0``
@@ -520,6 +528,12 @@ def identify(
     >>> bool(0.09 < result.outliers.mean() < 0.12)             # flagged: the outliers
     True
     """
+    if model != "tf" or np.ndim(y) == 2 and np.shape(y)[1] > 1:  # the state-space family
+        from .subspace._family import dispatch
+
+        return dispatch(model, data, y, order, u=u, delay=delay, offset=offset, dt=dt,
+                        focus=focus, random_state=random_state, psi=psi, init=init,
+                        refine=refine, criterion=criterion, **plid_options)
     init = _check_options(init, psi, refine, dt, R, Q)
     if focus not in FOCUS:
         raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")

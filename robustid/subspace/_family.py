@@ -1,0 +1,144 @@
+r"""``identify(..., model=)``: the transfer-function or the state-space family, or a choice.
+
+:func:`robustid.identify` hands ``model="ss"`` and ``model="auto"`` to :func:`dispatch`
+(``model="tf"``, its default, stays in identify). ``model="auto"`` chooses on the
+estimation data by a hold-out fit (:func:`choose_family`): both families are fitted on the
+first ``HOLDOUT`` (2/3) of the record and scored on the rest by the free-run simulation fit
+of their dynamics (each part mean-removed, the initial state by least squares, the entries
+that the gross screen of each output flags left out: one common set of entries for both),
+and the family of the higher fit is refitted on the whole record. Several outputs leave one
+family, the state-space one. Why a hold-out fit and not an information criterion: the two
+families' likelihoods are of different criteria (the transfer-function route's focus may
+choose an output-error fit, whose likelihood is of simulation errors; the state-space
+refinement's of prediction errors, flagged entries differing), and the score that judges a
+model (the protocol's validation fit) is a free-run simulation fit; the hold-out fit is
+that score on data the fits have not seen. ``benchmarks/subspace_real.py --auto`` measures
+how often it picks the family of the better validation fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._fit import gross_flags
+from ._identify import identify_ss
+from ._model import StateSpaceModel, as_io
+
+__all__ = ["HOLDOUT", "MODELS", "choose_family", "dispatch", "holdout_fit"]
+
+#: The ``model`` values of :func:`robustid.identify`.
+MODELS = ("tf", "ss", "auto")
+#: Share of the record the families are fitted on for ``model="auto"``.
+HOLDOUT = 2 / 3
+
+
+def _several_outputs(y) -> bool:
+    return not isinstance(y, str) and np.ndim(y) == 2 and np.shape(y)[1] > 1
+
+
+def check_model(model, y) -> None:
+    """A ValueError for an unknown ``model`` or several outputs with ``model="tf"``."""
+    if not isinstance(model, str) or model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    if model == "tf" and _several_outputs(y):
+        raise ValueError(
+            f"y has {np.shape(y)[1]} outputs (shape {np.shape(y)}): the transfer-function "
+            "family (model='tf') fits one output; use model='ss' (the state-space family) "
+            "for several outputs"
+        )
+
+
+def _io(data, y, u):
+    """``(u, y)`` of identify's calling forms: arrays, or columns of the DataFrame ``data``."""
+    if isinstance(y, str):
+        y = data[y]
+    if isinstance(u, str) or (isinstance(u, list) and all(isinstance(c, str) for c in u)):
+        u = data[u]
+    return (data if u is None else u), y
+
+
+def holdout_fit(model, u: np.ndarray, y: np.ndarray) -> float:
+    """Mean over the outputs of the free-run fit of ``model``'s dynamics on ``(u, y)``:
+    each mean-removed, the entries the gross screen flags left out (NaN where it fails).
+
+    ``model`` is a :class:`StateSpaceModel` or a transfer-function
+    :class:`~robustid.Identification`.
+    """
+    keep = ~gross_flags(y)
+    yd = np.where(keep, y, np.nan)
+    yd = yd - np.nanmean(yd, axis=0)
+    ud = u - u.mean(axis=0)
+    with np.errstate(all="ignore"):
+        try:
+            if isinstance(model, StateSpaceModel):
+                dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam,
+                                      dt=model.dt, delay=model.delay)
+                fit = dev.compare(ud, yd).fit
+            else:
+                fit = model.compare(ud[:, 0] if ud.shape[1] == 1 else ud, yd[:, 0],
+                                    offset="none").fit
+        except (ValueError, np.linalg.LinAlgError):
+            return np.nan
+    return float(np.mean(fit))
+
+
+def choose_family(u, y, order: int, *, delay=1, offset: bool = True, random_state=None,
+                  **options) -> tuple[str, dict]:
+    """``model="auto"``'s choice by the hold-out fit (module docstring).
+
+    Returns
+    -------
+    family : {"tf", "ss"}
+    fits : dict
+        The hold-out fit of each family (NaN: its fit failed).
+    """
+    from ..identification import identify
+
+    u_arr, y_arr = as_io(u, y)
+    if y_arr.shape[1] > 1:
+        return "ss", {}
+    cut = int(round(HOLDOUT * y_arr.shape[0]))
+    fit_u = u_arr[:cut, 0] if u_arr.shape[1] == 1 else u_arr[:cut]
+    fits = {}
+    for family in ("tf", "ss"):
+        try:
+            if family == "tf":
+                m = identify(fit_u, y_arr[:cut, 0], order, delay=delay, offset=offset,
+                             random_state=random_state, **options)
+            else:
+                m = identify_ss(u_arr[:cut], y_arr[:cut], order, delay=delay, offset=offset,
+                                focus=options.get("focus", "auto"),
+                                refine=options.get("refine", "ml"))
+        except ValueError:
+            fits[family] = np.nan
+            continue
+        fits[family] = holdout_fit(m, u_arr[cut:], y_arr[cut:])
+    ss_better = fits["ss"] > fits["tf"] or (np.isnan(fits["tf"]) and not np.isnan(fits["ss"]))
+    return ("ss" if ss_better else "tf"), fits
+
+
+def dispatch(model: str, data, y, order, *, u=None, delay=1, offset: bool = True,
+             dt=None, focus: str = "auto", refine: str | None = "ml", random_state=None,
+             **options):
+    """``identify(..., model=model)`` for ``model`` "ss" or "auto" (module docstring).
+
+    Returns
+    -------
+    StateSpaceModel or Identification
+    """
+    from ..identification import identify
+
+    check_model(model, y)
+    u_obj, y_obj = _io(data, y, u)
+    if isinstance(order, str) or isinstance(delay, str):
+        raise ValueError(f"model={model!r} needs an integer order and delay (order='auto' "
+                         "and delay='auto' are of model='tf')")
+    if model == "auto":
+        model, _ = choose_family(u_obj, y_obj, order, delay=delay, offset=offset,
+                                 random_state=random_state, focus=focus, refine=refine,
+                                 **options)
+        if model == "tf":
+            return identify(data, y, order, u=u, delay=delay, offset=offset, dt=dt,
+                            focus=focus, refine=refine, random_state=random_state, **options)
+    return identify_ss(u_obj, y_obj, order, delay=delay, offset=offset, dt=dt, focus=focus,
+                       refine=refine)
