@@ -30,8 +30,10 @@ none), printing each failure with the last line of its traceback.
 
 ``--corpus`` runs the same protocol (spikes 0, 15 and 30 %) on the further shared records
 (ballbeam at its best clean order of 1–10, the CD-player arm's two channels, the thermic
-wall's two inputs; the arm's two outputs together are not supported yet) and prints the
-README's clean-data peers (LS ARX, SIPPY, N4SID) beside robustid's fits.
+wall's two inputs, and the arm's two outputs together, fitted by the state-space family
+``identify(..., model="ss")`` and scored per output as the README's N4SID: the model's
+dynamics on the mean-removed validation part, :func:`score_ss`) and prints the README's
+clean-data peers (LS ARX, SIPPY, N4SID) beside robustid's fits.
 
 Usage::
 
@@ -206,8 +208,8 @@ CORPUS = [
     ("CD arm u2 → y2", "CD_player_arm", {"u": 1, "y": 3}, (5,), 1, (78.5, 81.9, 81.0, 81.9)),
     ("thermic wall (2 inputs)", "thermic_res_wall", {"u": [0, 1], "y": 2}, (4,), 1,
      (70.6, 75.2, 84.4, 84.4)),
-    ("CD arm 2 inputs → 2 outputs", "CD_player_arm", {"u": [0, 1], "y": [2, 3]}, (5,), 1,
-     (None, None, 75.6, 75.6)),
+    ("CD arm 2 inputs → 2 outputs", "CD_player_arm", {"u": [0, 1], "y": [2, 3]}, (5,), 0,
+     (None, None, (70.8, 80.4), (70.8, 80.4))),
 ]
 CORPUS_LEVELS = (0, 15, 30)
 
@@ -221,17 +223,20 @@ def corpus(data_dir: Path) -> tuple[list[str], int]:
     ]
     failures, notes = [], []
     for label, file, columns, orders, d, peers in CORPUS:
-        peer = ["—" if p is None else f"{p:.1f}" for p in peers]
+        peer = ["—" if p is None else " / ".join(f"{v:.1f}" for v in np.atleast_1d(p))
+                for p in peers]
         path = data_dir / f"{file}.dat"
         if not path.is_file():
             notes.append(f"{label}: no {path.name} in {data_dir}")
             continue
         est, val = robustid.load_daisy(path, columns=columns).split(2 / 3)
         if est.y.ndim > 1:
-            cells = ["—"] * 4
+            cells = _fits_ss(label, est, val, orders[0], d, failures)
             lines.append(f"| {label} | {orders[0]} | {d} | " + " | ".join(cells + peer) + " |")
-            notes.append(f"{label}: identify fits one output; several outputs are not "
-                         "supported yet")
+            notes.append(f"{label}: the state-space family, identify(u, y, {orders[0]}, "
+                         f"delay={d}, model=\"ss\") (delay 0: D estimated, as the README's "
+                         "N4SID), scored per output on the mean-removed validation part "
+                         "(one initial state shared by the outputs); each cell y1 / y2")
             continue
         dim_u = est.u.reshape(est.y.size, -1).shape[1]
         arx = {n: score(robustid.Model(esr.Structure(n, dim_u, d), ls_arx(
@@ -269,6 +274,38 @@ def _fits(label, est, val, n, d, levels, failures) -> dict[int, list[float]]:
                 last = traceback.format_exc().strip().splitlines()[-1]
                 failures.append(f"{label} order {n} {level}% seed {seed}: {last}")
     return fits
+
+
+def score_ss(model, u_val, y_val) -> np.ndarray:
+    """Per-output fit of a state-space model's dynamics on the mean-removed validation
+    part (the README's N4SID score; one initial state shared by the outputs)."""
+    from robustid.subspace import StateSpaceModel
+
+    dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam,
+                          dt=model.dt, delay=model.delay)
+    return dev.compare(u_val - u_val.mean(axis=0), y_val - y_val.mean(axis=0)).fit
+
+
+def _fits_ss(label, est, val, n, d, failures) -> list[str]:
+    """The cells of a several-output row: no LS ARX (one output per equation), then
+    identify(model="ss") clean and with spikes in each output (seeds 0–4), each cell
+    ``y1 / y2``."""
+    p = est.y.shape[1]
+    cells = ["—"]
+    for level in CORPUS_LEVELS:
+        fits = []
+        for seed in SEEDS if level else SEEDS[:1]:
+            y_c = np.column_stack([contaminate(est.y[:, j], level, 100 * seed + j)
+                                   for j in range(p)])
+            try:
+                model = robustid.identify(est.u, y_c, n, delay=d, model="ss")
+                fits.append(score_ss(model, val.u, val.y))
+            except Exception:  # reported under the table, not hidden
+                last = traceback.format_exc().strip().splitlines()[-1]
+                failures.append(f"{label} order {n} {level}% seed {seed}: {last}")
+                fits.append(np.full(p, np.nan))
+        cells.append(" / ".join(fmt(np.asarray(fits)[:, j]) for j in range(p)))
+    return cells
 
 
 def corpus_header() -> list[str]:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import json
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -15,6 +16,8 @@ from _daisy import DAISY, has_record
 
 import robustid
 from robustid.subspace import StateSpaceModel, identify_ss, n4sid, refine_ss, robust_start
+from robustid.subspace._family import BLOCKS, choose_family
+from robustid.subspace._fit import _Packing, local_coordinates
 from robustid.subspace._predictor import Patterns
 
 # a 2-output, 2-input plant of order 4 with direct feedthrough: modes z² − 1.2 z + 0.6
@@ -84,6 +87,27 @@ def test_start_agrees_with_nfoursid_on_clean_data():
     assert np.all(fr_error(ours.frequency_response(OMEGA), G_theirs) <= 0.05)
 
 
+def test_refinement_does_not_lose_against_its_start_on_the_cd_player_arm():
+    """The README's protocol at order 5 with ``D``: the refined model's validation fit per
+    output is at least its subspace start's and the README's nfoursid (70.8 / 80.4)."""
+    if not has_record("CD_player_arm"):
+        pytest.skip("CD_player_arm.dat is absent")
+    rec = np.loadtxt(DAISY / "CD_player_arm.dat")
+    cut = int(round(rec.shape[0] * 2 / 3))
+    u, y = rec[cut:, :2], rec[cut:, 2:]
+
+    def score(model):
+        dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam)
+        return dev.compare(u - u.mean(axis=0), y - y.mean(axis=0)).fit
+
+    start = identify_ss(rec[:cut, :2], rec[:cut, 2:], 5, refine=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", robustid.ConvergenceWarning)
+        refined = identify_ss(rec[:cut, :2], rec[:cut, 2:], 5)
+    assert np.all(score(refined) >= score(start)), (score(refined), score(start))
+    assert np.all(score(refined) >= [70.8, 80.4])
+
+
 def test_start_agrees_with_nfoursid_on_the_cd_player_arm():
     """The README's protocol on the real two-output record: the README's nfoursid fit
     (70.8 / 80.4) and robustid's start on clean data within a point per output."""
@@ -104,6 +128,7 @@ def test_start_agrees_with_nfoursid_on_the_cd_player_arm():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_spikes_robust_fit_within_5_percent_where_plain_start_breaks(seed):
+    """(10 seeds: ``benchmarks/subspace_real.py --mimo``, 10 of 10 within 5 %.)"""
     u, y, spikes = record(seed, eps=0.10)
     plain = identify_ss(u, y, 4, robust=False, refine=None)
     robust = identify_ss(u, y, 4)
@@ -322,3 +347,82 @@ def test_bad_input():
         model.simulate(u[:, :1])
     with pytest.raises(ValueError, match="horizon must be an integer >= 1"):
         model.predict(u, y, horizon=0)
+
+
+# --------------------------------------------------------------------------------------
+# identify(model=...), the refinement's coordinates and its cap
+
+
+def test_identify_model_ss_is_identify_ss():
+    u, y, _ = record(0)
+    via = robustid.identify(u, y, 4, model="ss", delay=0)
+    direct = identify_ss(u, y, 4)
+    assert isinstance(via, StateSpaceModel)
+    assert np.allclose(via.frequency_response(OMEGA), direct.frequency_response(OMEGA))
+    assert isinstance(robustid.identify(u, y, 4, model="auto", delay=0), StateSpaceModel)
+
+
+def test_identify_model_bad_input():
+    u, y, _ = record(0)
+    with pytest.raises(ValueError, match=r"model must be one of \('tf', 'ss', 'auto'\), "
+                       r"got 'arx'"):
+        robustid.identify(u, y, 4, model="arx")
+    with pytest.raises(ValueError, match=r"y has 2 outputs \(shape \(1000, 2\)\).*use "
+                       r"model='ss'"):
+        robustid.identify(u, y, 4)
+    with pytest.raises(ValueError, match="integer order and delay"):
+        robustid.identify(u, y, "auto", model="ss")
+    with pytest.raises(ValueError, match="focus must be one of"):
+        identify_ss(u, y, 4, focus="fast")
+
+
+def test_model_auto_on_one_output_fits_the_plant():
+    """A SISO plant both families contain: ``model="auto"`` returns a model of either
+    family within 3 % of the plant, its choice from the per-stretch hold-out fits."""
+    rng = np.random.default_rng(3)
+    N = 900
+    u = rng.normal(size=N)
+    y = np.zeros(N)
+    for k in range(2, N):
+        y[k] = 1.5 * y[k - 1] - 0.7 * y[k - 2] + u[k - 1] + 0.5 * u[k - 2]
+    y = y + 0.1 * y.std() * rng.normal(size=N)
+    family, fits = choose_family(u, y, 2, random_state=0)
+    assert family in ("tf", "ss") and fits["tf"].shape == fits["ss"].shape == (BLOCKS,)
+    assert np.all(np.abs(fits["tf"] - fits["ss"]) < 1.0)  # a tie: both contain the plant
+    model = robustid.identify(u, y, 2, model="auto", random_state=0)
+    z = np.exp(1j * OMEGA)
+    G_true = (z**-1 + 0.5 * z**-2) / (1 - 1.5 * z**-1 + 0.7 * z**-2)
+    if isinstance(model, StateSpaceModel):
+        G = model.frequency_response(OMEGA)[:, 0, 0]
+    else:
+        G = np.array([model.tf(zk) for zk in z]).ravel()
+    assert np.linalg.norm(G - G_true) / np.linalg.norm(G_true) <= 0.03
+
+
+def test_local_coordinates_are_orthogonal_to_a_change_of_basis():
+    """A finite change of state basis moves the packed parameters (to first order) along
+    directions orthogonal to every local coordinate, and leaves the frequency response."""
+    model, _, _ = fitted()
+    n, (p, m) = model.order, model.shape
+    packing = _Packing(n, m, p, model.delay == 0, True)
+    values = {k: getattr(model, k) for k in ("A", "B", "C", "D", "K", "y0", "x0")}
+    Q = local_coordinates(packing, values)
+    assert Q.shape == (packing.pack(values).size, packing.pack(values).size - n * n)
+    assert np.allclose(Q.T @ Q, np.eye(Q.shape[1]))
+    T = np.eye(n) + 1e-6 * np.random.default_rng(0).normal(size=(n, n))
+    Ti = np.linalg.inv(T)
+    moved = dict(values, A=T @ model.A @ Ti, B=T @ model.B, C=model.C @ Ti, K=T @ model.K,
+                 x0=T @ model.x0)
+    step = packing.pack(moved) - packing.pack(values)
+    assert np.linalg.norm(Q.T @ step) <= 1e-4 * np.linalg.norm(step)
+    other = StateSpaceModel(moved["A"], moved["B"], moved["C"], model.D, moved["K"], model.Lam)
+    assert np.allclose(other.frequency_response(OMEGA), model.frequency_response(OMEGA))
+
+
+def test_refinement_at_its_cap_warns_and_output_error_focus():
+    u, y, _ = record(1)
+    with pytest.warns(robustid.ConvergenceWarning, match="maxiter=2"):
+        identify_ss(u, y, 4, maxiter=2)
+    oe = identify_ss(u, y, 4, focus="simulation")
+    assert np.all(oe.K == 0.0) and oe.stage == "ml"
+    assert np.all(fr_error(oe.frequency_response(OMEGA)) <= 0.05)

@@ -3,17 +3,26 @@ r"""``identify(..., model=)``: the transfer-function or the state-space family, 
 :func:`robustid.identify` hands ``model="ss"`` and ``model="auto"`` to :func:`dispatch`
 (``model="tf"``, its default, stays in identify). ``model="auto"`` chooses on the
 estimation data by a hold-out fit (:func:`choose_family`): both families are fitted on the
-first ``HOLDOUT`` (2/3) of the record and scored on the rest by the free-run simulation fit
-of their dynamics (each part mean-removed, the initial state by least squares, the entries
-that the gross screen of each output flags left out: one common set of entries for both),
-and the family of the higher fit is refitted on the whole record. Several outputs leave one
-family, the state-space one. Why a hold-out fit and not an information criterion: the two
-families' likelihoods are of different criteria (the transfer-function route's focus may
-choose an output-error fit, whose likelihood is of simulation errors; the state-space
-refinement's of prediction errors, flagged entries differing), and the score that judges a
-model (the protocol's validation fit) is a free-run simulation fit; the hold-out fit is
-that score on data the fits have not seen. ``benchmarks/subspace_real.py --auto`` measures
-how often it picks the family of the better validation fit.
+first ``HOLDOUT`` (2/3) of the record and scored on the rest, cut into ``BLOCKS`` (4)
+stretches, by the free-run simulation fit of their dynamics on each (mean-removed, the
+initial state by least squares, the entries that the gross screen of each output flags
+left out: one common set of entries for both families). The one-standard-error rule
+(Breiman et al., *Classification and Regression Trees*, 1984, §3.4.3) keeps the simpler
+family, the transfer function (fewer parameters for one output), unless the state-space
+fit is higher by more than the standard error of the mean difference over the stretches;
+the chosen family is refitted on the whole record. Several outputs leave one family, the
+state-space one.
+
+Why a hold-out fit and not an information criterion: the two families' likelihoods are of
+different criteria (the transfer-function route's focus may choose an output-error fit,
+whose likelihood is of simulation errors; the state-space refinement's of prediction
+errors, with other flagged entries), and the score that judges a model (the protocol's
+validation fit) is a free-run simulation fit: the hold-out fit is that score on data the
+fits have not seen. Why the standard-error rule: on plants both families contain the two
+hold-out fits tie (within 0.2 points) and either choice is as good, while on the real
+records the larger hold-out differences are the ones that carry over to the validation
+part; ``benchmarks/subspace_real.py --auto`` measures how often the choice is the family
+of the better validation fit and what the other choice would have gained.
 """
 
 from __future__ import annotations
@@ -24,12 +33,14 @@ from ._fit import gross_flags
 from ._identify import identify_ss
 from ._model import StateSpaceModel, as_io
 
-__all__ = ["HOLDOUT", "MODELS", "choose_family", "dispatch", "holdout_fit"]
+__all__ = ["BLOCKS", "HOLDOUT", "MODELS", "choose_family", "dispatch", "holdout_fit"]
 
 #: The ``model`` values of :func:`robustid.identify`.
 MODELS = ("tf", "ss", "auto")
 #: Share of the record the families are fitted on for ``model="auto"``.
 HOLDOUT = 2 / 3
+#: Stretches of the hold-out part whose fits give the standard error of the difference.
+BLOCKS = 4
 
 
 def _several_outputs(y) -> bool:
@@ -90,7 +101,7 @@ def choose_family(u, y, order: int, *, delay=1, offset: bool = True, random_stat
     -------
     family : {"tf", "ss"}
     fits : dict
-        The hold-out fit of each family (NaN: its fit failed).
+        Each family's hold-out fit per stretch, ndarray (BLOCKS,) (NaN: its fit failed).
     """
     from ..identification import identify
 
@@ -110,11 +121,15 @@ def choose_family(u, y, order: int, *, delay=1, offset: bool = True, random_stat
                                 focus=options.get("focus", "auto"),
                                 refine=options.get("refine", "ml"))
         except ValueError:
-            fits[family] = np.nan
+            fits[family] = np.full(BLOCKS, np.nan)
             continue
-        fits[family] = holdout_fit(m, u_arr[cut:], y_arr[cut:])
-    ss_better = fits["ss"] > fits["tf"] or (np.isnan(fits["tf"]) and not np.isnan(fits["ss"]))
-    return ("ss" if ss_better else "tf"), fits
+        stretches = np.array_split(np.arange(cut, y_arr.shape[0]), BLOCKS)
+        fits[family] = np.array([holdout_fit(m, u_arr[k], y_arr[k]) for k in stretches])
+    diff = fits["ss"] - fits["tf"]
+    if np.all(np.isnan(fits["tf"])):
+        return "ss", fits
+    se = np.std(diff, ddof=1) / np.sqrt(BLOCKS)
+    return ("ss" if np.mean(diff) > se else "tf"), fits
 
 
 def dispatch(model: str, data, y, order, *, u=None, delay=1, offset: bool = True,
