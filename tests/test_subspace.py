@@ -367,8 +367,8 @@ def test_identify_model_bad_input():
     with pytest.raises(ValueError, match=r"model must be one of \('tf', 'ss', 'auto'\), "
                        r"got 'arx'"):
         robustid.identify(u, y, 4, model="arx")
-    with pytest.raises(ValueError, match=r"y has 2 outputs \(shape \(1000, 2\)\).*use "
-                       r"model='ss'"):
+    with pytest.raises(ValueError, match=r"one output\) for the transfer-function family "
+                       r"\(model='tf'\), got \(1000, 2\) \(2 outputs\): use model='ss'"):
         robustid.identify(u, y, 4)
     with pytest.raises(ValueError, match="integer order and delay"):
         robustid.identify(u, y, "auto", model="ss")

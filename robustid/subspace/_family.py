@@ -53,9 +53,9 @@ def check_model(model, y) -> None:
         raise ValueError(f"model must be one of {MODELS}, got {model!r}")
     if model == "tf" and _several_outputs(y):
         raise ValueError(
-            f"y has {np.shape(y)[1]} outputs (shape {np.shape(y)}): the transfer-function "
-            "family (model='tf') fits one output; use model='ss' (the state-space family) "
-            "for several outputs"
+            f"y shape (N,) or (N, 1) (one output) for the transfer-function family "
+            f"(model='tf'), got {np.shape(y)} ({np.shape(y)[1]} outputs): use model='ss' "
+            "(the state-space family) for several outputs"
         )
 
 

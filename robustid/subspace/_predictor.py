@@ -134,6 +134,9 @@ def _innovations_kernel(A, B, C, D, K, x0, u, y, gain, e, X):  # pragma: no cove
 def free_run(A, B, C, D, x0, u) -> np.ndarray:
     """Simulated output ``y[k] = C x[k] + D u[k]``, ``x[k+1] = A x[k] + B u[k]`` (one model).
 
+    The compiled loop of :func:`innovations` with ``K = 0`` and a zero output (the
+    innovations are then ``−y``).
+
     Parameters
     ----------
     A, B, C, D : ndarray, shapes (n, n), (n, m), (p, n), (p, m)
@@ -144,14 +147,10 @@ def free_run(A, B, C, D, x0, u) -> np.ndarray:
     -------
     ndarray, shape (N, p)
     """
-    N = u.shape[0]
-    X = np.empty((N, A.shape[0]))
-    Bu = u @ B.T
-    x = np.asarray(x0, dtype=float)
-    for k in range(N):
-        X[k] = x
-        x = A @ x + Bu[k]
-    return X @ C.T + u @ D.T
+    N, p, n = u.shape[0], C.shape[0], A.shape[0]
+    e, _ = innovations(A[None], B[None], C[None], D[None], np.zeros((1, n, p)),
+                       np.reshape(x0, (1, n)), u, np.zeros((N, p)), np.zeros((N, p, p)))
+    return -e[0]
 
 
 def observability(A, C, N: int) -> np.ndarray:
