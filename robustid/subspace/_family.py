@@ -18,11 +18,16 @@ different criteria (the transfer-function route's focus may choose an output-err
 whose likelihood is of simulation errors; the state-space refinement's of prediction
 errors, with other flagged entries), and the score that judges a model (the protocol's
 validation fit) is a free-run simulation fit: the hold-out fit is that score on data the
-fits have not seen. Why the standard-error rule: on plants both families contain the two
-hold-out fits tie (within 0.2 points) and either choice is as good, while on the real
-records the larger hold-out differences are the ones that carry over to the validation
-part; ``benchmarks/subspace_real.py --auto`` measures how often the choice is the family
-of the better validation fit and what the other choice would have gained.
+fits have not seen. Why the standard-error rule: on plants both families contain, the two
+hold-out fits tie (within half a point) and either choice is as good, so the simpler
+family should not lose to noise; on real records the hold-out part of the estimation data
+predicts the validation part only roughly (a record's later part is another stretch of
+the experiment). ``benchmarks/subspace_real.py --auto`` measures it on the one-output
+shared records (clean and 15 % spikes) and 12 simulated plants: the rule picks the family
+of the better validation fit in 4 of the 7 cases where the families' validation fits
+differ by more than half a point, and loses 4.8 points of validation fit in total over the
+24 cases (at most 1.9 in one), where always the transfer function loses 5.4 and always
+the state-space family 8.4.
 """
 
 from __future__ import annotations

@@ -84,6 +84,11 @@ def identify_ss(
     -------
     StateSpaceModel
 
+    Warns
+    -----
+    robustid.ConvergenceWarning
+        The refinement kept stopped at ``maxiter`` evaluations (:func:`refine_ss`).
+
     Examples
     --------
     >>> import numpy as np
@@ -135,8 +140,8 @@ def identify_ss(
         oe, oe_caught = _quiet(refine_ss, model, u_arr, y_arr, output_error=True, **options)
         if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < e_ml:
             ml, caught = oe, oe_caught
-    for w in caught:  # the warnings of the model kept only
-        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    for w in caught:  # the warnings of the model kept only, at the caller's line
+        warnings.warn(w.message, w.category, stacklevel=3)
     return ml
 
 
