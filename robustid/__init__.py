@@ -55,6 +55,8 @@ _LAZY = {
     "thesis_plant": "simulation",
     "fit_percent": "validation",
     "estimate_delay": "validation",
+    "scan_delays": "validation",
+    "DelayScan": "validation",
     "detrend": "validation",
     "load_daisy": "datasets",
     "fetch_daisy": "datasets",

@@ -22,6 +22,7 @@ from robustid.validation import (
     fit_percent,
     predict,
     residuals,
+    scan_delays,
     simulate,
 )
 
@@ -404,7 +405,7 @@ def test_estimate_delay_rejects_10_percent_outliers():
     for true in (1, 2, 3, 4):
         y = difference_equation(A2, B2, 1.0, (true,), u, e=0.05 * rng.normal(size=N))
         y[rng.choice(N, N // 10, replace=False)] += 25.0 * rng.choice([-1, 1], N // 10)
-        found, loss = estimate_delay(u, y, max_delay=8, return_loss=True)
+        found, loss = scan_delays(u, y, max_delay=8)
         assert found == true
         assert loss.shape == (9,) and np.argmin(loss) == true  # entry d: delay d
 
@@ -416,7 +417,7 @@ def test_estimate_delay_two_inputs():
     b = np.array([[1.0, 0.5], [-0.8, 0.4]])
     y = difference_equation(A2, b, 0.0, (2, 4), u, e=0.05 * rng.normal(size=N))
     y[rng.choice(N, 60, replace=False)] += 20.0
-    found, loss = estimate_delay(u, y, max_delay=6, return_loss=True)
+    found, loss = scan_delays(u, y, max_delay=6)
     assert found == (2, 4)
     assert loss.shape == (2, 7)
 
@@ -672,3 +673,16 @@ def test_dryer_raw_validation_with_estimated_offset_scores_the_protocol():
     assert protocol > 85.0
     assert abs(fit - protocol) < 1.0
     assert model.compare(val.u, val.y, offset="model").fit < protocol - 3.0
+
+
+def test_estimate_delay_return_loss_is_deprecated_and_scan_delays_agrees():
+    rng = np.random.default_rng(13)
+    u = np.sign(rng.normal(size=400))
+    y = difference_equation(A2, B2, 1.0, (2,), u, e=0.05 * rng.normal(size=400))
+    scan = scan_delays(u, y, max_delay=5)
+    assert isinstance(estimate_delay(u, y, max_delay=5), int)
+    assert estimate_delay(u, y, max_delay=5) == scan.delay == 2
+    with pytest.warns(FutureWarning, match="scan_delays"):
+        found, loss = estimate_delay(u, y, max_delay=5, return_loss=True)
+    assert found == scan.delay
+    np.testing.assert_array_equal(loss, scan.loss)

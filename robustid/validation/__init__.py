@@ -51,7 +51,7 @@ from ._compare import (
     simulate,
 )
 from ._delay import LEAD_T as LEAD_T  # documented constant, not in __all__
-from ._delay import estimate_delay
+from ._delay import DelayScan, estimate_delay, scan_delays
 from ._detrend import detrend
 from ._residuals import ResidualAnalysis, residuals
 
@@ -65,6 +65,8 @@ __all__ = [
     "residuals",
     "ResidualAnalysis",
     "estimate_delay",
+    "scan_delays",
+    "DelayScan",
     "detrend",
 ]
 

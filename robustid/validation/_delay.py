@@ -5,6 +5,8 @@
 from __future__ import annotations
 
 import math
+import warnings
+from typing import NamedTuple
 
 import numpy as np
 
@@ -65,6 +67,17 @@ def _screened_rows(y: np.ndarray, rows: np.ndarray, n: int, need: int):
     return (clean_target if clean_target.size >= need else rows), filled
 
 
+class DelayScan(NamedTuple):
+    """Result of :func:`scan_delays`: the chosen delay and the loss of every delay tried."""
+
+    #: int, or a tuple of m ints with several inputs
+    delay: int | tuple[int, ...]
+    #: ndarray ``(max_delay + 1,)``, or ``(m, max_delay + 1)`` with several inputs: the
+    #: robust residual scale of the ARX fit, entry ``d`` for delay ``d`` (each row with the
+    #: other inputs at their chosen delays); NaN where the fit failed
+    loss: np.ndarray
+
+
 def estimate_delay(
     u,
     y,
@@ -77,6 +90,51 @@ def estimate_delay(
     return_loss: bool = False,
 ):
     r"""Input delay ``nk`` by robust ARX fits (MATLAB's ``delayest``, made robust).
+
+    ``scan_delays(...).delay``: see :func:`scan_delays` for the method and the
+    parameters. The deprecated ``return_loss=True`` (a :class:`FutureWarning`; removed in
+    0.3) returns ``(delay, loss)`` as before; :func:`scan_delays` returns both always.
+
+    Returns
+    -------
+    int, or tuple of m ints with several inputs
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid import esr, validation
+    >>> rng = np.random.default_rng(0)
+    >>> u = np.sign(rng.normal(size=400))
+    >>> y = validation.simulate(esr.Structure(2, delay=3), [-1.2, 0.5, 1.0, 0.4], u)
+    >>> y += 0.05 * rng.normal(size=400)
+    >>> y[rng.choice(400, 40, replace=False)] += 20.0           # 10 % outliers
+    >>> estimate_delay(u, y, max_delay=6)
+    3
+    """
+    scan = scan_delays(u, y, max_delay=max_delay, order=order, method=method, offset=offset,
+                       random_state=random_state)
+    if return_loss:
+        warnings.warn(
+            "estimate_delay(return_loss=True) is deprecated and will be removed in 0.3: "
+            "scan_delays(...) returns the delay and the losses (.delay, .loss)",
+            FutureWarning, stacklevel=2,
+        )
+        return scan.delay, scan.loss
+    return scan.delay
+
+
+def scan_delays(
+    u,
+    y,
+    *,
+    max_delay: int = 10,
+    order: int = 2,
+    method: str = "lts",
+    offset: bool = True,
+    random_state=0,
+) -> DelayScan:
+    r"""Robust ARX fits at every input delay ``0 … max_delay``: the chosen delay (as
+    :func:`estimate_delay`) and the loss of each.
 
     For each delay ``d = 0 … max_delay`` (0: direct feedthrough, :ref:`theory-every-plant`)
     an ARX model of ``order`` (``na = nb = order``,
@@ -109,14 +167,14 @@ def estimate_delay(
         Intercept column (raw data with an operating point).
     random_state : None, int or Generator
         Seed of the LTS / LMS search.
-    return_loss : bool
-        Also return the loss (robust scale) per delay ``0 … max_delay`` (entry ``d`` for
-        delay ``d``): shape ``(max_delay + 1,)``, or ``(m, max_delay + 1)`` with several
-        inputs (each row with the other inputs at their chosen delays).
 
     Returns
     -------
-    int, or tuple of m ints with several inputs (and the loss with ``return_loss``)
+    DelayScan
+        ``delay`` (int, or a tuple of m ints with several inputs) and ``loss``, the robust
+        residual scale per delay (entry ``d`` for delay ``d``): ``(max_delay + 1,)``, or
+        ``(m, max_delay + 1)`` with several inputs (each row with the other inputs at
+        their chosen delays).
 
     See Also
     --------
@@ -133,8 +191,9 @@ def estimate_delay(
     >>> y = validation.simulate(esr.Structure(2, delay=3), [-1.2, 0.5, 1.0, 0.4], u)
     >>> y += 0.05 * rng.normal(size=400)
     >>> y[rng.choice(400, 40, replace=False)] += 20.0           # 10 % outliers
-    >>> estimate_delay(u, y, max_delay=6)
-    3
+    >>> scan = scan_delays(u, y, max_delay=6)
+    >>> scan.delay, int(np.nanargmin(scan.loss))
+    (3, 3)
     """
     from ..offline import METHODS
 
@@ -204,8 +263,7 @@ def estimate_delay(
     for j in range(m):  # the reported losses: the other inputs at their final delays
         for d in range(D + 1):
             losses[j, d] = loss(tuple(delays[:j] + [d] + delays[j + 1 :]))
-    out = delays[0] if siso else tuple(delays)
-    if return_loss:
-        return out, (losses[0] if siso else losses)
-    return out
+    if siso:
+        return DelayScan(delays[0], losses[0])
+    return DelayScan(tuple(delays), losses)
 
