@@ -15,12 +15,14 @@ from . import _first_use  # noqa: F401  (announces the first compilation)
 
 # --- psi ---
 # Scalar ψ of the built-in family, the compiled twin of robustid.psi (theory page, "The ψ
-# functions", T 136–138).  ``code`` and ``params`` come from robustid.psi.as_kernel_spec:
-#   0 identity (least squares)     params unused
-#   1 Huber                        (b, -, -, -)
-#   2 HampelTanh                   (p, r, c, d), ψ = c tanh(d (r - |x|)) on p <= |x| <= r
-#   3 hard rejection               (b, -, -, -)
-#   4 IMQ                          (c, -, -, -), ψ = c x / hypot(c, x)
+# functions", T 136–138).  One generic function: the code is a run-time integer, declared
+# by each norm's registration in robustid.psi (``register(..., code=PSI_HUBER)``), and
+# ``params`` come from robustid.psi.as_kernel_spec:
+PSI_IDENTITY = 0  # least squares, params unused
+PSI_HUBER = 1  # (b, -, -, -)
+PSI_HAMPEL_TANH = 2  # (p, r, c, d), ψ = c tanh(d (r - |x|)) on p <= |x| <= r
+PSI_HARD_REJECTION = 3  # (b, -, -, -)
+PSI_IMQ = 4  # (c, -, -, -), ψ = c x / hypot(c, x)
 
 
 @numba.njit(cache=True)
@@ -48,24 +50,24 @@ def psi_weight_kernel(code, params, r):
     if math.isnan(r):
         return math.nan, math.nan
     a = abs(r)
-    if code == 0:
+    if code == PSI_IDENTITY:
         return r, 1.0
-    if code == 1:
+    if code == PSI_HUBER:
         if a <= params[0]:
             return r, 1.0
         psi = math.copysign(params[0], r)
-    elif code == 2:
+    elif code == PSI_HAMPEL_TANH:
         if a < params[0]:
             return r, 1.0
         # min(..., p): ψ decreases from ψ(p) = p on this branch (keeps w <= 1 exactly)
         psi = math.copysign(
             min(params[2] * math.tanh(params[3] * max(params[1] - a, 0.0)), params[0]), r
         )
-    elif code == 3:
+    elif code == PSI_HARD_REJECTION:
         if a <= params[0]:
             return r, 1.0
         psi = 0.0
-    elif code == 4:
+    elif code == PSI_IMQ:
         if a == 0.0:
             return r, 1.0
         # the same operations as robustid.psi.IMQ.psi: |ψ| <= min(|r|, c) exactly

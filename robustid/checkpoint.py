@@ -26,25 +26,12 @@ from typing import Any, ClassVar
 import numpy as np
 from statsmodels.robust import norms as sm_norms
 
-from .psi import IMQ, HampelTanh, HardRejection, Huber
+from .psi import NORMS
 
 __all__ = ["Checkpointable", "norm_to_dict", "norm_from_dict", "FORMAT", "VERSION"]
 
 FORMAT = "robustid.checkpoint"
 VERSION = 1
-
-#: ψ classes that can be written, with the constructor parameters that define them.
-_NORMS: dict[str, tuple[type, tuple[str, ...]]] = {
-    "Huber": (Huber, ("b",)),
-    "HampelTanh": (HampelTanh, ("r", "k")),
-    "HardRejection": (HardRejection, ("b",)),
-    "IMQ": (IMQ, ("c",)),
-    "HuberT": (sm_norms.HuberT, ("t",)),
-    "Hampel": (sm_norms.Hampel, ("a", "b", "c")),
-    "TukeyBiweight": (sm_norms.TukeyBiweight, ("c",)),
-    "TrimmedMean": (sm_norms.TrimmedMean, ("c",)),
-    "LeastSquares": (sm_norms.LeastSquares, ()),
-}
 
 
 def norm_to_dict(norm) -> dict | None:
@@ -53,8 +40,9 @@ def norm_to_dict(norm) -> dict | None:
     Parameters
     ----------
     norm : RobustNorm or None
-        A robustid ψ or one of statsmodels' ``HuberT``, ``Hampel``, ``TukeyBiweight``,
-        ``TrimmedMean``, ``LeastSquares`` (exact types: a subclass may change ψ).
+        A ψ of the registry :data:`robustid.psi.NORMS` (robustid's and statsmodels'
+        ``HuberT``, ``Hampel``, ``TukeyBiweight``, ``TrimmedMean``, ``LeastSquares``),
+        written with its registered tuning fields (exact types: a subclass may change ψ).
 
     Raises
     ------
@@ -63,19 +51,20 @@ def norm_to_dict(norm) -> dict | None:
 
     Examples
     --------
+    >>> from robustid.psi import HampelTanh
     >>> norm_to_dict(HampelTanh(r=4.0, k=5.0))
     {'name': 'HampelTanh', 'r': 4.0, 'k': 5.0}
     """
     if norm is None:
         return None
     name = type(norm).__name__
-    entry = _NORMS.get(name)
-    if entry is None or type(norm) is not entry[0]:
+    entry = NORMS.get(name)
+    if entry is None or type(norm) is not entry.cls:
         raise TypeError(
             f"psi: cannot serialise a {type(norm).__module__}.{name}; checkpoints support "
-            f"{sorted(_NORMS)}"
+            f"{sorted(NORMS)}"
         )
-    return {"name": name, **{p: float(getattr(norm, p)) for p in entry[1]}}
+    return {"name": name, **{p: float(getattr(norm, p)) for p in entry.tuning}}
 
 
 def norm_from_dict(d: dict | None):
@@ -88,11 +77,11 @@ def norm_from_dict(d: dict | None):
     """
     if d is None:
         return None
-    if not isinstance(d, dict) or d.get("name") not in _NORMS:
-        raise ValueError(f"psi: expected a dict with 'name' in {sorted(_NORMS)}, got {d!r}")
-    cls, params = _NORMS[d["name"]]
+    if not isinstance(d, dict) or d.get("name") not in NORMS:
+        raise ValueError(f"psi: expected a dict with 'name' in {sorted(NORMS)}, got {d!r}")
+    entry = NORMS[d["name"]]
     try:
-        return cls(**{p: d[p] for p in params})
+        return entry.cls(**{p: d[p] for p in entry.tuning})
     except KeyError as err:
         raise ValueError(f"psi: {d['name']} needs the parameter {err}") from None
 

@@ -17,15 +17,29 @@ accepted as ψ too: :func:`as_norm` resolves the ``psi`` argument used throughou
 :func:`psi_weight` is the scalar ``(ψ(r), w)`` of the Python reference path and
 :func:`as_kernel_spec` maps a norm to the ``(code, params)`` pair understood by the
 compiled kernel :func:`robustid._kernels.psi_weight_kernel`.
+
+The registry.  Each ψ is declared once, by :func:`register` (a class decorator for the
+norms of this module, a call for statsmodels' norms): the names ``as_norm`` accepts, the
+tuning fields (``repr``, checkpoints: :func:`robustid.checkpoint.norm_to_dict`) and the
+kernel code with its parameters (:func:`as_kernel_spec`) all derive from that entry.  A new
+ψ is one class here and one ``@register``; without a kernel code it runs on the Python
+path (:func:`psi_weight`), and a branch in the one generic compiled
+``psi_weight_kernel`` (codes are run-time integers, so no new compilation per ψ) makes
+it compiled.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
-from statsmodels.robust.norms import HuberT, LeastSquares, RobustNorm, TrimmedMean
+from statsmodels.robust import norms as sm_norms
+from statsmodels.robust.norms import RobustNorm
 
+from . import _kernels
 from ._tanh_constants import solve_tanh
 from ._validation import check_positive
 
@@ -37,16 +51,96 @@ __all__ = [
     "as_norm",
     "as_kernel_spec",
     "psi_weight",
+    "register",
+    "NORMS",
 ]
 
 KernelSpec = tuple[int, tuple[float, float, float, float]]
-_IDENTITY_SPEC: KernelSpec = (0, (0.0, 0.0, 0.0, 0.0))
+_IDENTITY_SPEC: KernelSpec = (_kernels.PSI_IDENTITY, (0.0, 0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class NormEntry:
+    """One registered ψ: its class, tuning fields and kernel spec (see :func:`register`).
+
+    Attributes
+    ----------
+    cls : type
+        The exact :class:`~statsmodels.robust.norms.RobustNorm` subclass (a subclass of it
+        is not this ψ: it may change ψ).
+    tuning : tuple of str
+        The constructor parameters that define an instance (also its attribute names).
+    spec : callable or None
+        ``norm -> (code, 4 floats)`` for the compiled kernel, None for the Python path.
+    """
+
+    cls: type
+    tuning: tuple[str, ...]
+    spec: Callable[[RobustNorm], KernelSpec] | None
+
+
+_REGISTRY: dict[str, NormEntry] = {}
+_CLASSES: set[type] = set()  # the registered classes themselves
+#: Every registered ψ by class name (read-only view of the registry).
+NORMS = MappingProxyType(_REGISTRY)
+#: ``psi=`` names: the least-squares aliases and each registered name.
+_NAMES: dict[str, type | None] = {"ls": None, "none": None, "identity": None}
+
+
+def register(cls=None, *, name=None, tuning=(), code=None, spec=None):
+    """Declare a ψ once: its ``psi=`` name, tuning fields and compiled-kernel code.
+
+    Parameters
+    ----------
+    cls : type, optional
+        The :class:`~statsmodels.robust.norms.RobustNorm` subclass; omitted, ``register``
+        returns a class decorator.
+    name : str, optional
+        The lower-case name :func:`as_norm` accepts (its default-tuned instance); None:
+        no name (only instances are accepted).
+    tuning : tuple of str
+        Constructor parameters that define an instance (checkpoints, ``repr``).
+    code : int, optional
+        The :func:`robustid._kernels.psi_weight_kernel` code of a norm of this module;
+        its parameters come from the instance's ``_kernel_params()``.
+    spec : callable, optional
+        ``norm -> KernelSpec`` instead of ``code`` (e.g. statsmodels' ``HuberT`` as
+        :class:`Huber`).
+
+    Returns
+    -------
+    type
+        ``cls`` (or the decorator).
+
+    Raises
+    ------
+    ValueError
+        If the class name or ``name`` is registered already, or both ``code`` and ``spec``
+        are given.
+
+    Examples
+    --------
+    >>> NORMS["Huber"].tuning, as_kernel_spec(Huber(b=2.0))
+    (('b',), (1, (2.0, 0.0, 0.0, 0.0)))
+    """
+    if cls is None:
+        return lambda c: register(c, name=name, tuning=tuning, code=code, spec=spec)
+    if code is not None and spec is not None:
+        raise ValueError("register: give code or spec, not both")
+    key = cls.__name__
+    if key in _REGISTRY or (name is not None and name in _NAMES):
+        raise ValueError(f"register: {key!r} / {name!r} is registered already")
+    if code is not None:
+        spec = lambda norm: (code, norm._kernel_params())  # noqa: E731
+    _REGISTRY[key] = NormEntry(cls, tuple(tuning), spec)
+    _CLASSES.add(cls)
+    if name is not None:
+        _NAMES[name] = cls
+    return cls
 
 
 class _ThesisNorm(RobustNorm):
     """Shared parts of the built-in norms: weights from ψ, repr, kernel spec."""
-
-    _tuning: tuple[str, ...] = ()
 
     def weights(self, z):
         """Weight function ``ψ(z) / z`` (1 at ``z = 0``), in ``[0, 1]``.
@@ -66,15 +160,17 @@ class _ThesisNorm(RobustNorm):
         return np.where(nonzero, self.psi(z) / np.where(nonzero, z, 1.0), 1.0)
 
     def __repr__(self) -> str:
-        args = ", ".join(f"{name}={getattr(self, name)!r}" for name in self._tuning)
+        tuning = next(_REGISTRY[c.__name__].tuning for c in type(self).__mro__ if c in _CLASSES)
+        args = ", ".join(f"{name}={getattr(self, name)!r}" for name in tuning)
         return f"{type(self).__name__}({args})"
 
     @property
-    def kernel_spec(self) -> KernelSpec:
+    def kernel_spec(self) -> KernelSpec | None:
         """``(code, (4 floats))`` for :func:`robustid._kernels.psi_weight_kernel`."""
-        raise NotImplementedError
+        return as_kernel_spec(self)
 
 
+@register(name="huber", tuning=("b",), code=_kernels.PSI_HUBER)
 class Huber(_ThesisNorm):
     """Huber's ψ, ``ψ(x) = clip(x, -b, b)`` (T 136).
 
@@ -93,7 +189,6 @@ class Huber(_ThesisNorm):
 
     continuous = 1
     redescending = "not"
-    _tuning = ("b",)
 
     def __init__(self, b: float = 1.4) -> None:
         self.b = check_positive(b, "b")
@@ -116,12 +211,11 @@ class Huber(_ThesisNorm):
         """Supremum of ρ (infinite: Huber's ψ does not redescend)."""
         return math.inf
 
-    @property
-    def kernel_spec(self) -> KernelSpec:
-        """``(1, (b, 0, 0, 0))``."""
-        return (1, (self.b, 0.0, 0.0, 0.0))
+    def _kernel_params(self) -> tuple[float, float, float, float]:
+        return (self.b, 0.0, 0.0, 0.0)
 
 
+@register(name="reject", tuning=("b",), code=_kernels.PSI_HARD_REJECTION)
 class HardRejection(_ThesisNorm):
     """Hard rejection (Huber's skipped mean): ``ψ(x) = x`` for ``|x| <= b``, else 0 (T 138).
 
@@ -140,7 +234,6 @@ class HardRejection(_ThesisNorm):
 
     continuous = 0
     redescending = "hard"
-    _tuning = ("b",)
 
     def __init__(self, b: float = 1.4) -> None:
         self.b = check_positive(b, "b")
@@ -162,12 +255,11 @@ class HardRejection(_ThesisNorm):
         """Supremum of ρ, ``b² / 2``."""
         return 0.5 * self.b**2
 
-    @property
-    def kernel_spec(self) -> KernelSpec:
-        """``(3, (b, 0, 0, 0))``."""
-        return (3, (self.b, 0.0, 0.0, 0.0))
+    def _kernel_params(self) -> tuple[float, float, float, float]:
+        return (self.b, 0.0, 0.0, 0.0)
 
 
+@register(name="hampel", tuning=("r", "k"), code=_kernels.PSI_HAMPEL_TANH)
 class HampelTanh(_ThesisNorm):
     """Hampel's optimal hyperbolic-tangent ψ (Hampel, Rousseeuw & Ronchetti 1981; T 137, T 98).
 
@@ -218,7 +310,6 @@ class HampelTanh(_ThesisNorm):
 
     continuous = 1
     redescending = "hard"
-    _tuning = ("r", "k")
 
     def __init__(self, r: float = 4.0, k: float = 5.0) -> None:
         self.r = check_positive(r, "r")
@@ -273,12 +364,12 @@ class HampelTanh(_ThesisNorm):
         """Supremum of ρ, its constant value beyond ``r``."""
         return float(self.rho(self.r))
 
-    @property
-    def kernel_spec(self) -> KernelSpec:
-        """``(2, (p, r, c, d))`` with ``c = sqrt(A (k-1))``, ``d = ½ sqrt((k-1) B²/A)``."""
-        return (2, (self.p, self.r, self._c, self._d))
+    def _kernel_params(self) -> tuple[float, float, float, float]:
+        """``(p, r, c, d)`` with ``c = sqrt(A (k-1))``, ``d = ½ sqrt((k-1) B²/A)``."""
+        return (self.p, self.r, self._c, self._d)
 
 
+@register(name="imq", tuning=("c",), code=_kernels.PSI_IMQ)
 class IMQ(_ThesisNorm):
     r"""The inverse-multiquadric (IMQ) weight, ``w(x) = (1 + x²/c²)^(-1/2)``, ``ψ = x w(x)``.
 
@@ -326,7 +417,6 @@ class IMQ(_ThesisNorm):
 
     continuous = 2
     redescending = "not"
-    _tuning = ("c",)
 
     def __init__(self, c: float = 1.4) -> None:
         self.c = check_positive(c, "c")
@@ -374,10 +464,8 @@ class IMQ(_ThesisNorm):
         """Supremum of ρ (infinite: the IMQ ψ does not redescend)."""
         return math.inf
 
-    @property
-    def kernel_spec(self) -> KernelSpec:
-        """``(4, (c, 0, 0, 0))``."""
-        return (4, (self.c, 0.0, 0.0, 0.0))
+    def _kernel_params(self) -> tuple[float, float, float, float]:
+        return (self.c, 0.0, 0.0, 0.0)
 
 
 def _log_cosh(x):
@@ -386,15 +474,12 @@ def _log_cosh(x):
     return x + np.log1p(np.exp(-2.0 * x)) - math.log(2.0)
 
 
-_NAMES = {
-    "ls": None,
-    "none": None,
-    "identity": None,
-    "huber": Huber,
-    "hampel": HampelTanh,
-    "reject": HardRejection,
-    "imq": IMQ,
-}
+# statsmodels' norms: checkpoints for all, the compiled kernel for those that are ours
+register(sm_norms.LeastSquares, spec=lambda norm: _IDENTITY_SPEC)
+register(sm_norms.HuberT, tuning=("t",), spec=lambda norm: Huber(norm.t).kernel_spec)
+register(sm_norms.TrimmedMean, tuning=("c",), spec=lambda norm: HardRejection(norm.c).kernel_spec)
+register(sm_norms.Hampel, tuning=("a", "b", "c"))
+register(sm_norms.TukeyBiweight, tuning=("c",))
 
 
 def as_norm(psi) -> RobustNorm | None:
@@ -443,10 +528,10 @@ def as_norm(psi) -> RobustNorm | None:
 def as_kernel_spec(norm: RobustNorm | None) -> KernelSpec | None:
     """The ``(code, params)`` of ``norm`` for the compiled kernel, or None if it has none.
 
-    Codes: 0 identity (None, ``LeastSquares``), 1 Huber (also ``HuberT(t)``), 2
-    HampelTanh, 3 hard rejection (also ``TrimmedMean(c)``), 4 IMQ.  Only these exact types are
-    mapped (a subclass may change ψ); any other norm returns None and uses
-    :func:`psi_weight`.
+    The spec is the registered one (:func:`register`): codes 0 identity (None,
+    ``LeastSquares``), 1 Huber (also ``HuberT(t)``), 2 HampelTanh, 3 hard rejection (also
+    ``TrimmedMean(c)``), 4 IMQ.  Only the exact registered types are mapped (a subclass may
+    change ψ); any other norm returns None and uses :func:`psi_weight`.
 
     Parameters
     ----------
@@ -462,16 +547,12 @@ def as_kernel_spec(norm: RobustNorm | None) -> KernelSpec | None:
     >>> as_kernel_spec(HuberT(t=1.345))
     (1, (1.345, 0.0, 0.0, 0.0))
     """
-    kind = type(norm)
-    if norm is None or kind is LeastSquares:
+    if norm is None:
         return _IDENTITY_SPEC
-    if kind in (Huber, HampelTanh, HardRejection, IMQ):
-        return norm.kernel_spec
-    if kind is HuberT:
-        return Huber(norm.t).kernel_spec
-    if kind is TrimmedMean:
-        return HardRejection(norm.c).kernel_spec
-    return None
+    entry = _REGISTRY.get(type(norm).__name__)
+    if entry is None or entry.cls is not type(norm) or entry.spec is None:
+        return None
+    return entry.spec(norm)
 
 
 def psi_weight(norm: RobustNorm | None, r: float) -> tuple[float, float]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -13,7 +14,9 @@ from scipy import integrate, stats
 from statsmodels.robust import norms
 
 from robustid import IMQ, HampelTanh, HardRejection, Huber, as_norm
+from robustid import psi as psi_module
 from robustid._kernels import psi_weight_kernel
+from robustid.checkpoint import norm_from_dict, norm_to_dict
 from robustid.psi import as_kernel_spec, psi_weight
 
 # Hampel, Rousseeuw & Ronchetti (1981), JASA 76, Table 2: (r, k) -> A, B, p, efficiency
@@ -308,3 +311,62 @@ def test_repr():
 def test_tuning_constants_are_validated(make, match, error):
     with pytest.raises(error, match=match):
         make()
+
+
+# --- the registry: one declaration per ψ ---
+
+
+@pytest.fixture
+def scratch_registry():
+    """The registry as it is, restored after the test (which may register a ψ)."""
+    saved = (dict(psi_module._REGISTRY), dict(psi_module._NAMES), set(psi_module._CLASSES))
+    yield
+    live = (psi_module._REGISTRY, psi_module._NAMES, psi_module._CLASSES)
+    for now, copy in zip(live, saved, strict=True):
+        now.clear()
+        now.update(copy)
+
+
+def test_one_registration_gives_name_checkpoint_and_python_path(scratch_registry):
+    @psi_module.register(name="welsch", tuning=("c",))
+    class Welsch(norms.RobustNorm):
+        def __init__(self, c=2.9846):
+            self.c = c
+
+        def rho(self, z):
+            return 0.5 * self.c**2 * (1.0 - np.exp(-((np.asarray(z) / self.c) ** 2)))
+
+        def psi(self, z):
+            z = np.asarray(z, dtype=float)
+            return z * np.exp(-((z / self.c) ** 2))
+
+        def weights(self, z):
+            return np.exp(-((np.asarray(z, dtype=float) / self.c) ** 2))
+
+        def psi_deriv(self, z):
+            u = (np.asarray(z, dtype=float) / self.c) ** 2
+            return (1.0 - 2.0 * u) * np.exp(-u)
+
+    norm = as_norm("Welsch")
+    assert type(norm) is Welsch and norm.c == 2.9846
+    back = norm_from_dict(json.loads(json.dumps(norm_to_dict(Welsch(c=2.0)))))
+    assert type(back) is Welsch and back.c == 2.0
+    assert as_kernel_spec(norm) is None  # no kernel code: the Python reference path
+    w = math.exp(-4.0 / 2.9846**2)
+    assert psi_weight(norm, 2.0) == pytest.approx((2.0 * w, w), rel=1e-15)
+
+
+def test_registry_covers_every_builtin_and_rejects_duplicates(scratch_registry):
+    for norm in BUILTINS:
+        entry = psi_module.NORMS[type(norm).__name__]
+        assert entry.cls is type(norm)
+        assert as_kernel_spec(norm)[0] in range(1, 5)  # every built-in ψ runs compiled
+        assert set(entry.tuning) <= set(vars(norm))
+    named = {name: cls for name, cls in psi_module._NAMES.items() if cls is not None}
+    assert named == {"huber": Huber, "hampel": HampelTanh, "reject": HardRejection, "imq": IMQ}
+    with pytest.raises(ValueError, match="registered already"):
+        psi_module.register(type("Huber", (norms.RobustNorm,), {}))
+    with pytest.raises(ValueError, match="registered already"):
+        psi_module.register(type("Other", (norms.RobustNorm,), {}), name="huber")
+    with pytest.raises(ValueError, match="code or spec"):
+        psi_module.register(type("Both", (norms.RobustNorm,), {}), code=1, spec=lambda n: None)
