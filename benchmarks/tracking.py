@@ -13,16 +13,20 @@ Filters, all on the same measurements:
 
 * filterpy's ``KalmanFilter``;
 * :class:`robustid.RobustKalmanFilter` with no ψ argument (its default, Hampel's ψ),
-  with Huber's ψ, Hampel's and the IMQ ψ, default tuning (``b = 1.4``, ``r = 4, k = 5``,
-  ``c = 1.4``), all with the rejection guard (on by default for every ψ);
+  with Huber's ψ, Hampel's and ``psi="imq"`` (WoLF-IMQ's update), default tuning
+  (``b = 1.4``, ``r = 4, k = 5``, ``c = 3``), all with the rejection guard (on by
+  default for every ψ);
 * WoLF-IMQ (Duran-Martin et al., ICML 2024, "Outlier-robust Kalman filtering through
   generalised Bayes"), implemented here from the paper in plain numpy: the weighted
   likelihood filter whose update is the Kalman update with ``R / w²``,
   ``w² = c² / (c² + ||z − H x||²)``, the IMQ weight of the raw innovation of the prior
-  mean. Its ``c`` is in measurement units; "the same c" as the IMQ ψ, whose residual is
-  whitened (units of ``sqrt(S) ≈ sqrt(r)``), is ``c·sqrt(r)``. The paper tunes ``c`` per
-  problem (Bayesian optimisation), so a WoLF-IMQ with ``c`` tuned on a grid (on the
-  first seeds, by RMSE) is reported too.
+  mean. Its ``c`` is in measurement units; the same ``c`` as ``psi="imq"``, whose ``c``
+  is in units of ``sqrt(r)`` (``R = r I``), is ``c·sqrt(r)``. The paper tunes ``c`` per
+  problem (Bayesian optimisation), so a WoLF-IMQ with ``c`` tuned on a grid
+  (``GRID``, on the first seeds, by RMSE) is reported too.
+
+Huber's ψ: ``--huber-grid`` adds its RMSE over a grid of ``b`` (the best monotone ψ
+cannot match a redescending one here: the class docstring of RobustKalmanFilter).
 
 Printed: the RMSE of the position (pooled over seeds and steps, and the worst seed's)
 of each filter next to filterpy's and the tuned WoLF-IMQ's, the cost per
@@ -58,10 +62,14 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from _timing import describe_setup, median_times  # noqa: E402
 
 from robustid import DivergenceWarning, RobustKalmanFilter  # noqa: E402
+from robustid.baselines.robust_kf import WOLF_C  # noqa: E402
+from robustid.psi import Huber  # noqa: E402
 
 DT, Q_VAR, R_VAR, EPSILON = 0.1, 0.1, 10.0, 0.05
 OUTLIER_RANGE = (50.0, 100.0)  # in noise standard deviations sqrt(r), per axis
-C = 1.4  # the IMQ ψ's default c (normalised units)
+#: WoLF-IMQ's c grid (m): 1.4 sqrt(r) (2.2 m) times 0.5 ... 8
+GRID = 1.4 * np.sqrt(R_VAR) * np.array([0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0])
+HUBER_GRID = (0.7, 1.0, 1.2, 1.345, 1.4, 1.6, 2.0, 2.5)
 
 F1 = np.array([[1.0, DT], [0.0, 1.0]])
 F = block_diag(F1, F1)
@@ -125,8 +133,11 @@ class WoLFIMQ:
         self.P = self.P - K @ S @ K.T
 
 
-def make(kind: str, c: float = C):
-    """A fresh filter of one kind, at the common start."""
+def make(kind, c: float | None = None):
+    """A fresh filter of one kind (a ``psi`` or "wolf", "filterpy", "default") at the start.
+
+    ``c`` is WoLF-IMQ's (m), unused by the others.
+    """
     if kind == "wolf":
         return WoLFIMQ(c)
     if kind == "filterpy":
@@ -150,7 +161,7 @@ def run(kf, zs: np.ndarray) -> np.ndarray:
     return out
 
 
-def squared_errors(kind: str, data, c: float = C) -> tuple[np.ndarray, int]:
+def squared_errors(kind, data, c: float | None = None) -> tuple[np.ndarray, int]:
     """Squared position errors (n_seeds, steps) of one filter kind, and its guard's resets."""
     errors, resets = [], 0
     for truth, zs, _ in data:
@@ -160,7 +171,7 @@ def squared_errors(kind: str, data, c: float = C) -> tuple[np.ndarray, int]:
     return np.array(errors), resets
 
 
-def _pass(kind: str, c: float, zs: np.ndarray):
+def _pass(kind, c: float | None, zs: np.ndarray):
     """One timed pass: build a filter and run it over ``zs``."""
     return lambda: run(make(kind, c), zs)
 
@@ -180,21 +191,21 @@ def main(argv=None) -> None:
         metavar=("LOW", "HIGH"),
         help="outlier size range, in noise standard deviations sqrt(r) per axis",
     )
+    parser.add_argument("--huber-grid", action="store_true", help="also Huber's ψ over a grid of b")
     args = parser.parse_args(argv)
     print(describe_setup())
     t0 = time.perf_counter()
     outliers = tuple(args.outliers)
     data = [simulate(seed, args.steps, args.epsilon, outliers) for seed in range(args.seeds)]
-    c_same = C * np.sqrt(R_VAR)
-    grid = c_same * np.array([0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0])
+    c_same = WOLF_C * np.sqrt(R_VAR)
     tune = data[: args.tune_seeds]
-    c_tuned = min(grid, key=lambda c: squared_errors("wolf", tune, c)[0].mean())
+    c_tuned = min(GRID, key=lambda c: squared_errors("wolf", tune, c)[0].mean())
     filters = {
-        "filterpy KalmanFilter": ("filterpy", C),
-        "RobustKalmanFilter default (hampel)": ("default", C),
-        "RobustKalmanFilter huber": ("huber", C),
-        "RobustKalmanFilter hampel (guard)": ("hampel", C),
-        "RobustKalmanFilter imq": ("imq", C),
+        "filterpy KalmanFilter": ("filterpy", None),
+        "RobustKalmanFilter default (hampel)": ("default", None),
+        "RobustKalmanFilter huber": ("huber", None),
+        "RobustKalmanFilter hampel (guard)": ("hampel", None),
+        "RobustKalmanFilter imq (WoLF-IMQ)": ("imq", None),
         f"WoLF-IMQ, c = {c_same:.2f} (same c)": ("wolf", c_same),
         f"WoLF-IMQ, c = {c_tuned:.2f} (tuned)": ("wolf", c_tuned),
     }
@@ -230,6 +241,12 @@ def main(argv=None) -> None:
         f"filterpy KalmanFilter: {1e6 * base_time / args.steps:.1f} us per step; "
         f"timing: median of {args.repeats} interleaved passes of {args.steps} steps"
     )
+    if args.huber_grid:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DivergenceWarning)
+            for b in HUBER_GRID:
+                rmse = np.sqrt(squared_errors(Huber(b), data)[0].mean())
+                print(f"Huber b = {b:<5g} RMSE {rmse:6.3f}  /WoLF tuned {rmse / wolf_rmse:6.3f}")
     print(f"total {time.perf_counter() - t0:.0f} s")
 
 

@@ -15,6 +15,7 @@ from filterpy.kalman import KalmanFilter
 from statsmodels.robust.norms import RobustNorm, TukeyBiweight
 
 from robustid import DivergenceWarning, RobustKalmanFilter
+from robustid.baselines.robust_kf import WOLF_C
 from robustid.psi import IMQ, HampelTanh, Huber
 
 DT = 0.5
@@ -378,14 +379,15 @@ def test_guard_state_survives_a_checkpoint(psi):
             for z in zs[3:]:
                 f.predict()
                 f.update(z)
+    events = [] if psi == "imq" else [(3, "rejecting")]  # WoLF: the replay rejects too
     for f in (g, h):
-        assert f.divergence_events == kf.divergence_events == [(3, "rejecting")]
-        assert f.n_resets == 1 and f.n_samples == 10
+        assert f.divergence_events == kf.divergence_events == events
+        assert f.n_resets == len(events) and f.n_samples == 10
         assert np.array_equal(f.x, kf.x) and np.array_equal(f.P, kf.P)
 
 
 @pytest.mark.filterwarnings("ignore::robustid.DivergenceWarning")  # hard rejection, b = 1.4
-@pytest.mark.parametrize("psi", ["huber", "hampel", "reject", "imq"])
+@pytest.mark.parametrize("psi", ["huber", "hampel", "reject"])  # "imq": WoLF's, numpy only
 @pytest.mark.parametrize("dim", [1, 2, 3])
 def test_compiled_update_equals_the_numpy_update(psi, dim):
     """The compiled step (built-in ψ) against the numpy reference :meth:`_robust_step`."""
@@ -460,19 +462,96 @@ def _tracking_benchmark():
     return module
 
 
-def test_the_default_psi_is_within_5_percent_of_the_best_tuned_wolf():
-    """``RobustKalmanFilter(4, 2)`` with no ψ argument on the benchmark's scenario (5 %
-    outliers of 50-100 σ): its RMSE at most 1.05 x that of WoLF-IMQ with the ``c`` of the
-    benchmark's grid that is best on these very seeds (filterpy's is about 15 x)."""
+def _benchmark_rmse(bench, epsilon=0.05):
+    """``rmse(kind, c=None)`` on 6 seeds x 300 steps of the benchmark, and its best WoLF-IMQ
+    (the ``c`` of the benchmark's grid that is best on these very seeds)."""
+    data = [bench.simulate(seed, 300, epsilon) for seed in range(6)]
+
+    def rmse(kind, c=None):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DivergenceWarning)
+            return float(np.sqrt(bench.squared_errors(kind, data, c)[0].mean()))
+
+    return rmse, min(rmse("wolf", c) for c in bench.GRID)
+
+
+@pytest.mark.parametrize("kind", ["default", "imq"])
+def test_the_default_and_imq_are_within_5_percent_of_the_best_tuned_wolf(kind):
+    """``RobustKalmanFilter(4, 2)`` with no ψ argument, and with ``psi="imq"`` at its
+    default ``c``, on the benchmark's scenario (5 % outliers of 50-100 σ): RMSE at most
+    1.05 x that of the best WoLF-IMQ (filterpy's is about 15 x)."""
     bench = _tracking_benchmark()
-    data = [bench.simulate(seed, 300) for seed in range(6)]
-    rmse = lambda kind, c=bench.C: float(np.sqrt(bench.squared_errors(kind, data, c)[0].mean()))  # noqa: E731
-    grid = bench.C * np.sqrt(bench.R_VAR) * np.array([1.0, 2.0, 3.0, 4.0, 6.0, 8.0])
-    best_wolf = min(rmse("wolf", c) for c in grid)
-    default = rmse("default")
+    rmse, best_wolf = _benchmark_rmse(bench)
     assert isinstance(RobustKalmanFilter(4, 2).norm, HampelTanh)
-    assert default <= 1.05 * best_wolf
-    assert rmse("filterpy") > 5.0 * default
+    assert rmse(kind) <= 1.05 * best_wolf
+    assert rmse("filterpy") > 5.0 * rmse(kind)
+
+
+def test_no_huber_b_comes_within_5_percent_of_the_best_tuned_wolf():
+    """A monotone ψ gives each gross error its bounded pull ``b sqrt(S)``: on the benchmark's
+    scenario no ``b`` of ``HUBER_GRID`` (0.7 to 2.5, the 95 %-efficient 1.345 and the
+    default 1.4 included) reaches 1.05 x the best WoLF-IMQ; Hampel's ψ is about 7 % better."""
+    bench = _tracking_benchmark()
+    rmse, best_wolf = _benchmark_rmse(bench)
+    huber = {b: rmse(Huber(b)) for b in bench.HUBER_GRID}
+    assert min(huber.values()) > 1.05 * best_wolf
+    assert huber[1.4] == rmse("huber")
+    assert 1.04 < huber[1.4] / rmse("default") < 1.12
+
+
+def _wolf_imq_paper(x, P, zs, F, Q, H, R, c):
+    """WoLF-IMQ written from the paper (Duran-Martin et al. 2024, Algorithm 1 for a linear
+    Gaussian model with the IMQ weight): predict, then the weighted-likelihood update
+    ``R_t / w_t²`` with ``w_t = (1 + ||z_t - H m_t|t-1||² / c²)^(-1/2)``, ``c`` in metres."""
+    out = []
+    for z in zs:
+        x, P = F @ x, F @ P @ F.T + Q
+        e = z - H @ x
+        w = (1.0 + (e.T @ e).item() / c**2) ** -0.5
+        S = H @ P @ H.T + R / w**2
+        K = P @ H.T @ np.linalg.inv(S)
+        x, P = x + K @ e, P - K @ S @ K.T
+        out.append((x, P))
+    return out
+
+
+def test_imq_is_the_wolf_imq_update_of_the_paper():
+    """``psi="imq"`` with ``R = σ² I`` reproduces the paper's WoLF-IMQ with ``c σ`` (m),
+    step by step through outliers of 50-100 σ; its weights are WoLF's ``w²``."""
+    rng = np.random.default_rng(5)
+    sigma2 = 0.49
+    _, zs, bad = _track(60, 2, rng, outliers=0.15)
+    kf = _setup(RobustKalmanFilter(4, 2, psi="imq"), 2)
+    kf.R = sigma2 * np.eye(2)
+    assert kf.norm.c == 3.0 and kf._spec is None
+    ref = _wolf_imq_paper(kf.x.copy(), kf.P.copy(), zs, kf.F, kf.Q, kf.H, kf.R, 3.0 * 0.7)
+    weights = []
+    for z, (x_ref, P_ref) in zip(zs, ref, strict=True):
+        kf.predict()
+        x_prior = kf.x.copy()
+        kf.update(z)
+        np.testing.assert_allclose(kf.x, x_ref, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(kf.P, P_ref, rtol=1e-10, atol=1e-12)
+        e = z - kf.H @ x_prior
+        assert kf.weights == pytest.approx([9.0 / (9.0 + (e.T @ e).item() / sigma2)] * 2)
+        weights.append(kf.weights[0])
+    assert bad.sum() >= 5 and max(np.array(weights)[bad]) < 0.01 < min(np.array(weights)[~bad])
+    assert kf.n_resets == 0
+
+
+def test_imq_is_invariant_to_the_measurement_unit():
+    """WoLF's ``c`` is in units of the measurement noise: metres or millimetres, same track."""
+    rng = np.random.default_rng(6)
+    _, zs, _ = _track(80, 2, rng, outliers=0.1)
+    m, mm = (_setup(RobustKalmanFilter(4, 2, psi=IMQ(2.0)), 2) for _ in range(2))
+    for A in (mm.H, mm.R):
+        A *= 1000.0 if A is mm.H else 1e6
+    for z in zs:
+        for kf, scale in ((m, 1.0), (mm, 1000.0)):
+            kf.predict()
+            kf.update(z * scale)
+        np.testing.assert_allclose(mm.x, m.x, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(mm.weights, m.weights, rtol=1e-8)
 
 
 @pytest.mark.parametrize("psi", ["default", None, "huber", "hampel", "reject", "imq", "tukey"])
@@ -497,7 +576,8 @@ def test_filterpy_saver_to_array_works_with_every_psi(psi):
     saver.to_array()
     assert saver.x.shape == (12, 2, 1) and saver.weights.shape == (12, 1)
     assert np.array_equal(saver.n_resets[-1:], [kf.n_resets])
-    assert kf.n_resets == (0 if psi is None else 1)
+    # WoLF's weight is of yᵀ R⁻¹ y, blind to P: the replay with a larger P rejects as well
+    assert kf.n_resets == (0 if psi in (None, "imq") else 1)
 
 
 def test_independent_outliers_in_a_row_are_no_lost_track():
@@ -523,7 +603,7 @@ def test_the_figures_behind_the_choice_of_the_default_psi():
     from scipy import integrate
     from scipy.linalg import solve_discrete_are
     from scipy.optimize import minimize_scalar
-    from scipy.stats import norm
+    from scipy.stats import chi, norm
 
     def huber_variance(b, eps):
         e_dpsi = 2.0 * norm.cdf(b) - 1.0
@@ -562,6 +642,22 @@ def test_the_figures_behind_the_choice_of_the_default_psi():
     cauchy = _Cauchy(3.0)  # WoLF's effective ψ: efficiency at the Gaussian
     efficiency = expect(cauchy.psi_deriv) ** 2 / expect(lambda x: cauchy.psi(x) ** 2)
     assert round(efficiency, 3) == 0.972
+    assert WOLF_C == 3.0 and round(float(cauchy.psi(3.0)), 2) == 1.5  # the peak, c / 2
+    assert round(float(cauchy.psi(70.0)), 2) == 0.13
+
+    def wolf_efficiency(c, m):
+        """Of the location M-estimator with WoLF's weight u(d) = c² / (c² + d²) of
+        ``d = |r|``, ``r ~ N(0, I_m)``: ``(E[u + d u'/m])² / (E[u² d²] / m)``."""
+        pdf = chi(m).pdf
+        u = lambda d: c * c / (c * c + d * d)  # noqa: E731
+        du = lambda d: -2.0 * c * c * d / (c * c + d * d) ** 2  # noqa: E731
+        slope = integrate.quad(lambda d: (u(d) + d * du(d) / m) * pdf(d), 0, np.inf)[0]
+        spread = integrate.quad(lambda d: (u(d) * d) ** 2 / m * pdf(d), 0, np.inf)[0]
+        return slope**2 / spread
+
+    assert wolf_efficiency(3.0, 1) == pytest.approx(efficiency, rel=1e-9)
+    assert round(wolf_efficiency(3.0, 2), 3) == 0.966
+    assert round(wolf_efficiency(2.385, 1), 3) == 0.950
 
 
 class _Cauchy(RobustNorm):
@@ -587,17 +683,17 @@ class _Cauchy(RobustNorm):
 
 @pytest.mark.parametrize("epsilon", [0.05, 0.2])
 def test_wolf_imq_is_cauchys_psi_through_the_robust_update(epsilon):
-    """Why ``psi="imq"`` trails WoLF-IMQ: not the update. Cauchy's ψ (the IMQ weight
-    squared, as WoLF weights the likelihood) at ``c = 3`` through the same Masreliez–Martin
-    update is within 3 % of the best WoLF-IMQ of the benchmark's grid (6 seeds x 300
-    steps), where the monotone IMQ ψ, at its default, is more than 10 % behind."""
+    """Why ``psi="imq"`` is WoLF's update and not the M-estimator IMQ ψ: through the same
+    Masreliez–Martin update Cauchy's ψ (the IMQ weight squared, as WoLF weights the
+    likelihood) at ``c = 3`` is within 3 % of the best WoLF-IMQ of the benchmark's grid
+    (6 seeds x 300 steps), the monotone IMQ ψ at ``c = 1.4`` more than 10 % behind."""
     bench = _tracking_benchmark()
-    data = [bench.simulate(seed, 300, epsilon) for seed in range(6)]
-    rmse = lambda kind, c=bench.C: float(np.sqrt(bench.squared_errors(kind, data, c)[0].mean()))  # noqa: E731
-    grid = bench.C * np.sqrt(bench.R_VAR) * np.array([1.0, 2.0, 3.0, 4.0, 6.0, 8.0])
-    best_wolf = min(rmse("wolf", c) for c in grid)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DivergenceWarning)
-        cauchy = rmse(_Cauchy(3.0))
-    assert cauchy <= 1.03 * best_wolf
-    assert rmse("imq") > 1.1 * best_wolf
+    rmse, best_wolf = _benchmark_rmse(bench, epsilon)
+    assert rmse(_Cauchy(3.0)) <= 1.03 * best_wolf
+    assert rmse(_MEstimatorIMQ(1.4)) > 1.1 * best_wolf
+    assert rmse("imq") <= 1.05 * best_wolf
+
+
+class _MEstimatorIMQ(IMQ):
+    """The IMQ ψ ``c x / sqrt(c² + x²)`` through the Masreliez–Martin update (a subclass:
+    not the exact IMQ type, so not WoLF's update, and the Python ψ path)."""

@@ -12,10 +12,15 @@ With ``W = I`` the covariance update is the Kalman one, ``P − K S Kᵀ``; with
 stays symmetric positive semi-definite: writing ``G = L⁻¹ H P``,
 ``P − Gᵀ W G ⪰ P − Gᵀ G ⪰ 0``.
 
-Rejection guard: a redescending ψ gives gross innovations no influence at all, so a
-filter that has lost the track (a bad start, a manoeuvre the model does not know) rejects
-the *good* measurements as well, forever; a bounded monotone ψ (Huber, IMQ) keeps a pull
-towards the data but follows a manoeuvre only at a bounded rate. After
+``psi="imq"`` is not such a ψ but WoLF-IMQ's update (Duran-Martin et al. 2024): the
+Kalman update with ``R / w²``, ``w = (1 + yᵀ R⁻¹ y / c²)^(-1/2)`` the IMQ weight of the
+innovation (the class docstring's Notes).
+
+Rejection guard: a redescending ψ (and WoLF's weight, which redescends smoothly) gives
+gross innovations no influence at all, so a filter that has lost the track (a bad start,
+a manoeuvre the model does not know) rejects the *good* measurements as well, forever; a
+bounded monotone ψ (Huber) keeps a pull towards the data but follows a manoeuvre only at
+a bounded rate. After
 ``max_rejections`` consecutive non-missing measurements with a component weight
 ``w_i < 1/2`` (``REJECTION_WEIGHT``: the measurement is discounted by more than half;
 for Huber's ψ ``|r_i| > 2b``; good data do this with probability about 1 % per
@@ -31,7 +36,10 @@ still to come; outliers inside the run are still down-weighted. The correlations
 offset of the lost track as a velocity error. A replay that accepts (every component
 weight at least 1/2) no more than half of the run's measurements is a false alarm
 (independent outliers in a row are no track either): the filter keeps its state and
-starts a new run. Each re-acquisition is warned about
+starts a new run. With ``psi="imq"`` the inflated ``P`` does not raise the weights
+(WoLF's weight is of ``yᵀ R⁻¹ y``, blind to ``P``): a replay accepts only when its first,
+inflated-gain update brings the track within ``c``, and otherwise WoLF's own pull
+``≈ c² / |r|`` per measurement brings it back. Each re-acquisition is warned about
 (:class:`robustid.DivergenceWarning`), counted in ``n_resets`` and recorded in
 ``divergence_events``.
 """
@@ -52,13 +60,16 @@ from .._kernels import psi_weight_kernel
 from .._validation import MAX_ORDER, as_covariance, check_nonnegative, check_order
 from ..checkpoint import Checkpointable
 from ..divergence import REASONS, REJECTING, DivergenceWarning
-from ..psi import as_kernel_spec, as_norm, psi_weight
+from ..psi import IMQ, as_kernel_spec, as_norm, psi_weight
 
 __all__ = ["RobustKalmanFilter"]
 
 #: The ψ of ``RobustKalmanFilter(dim_x, dim_z)``: Hampel's tanh ψ, ``r = 4, k = 5``
 #: (why: the class docstring's Notes); ``psi=None`` is filterpy's update.
 DEFAULT_PSI = "hampel"
+#: The ``c`` of ``psi="imq"``, WoLF-IMQ's update (the class docstring's Notes): 97.2 %
+#: efficiency at the normal for a scalar measurement (96.6 % for two components).
+WOLF_C = 3.0
 #: ``max_rejections`` of every ψ when left at ``"auto"`` (None for ``psi=None``).
 DEFAULT_MAX_REJECTIONS = 6
 #: A measurement counts as rejected when one of its component weights is below this.
@@ -94,7 +105,16 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         r = L^{-1} (z - H x), \quad L L^T = S = H P H^T + R, \quad
         x^+ = x + K L\,ψ(r), \quad P^+ = P - K L W L^T K^T,
 
-    with ``K = P Hᵀ S⁻¹`` and ``W = diag(ψ(r_i) / r_i)``. ``y``, ``S``, ``SI`` and ``K``
+    with ``K = P Hᵀ S⁻¹`` and ``W = diag(ψ(r_i) / r_i)``; with ``psi="imq"`` (or any
+    :class:`~robustid.IMQ` instance) WoLF-IMQ's update instead (Notes),
+
+    .. math::
+
+        w^2 = \frac{c^2}{c^2 + y^T R^{-1} y}, \quad y = z - H x, \quad
+        K_w = P H^T (H P H^T + R / w^2)^{-1}, \quad
+        x^+ = x + K_w y, \quad P^+ = P - K_w H P.
+
+    ``y``, ``S``, ``SI`` and ``K``
     keep filterpy's meaning (raw innovation, its covariance, inverse, gain), so
     ``log_likelihood`` and ``mahalanobis`` describe the raw measurement.
     ``update_sequential``, ``update_correlated`` and ``update_steadystate`` are
@@ -106,7 +126,9 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         As for filterpy's ``KalmanFilter``.
     psi : str, None or statsmodels RobustNorm, optional
         Influence function, as for :class:`~robustid.RobustPLID` (``"huber"``,
-        ``"hampel"``, ``"reject"``, ``"imq"``, any RobustNorm). Default ``"hampel"``
+        ``"hampel"``, ``"reject"``, any RobustNorm), or ``"imq"``: WoLF-IMQ's update
+        with ``IMQ(c=3)`` (``WOLF_C``; an :class:`~robustid.IMQ` instance sets another
+        ``c``, in units of the measurement noise). Default ``"hampel"``
         (``DEFAULT_PSI``): :class:`~robustid.HampelTanh` with ``r = 4, k = 5``, chosen in
         the Notes. ``None``, passed explicitly: filterpy's ordinary Kalman filter,
         bit-identical (CI runs filterpy's own ``test_kf.py`` against
@@ -114,9 +136,10 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     max_rejections : int, None or "auto", optional
         Rejection guard (module docstring): re-acquire after this many consecutive
         non-missing measurements with a component weight below ``REJECTION_WEIGHT``
-        (1/2). ``"auto"`` (default): 6 for every ψ, None (off) for ``psi=None`` (the
-        weights are 1). On for Huber's and the IMQ ψ too: they never reject fully, but
-        after a manoeuvre their bounded ψ follows at a bounded rate (on the tracker of
+        (1/2; for ``psi="imq"``: ``w² < 1/2``, ``yᵀ R⁻¹ y > c²``). ``"auto"`` (default):
+        6 for every ψ, None (off) for ``psi=None`` (the weights are 1). On for Huber's ψ
+        too: it never rejects fully, but after a manoeuvre its bounded ψ follows at a
+        bounded rate (on the tracker of
         ``benchmarks/tracking.py``, a 10 m/s step in velocity left Huber 20 m behind
         100 steps later). None switches the guard off. The price: a burst of outliers
         longer than ``max_rejections`` that is consistent with a track is taken for one
@@ -136,7 +159,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         The resolved guard setting.
     weights : ndarray (dim_z,)
         Per-component weights ``w_i`` of the last update (ones for ``psi=None``, zeros
-        after a missing measurement).
+        after a missing measurement; WoLF's ``w²`` in every component for ``psi="imq"``).
     n_missing : int
         Number of missing measurements (None, or any NaN / ±inf component, or an
         innovation ``z − H x`` that overflows) met by :meth:`update`; those updates are
@@ -171,14 +194,20 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     constant; 0.86 at 20 %) still gives ``V = 1.256`` (2.05 at 20 %), against
     ``1 / (1 − ε) = 1.053`` (1.25) for a ψ that gives gross errors no influence: about
     7 % more RMSE (20 % at 20 %), whatever the tuning (on ``benchmarks/tracking.py``
-    Huber's ψ is 7 % behind Hampel's at 5 %). The IMQ ψ ``c x / sqrt(c² + x²)`` is
-    monotone too and does worse: ``V = 1.309`` at its best ``c = 0.96``, 1.337 at the
-    default 1.4 (9 % more RMSE). WoLF-IMQ is not that ψ: it weights the log-likelihood
-    by the IMQ weight *squared*, so its effective ψ is Cauchy's, ``c² x / (c² + x²)``,
-    which redescends; Cauchy's ψ through this filter's update, with ``c = 3`` (97.2 %
-    efficiency at the Gaussian), is within 3 % of the best-tuned WoLF-IMQ on the
-    benchmark, with or without outliers: the gap of ``psi="imq"`` to WoLF is its ψ, not
-    the update. So the default redescends: Hampel's tanh ψ is, among ψ that reject
+    Huber's ψ is 7 % behind Hampel's at 5 %, and no ``b`` of its grid, the 95 %-efficient
+    1.345 included, comes within 5 % of the best-tuned WoLF-IMQ). The M-estimator IMQ
+    ψ ``c x / sqrt(c² + x²)`` (:class:`~robustid.IMQ` in :class:`~robustid.RobustPLID`)
+    is monotone too and does worse: ``V = 1.309`` at its best ``c = 0.96``, 1.337 at
+    ``c = 1.4`` (9 % more RMSE). WoLF-IMQ is not that ψ, and ``psi="imq"`` is WoLF-IMQ:
+    it weights the log-likelihood by the IMQ weight *squared*, i.e. the update is the
+    Kalman one with ``R / w²`` (for ``R = σ² I`` exactly the paper's filter with
+    ``c_WoLF = c σ``), and its effective ψ, for an innovation dominated by ``R``, is
+    Cauchy's, ``c² x / (c² + x²)``, which redescends like ``c² / x``. Its ``c`` is set
+    by the efficiency at the normal: ``c = 3`` (``WOLF_C``) gives 97.2 % for a scalar
+    measurement and 96.6 % for two components (the 95 % of the convention would be
+    ``c = 2.385``), the efficiency of the default Hampel ψ (96.9 %), and puts the
+    maximum pull, ``ψ(c) = c / 2``, at 3 σ; far outliers keep a pull of ``c² / |x|``
+    (0.13 for a 70 σ one). So the default redescends: Hampel's tanh ψ is, among ψ that reject
     beyond ``r``, the one of least variance at the Gaussian for a bounded
     change-of-variance sensitivity ``k`` (Hampel, Rousseeuw & Ronchetti 1981); ``r = 4``
     (the thesis' tuning) rejects a good whitened component with probability ``6e-5`` and
@@ -242,7 +271,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     # guard internals and the event list live in slots, not in ``__dict__``: filterpy's
     # Saver records every ``__dict__`` entry and property, and ``to_array`` cannot stack
     # tuples, lists of varying length or ``None``-or-tuple values
-    __slots__ = ("_spec", "_n_rejected", "_run_start", "_run", "divergence_events")
+    __slots__ = ("_spec", "_wolf", "_n_rejected", "_run_start", "_run", "divergence_events")
 
     _checkpoint_config = {
         "dim_x": "dim_x",
@@ -268,9 +297,11 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         if not 0 <= dim_u <= MAX_ORDER:
             raise ValueError(f"dim_u must be an integer in [0, {MAX_ORDER}], got {dim_u}")
         super().__init__(dim_x, dim_z, int(dim_u))
-        self.norm = as_norm(psi)
+        named_imq = isinstance(psi, str) and psi.lower() == "imq"
+        self.norm = IMQ(WOLF_C) if named_imq else as_norm(psi)
         self.max_rejections = _resolve_max_rejections(max_rejections, self.norm)
-        spec = as_kernel_spec(self.norm) if self.norm is not None else None
+        self._wolf = type(self.norm) is IMQ  # the IMQ weight weights the likelihood
+        spec = as_kernel_spec(self.norm) if self.norm is not None and not self._wolf else None
         self._spec = None if spec is None else (spec[0], tuple(float(v) for v in spec[1]))
         self.weights = np.ones(dim_z)
         self.n_missing = 0
@@ -326,6 +357,39 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
             x_new = x + (KL @ psi_r).reshape(x.shape)
         P_new = 0.5 * (P_new + P_new.T)
         return x_new, P_new, y, S, SI, K, z, w
+
+    def _wolf_step(self, z, R, H, P=None, x=None):
+        """``(x, P, y, S, SI, K, z, weights)`` of WoLF-IMQ's update (class Notes).
+
+        ``w² = c² / (c² + yᵀ R⁻¹ y)`` of the prior's innovation; the Kalman update with
+        ``R / w²``, written as ``K_w = w² P Hᵀ (w² H P Hᵀ + R)⁻¹``,
+        ``x⁺ = x + K_w y``, ``P⁺ = P − K_w H P`` (finite as ``w² → 0``: no update).
+        ``S``, ``SI``, ``K`` are filterpy's (of ``R``); the weights are ``w²`` per component.
+        """
+        R = self.R if R is None else (np.eye(self.dim_z) * R if np.isscalar(R) else R)
+        H = self.H if H is None else H
+        P = self.P if P is None else P
+        x = self.x if x is None else x
+        R = np.broadcast_to(np.asarray(R, dtype=float), (self.dim_z, self.dim_z))
+        z = reshape_z(z, self.dim_z, x.ndim)
+        y = z - H @ x
+        yf = y.reshape(self.dim_z)
+        try:
+            d2 = float(yf @ np.linalg.solve(R, yf))
+        except np.linalg.LinAlgError:
+            raise np.linalg.LinAlgError(  # a ValueError too
+                "psi='imq' (WoLF-IMQ) weights the innovation by R⁻¹: R must be positive "
+                "definite (a scalar assigned to R fills every entry, as in filterpy)"
+            ) from None
+        c2 = self.norm.c**2
+        w2 = c2 / (c2 + d2) if math.isfinite(d2) else 0.0
+        PHT = P @ H.T
+        S = H @ PHT + R
+        SI = self.inv(S)
+        K = PHT @ SI
+        Kw = w2 * np.linalg.solve(w2 * (H @ PHT) + R, PHT.T).T
+        P_new = P - Kw @ PHT.T
+        return x + Kw @ y, 0.5 * (P_new + P_new.T), y, S, SI, K, z, np.full(self.dim_z, w2)
 
     def predict(self, u=None, B=None, F=None, Q=None) -> None:
         """filterpy's predict; during a run of rejections it is also recorded for the guard.
@@ -404,6 +468,10 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         """
         if z is None:
             return None
+        if self._wolf:
+            if _is_missing(z) or not self._innovation_finite(z, H, x):
+                return None
+            return self._wolf_step(z, R, H, P, x)
         if self._spec is not None and self.inv is np.linalg.inv:
             zf = _flat_measurement(z, self.dim_z)
             H = self.H if H is None else H
