@@ -384,7 +384,8 @@ class IMQ(_ThesisNorm):
     M-estimator weight ``ψ(x) / x``; ρ is the pseudo-Huber loss. WoLF uses it otherwise:
     it weights the log-likelihood by ``w²``, i.e. its update is the Kalman one with
     ``R / w²``, and its effective ψ is ``x w(x)² = c² x / (c² + x²)`` (Cauchy's ψ), which
-    redescends like ``c² / x``; this IMQ ψ does not. ψ is smooth,
+    redescends like ``c² / x``; this IMQ ψ does not (``RobustKalmanFilter(psi="imq")``
+    is WoLF's update, with ``c = 3``). ψ is smooth,
     odd, increasing (``ψ'(x) = (1 + x²/c²)^(-3/2) > 0``) and bounded by ``c``: a smooth
     Huber ψ that, like Huber's, never rejects a sample fully (``w > 0`` for every finite
     ``x``), so a filter using it keeps a pull towards the data and cannot lose the track
