@@ -1,22 +1,37 @@
-"""The robust scale every stage uses: the normal-consistent MAD."""
+"""The robust scale every stage uses, the normal-consistent MAD, and the cutoffs in its units.
+
+One home: every module takes ``MAD_TO_SIGMA``, :func:`mad_scale` and the cutoffs
+``CLEAN_SIGMAS`` / ``GROSS_SIGMAS`` from here.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MAD_TO_SIGMA", "mad_scale"]
+__all__ = ["MAD_TO_SIGMA", "CLEAN_SIGMAS", "GROSS_SIGMAS", "mad_scale"]
 
 #: ``1 / Φ⁻¹(3/4)``: makes the MAD a consistent estimate of a normal standard deviation.
 MAD_TO_SIGMA = 1.4826
+#: Within this many robust standard deviations a residual counts as clean (the screens'
+#: ``CLEAN_CUTOFF``, the 2SLS start's ``IV_CUTOFF``, the Hampel filter's threshold).
+CLEAN_SIGMAS = 3.5
+#: Beyond this many robust standard deviations a sample is a gross error (the gross
+#: pre-screen, the flags of ``identify``, its hard-rejection pass).
+GROSS_SIGMAS = 4.0
 
 
-def mad_scale(x, empty: float = float("nan")) -> float:
+def mad_scale(x, empty: float = float("nan"), *, center: bool = True) -> float:
     """``1.4826 · median |x − median x|`` over the finite entries (``empty`` if none).
+
+    ``center=False``: the uncentred ``1.4826 · median |x|``, for residuals whose centre is
+    0 by construction (innovations of a fitted model).
 
     Examples
     --------
     >>> mad_scale([1.0, 2.0, np.nan, 4.0])
     1.4826
+    >>> mad_scale([1.0, 2.0, np.nan, 4.0], center=False)
+    2.9652
     >>> mad_scale([np.nan], empty=0.0)
     0.0
     """
@@ -24,4 +39,4 @@ def mad_scale(x, empty: float = float("nan")) -> float:
     v = v[np.isfinite(v)]
     if v.size == 0:
         return empty
-    return float(MAD_TO_SIGMA * np.median(np.abs(v - np.median(v))))
+    return float(MAD_TO_SIGMA * np.median(np.abs(v - np.median(v) if center else v)))

@@ -11,11 +11,11 @@ import warnings
 import numpy as np
 
 from . import esr
-from ._scale import mad_scale
+from ._scale import GROSS_SIGMAS, mad_scale
 
 #: A sample is flagged when its prediction error exceeds this many robust standard
 #: deviations of the prediction errors.
-FLAG_SIGMAS = 4.0
+FLAG_SIGMAS = GROSS_SIGMAS
 #: ``focus="auto"``: the output-error model replaces the noise model when the noise
 #: model's free-run simulation error on the estimation data is this many times larger.
 FOCUS_RATIO = 1.25

@@ -38,7 +38,7 @@ import numpy as np
 from . import esr
 from ._blas import one_blas_thread
 from ._data import as_record, hold_inputs
-from ._scale import mad_scale
+from ._scale import GROSS_SIGMAS, mad_scale
 from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
@@ -58,7 +58,7 @@ from .results import Model, new_figure
 __all__ = ["Identification", "OutlierWarning", "identify"]
 
 #: Hard-rejection threshold (innovation standard deviations) of the ``refine=None`` pass.
-FINAL_REJECTION = 4.0
+FINAL_REJECTION = GROSS_SIGMAS
 #: Parameter block of P0 when ``init`` is None (the thesis' s(0) = 0, P(0) = 10³).
 THESIS_P0 = 1e3
 #: Parameter block of the final pass's P0 when ``init`` is None (T 5.3: close guess, P(0)=10).

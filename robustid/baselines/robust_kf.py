@@ -57,6 +57,7 @@ from filterpy.kalman import KalmanFilter
 from scipy.linalg import solve_triangular
 
 from .._kernels import psi_weight_kernel
+from .._linalg import cholesky_lower, inverse_from_cholesky
 from .._validation import MAX_ORDER, as_covariance, check_nonnegative, check_order
 from ..checkpoint import Checkpointable
 from ..divergence import REASONS, REJECTING, DivergenceWarning
@@ -614,26 +615,17 @@ def _resolve_max_rejections(value, norm) -> int | None:
 
 
 def _cholesky(S: np.ndarray) -> np.ndarray:
-    """Lower Cholesky factor of the innovation covariance; closed form for 1×1 and 2×2.
+    """Lower Cholesky factor of the innovation covariance (:func:`robustid._linalg.cholesky_lower`).
 
     A LinAlgError (a ValueError) naming S for anything not positive definite.
     """
-    m = S.shape[0]
-    if m <= 2 and S[0, 0] > 0.0:
-        l11 = math.sqrt(S[0, 0])
-        if m == 1:
-            return np.array([[l11]])
-        l21 = S[1, 0] / l11
-        d = S[1, 1] - l21 * l21
-        if d > 0.0:
-            return np.array([[l11, 0.0], [l21, math.sqrt(d)]])
-    try:
-        return np.linalg.cholesky(S)
-    except np.linalg.LinAlgError:
+    L = np.zeros(S.shape)
+    if not cholesky_lower(np.ascontiguousarray(S, dtype=float), L):
         raise np.linalg.LinAlgError(  # a ValueError too
             "the innovation covariance S = H P Hᵀ + R is not positive definite: check P "
             "and R (a scalar assigned to P or R fills every entry, as in filterpy)"
-        ) from None
+        )
+    return L
 
 
 def _forward_solve(L: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -669,7 +661,8 @@ def _robust_update_kernel(x, P, z, H, R, code, params):
     ``x⁺ = x + Gᵀ ψ(r)`` and ``P⁺ = sym(P) − Gᵀ W G``, symmetric by construction.
 
     Returns ``(status, x, P, y, S, SI, K, w)``; status 1: the innovation is not finite
-    (a missing measurement), 2: ``S`` is not positive definite (left to numpy).
+    (a missing measurement), 2: ``S`` is not positive definite or its inverse not finite
+    (left to numpy).
     """
     n, m = x.shape[0], z.shape[0]
     y = np.empty(m)
@@ -696,35 +689,9 @@ def _robust_update_kernel(x, P, z, H, R, code, params):
     for i in range(m):
         if not math.isfinite(y[i]):
             return 1, dummy[0], dummy[1], y, S, dummy[2], dummy[3], dummy[4]
-    L = np.zeros((m, m))
-    for j in range(m):
-        d = S[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        if not d > 0.0:
-            return 2, dummy[0], dummy[1], y, S, dummy[2], dummy[3], dummy[4]
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, m):
-            acc = S[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
-    Li = np.zeros((m, m))  # L⁻¹, lower triangular
-    for j in range(m):
-        Li[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, m):
-            acc = 0.0
-            for k in range(j, i):
-                acc -= L[i, k] * Li[k, j]
-            Li[i, j] = acc / L[i, i]
-    SI = np.empty((m, m))
-    for i in range(m):
-        for k in range(i, m):
-            acc = 0.0
-            for j in range(k, m):
-                acc += Li[j, i] * Li[j, k]
-            SI[i, k] = acc
-            SI[k, i] = acc
+    L, Li, SI = np.zeros((m, m)), np.zeros((m, m)), np.empty((m, m))  # Li = L⁻¹, lower
+    if not (cholesky_lower(S, L) and inverse_from_cholesky(L, Li, SI)):
+        return 2, dummy[0], dummy[1], y, S, dummy[2], dummy[3], dummy[4]
     K = np.empty((n, m))
     for a in range(n):
         for k in range(m):

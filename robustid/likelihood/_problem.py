@@ -13,10 +13,10 @@ import numpy as np
 from scipy import optimize
 
 from .. import esr
+from .._scale import mad_scale
 from .._validation import as_real_array
 from ._kernel import filter_pass
 
-_MAD = 1.482602218505602
 # relative tolerance of the optimisers' cost and step: at 1e-6 the log-likelihood of the
 # thesis plant's records (N = 2000) agreed with 1e-8 to 1e-4, the parameters to 5e-5
 # (standard errors ≈ 1e-2), in one or two evaluations fewer
@@ -310,14 +310,10 @@ def _best_gain(problem: _Problem, phi0: np.ndarray, fit_x0: bool) -> np.ndarray:
     return best
 
 
-def _mad(x: np.ndarray) -> float:
-    return float(_MAD * np.median(np.abs(x))) if x.size else math.nan
-
-
 def _robust_scale(e: np.ndarray) -> float:
     """The MAD scale of ``e``, or its RMS where more than half of ``e`` is exactly 0 (a
     noise-free record); 0 only for a perfect fit, where a Huber bound means nothing."""
-    sigma = _mad(e)
+    sigma = mad_scale(e, center=False)
     return sigma if not sigma == 0.0 else float(np.sqrt(np.mean(e * e)))
 
 

@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from .. import _first_use  # noqa: F401  (announces the first compilation)
+from .._linalg import cholesky_lower, inverse_from_cholesky, norm1
 
 __all__ = [
     "rolling_median_mad",
@@ -223,8 +224,8 @@ def subset_normal_fits(x, y, idx, rcond):
                 rhs[i] += xi * yr
                 for j in range(p):
                     gram[i, j] += xi * x[row, j]
-        if _cholesky(gram, low) and _inverse_from_cholesky(low, li, inv):
-            if _norm1(gram) * _norm1(inv) * rcond < 1.0:
+        if cholesky_lower(gram, low) and inverse_from_cholesky(low, li, inv):
+            if norm1(gram) * norm1(inv) * rcond < 1.0:
                 good[k] = True
                 for i in range(p):
                     for j in range(p):
@@ -460,8 +461,8 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
             for i in range(p):
                 for j in range(i):
                     gram[j, i] = gram[i, j]
-            if not (_cholesky(gram, low) and _inverse_from_cholesky(low, li, inv)
-                    and _norm1(gram) * _norm1(inv) * rcond < 1.0):
+            if not (cholesky_lower(gram, low) and inverse_from_cholesky(low, li, inv)
+                    and norm1(gram) * norm1(inv) * rcond < 1.0):
                 good[k] = False
                 break
             for i in range(p):
@@ -494,57 +495,6 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
         for t in range(h):
             subset[k, t] = sel[t]
     return beta, objective, subset, good
-
-
-@numba.njit(cache=True)
-def _cholesky(a, low):
-    """Lower Cholesky factor of ``a`` into ``low``; False if a pivot is not positive."""
-    p = a.shape[0]
-    for j in range(p):
-        for i in range(j, p):
-            acc = a[i, j]
-            for t in range(j):
-                acc -= low[i, t] * low[j, t]
-            if i == j:
-                if not acc > 0.0:
-                    return False
-                low[j, j] = math.sqrt(acc)
-            else:
-                low[i, j] = acc / low[j, j]
-    return True
-
-
-@numba.njit(cache=True)
-def _inverse_from_cholesky(low, li, inv):
-    """``(L Lᵀ)⁻¹ = L⁻ᵀ L⁻¹`` into ``inv`` (``L⁻¹`` into ``li``); False if not finite."""
-    p = low.shape[0]
-    for j in range(p):
-        li[j, j] = 1.0 / low[j, j]
-        for i in range(j + 1, p):
-            acc = 0.0
-            for t in range(j, i):
-                acc -= low[i, t] * li[t, j]
-            li[i, j] = acc / low[i, i]
-    for i in range(p):
-        for j in range(i + 1):
-            acc = 0.0
-            for t in range(i, p):
-                acc += li[t, i] * li[t, j]
-            inv[i, j] = inv[j, i] = acc
-    return math.isfinite(_norm1(inv))
-
-
-@numba.njit(cache=True)
-def _norm1(a):
-    """Largest absolute column sum of a symmetric ``a`` (NaN propagates)."""
-    best = 0.0
-    for j in range(a.shape[0]):
-        col = 0.0
-        for i in range(a.shape[0]):
-            col += abs(a[i, j])
-        if not col <= best:
-            best = col
-    return best
 
 
 @numba.njit(cache=True)

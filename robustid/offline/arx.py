@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from .. import esr
-from .._scale import MAD_TO_SIGMA, mad_scale
+from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA, mad_scale
 from .._validation import as_real_array, as_signal, check_order, check_positive
 from ..exceptions import RobustIDWarning
 from ._kernels import rolling_median_mad
@@ -339,7 +339,7 @@ def _rolling_median_mad(x: np.ndarray, window: int):
 
 
 def screen_outliers(
-    y, *, window: int = 51, threshold: float = 3.5, min_scale: float | None = None
+    y, *, window: int = 51, threshold: float = CLEAN_SIGMAS, min_scale: float | None = None
 ) -> np.ndarray:
     """Sample-wise gross-outlier screen: centred rolling median / MAD in two passes.
 
@@ -426,7 +426,7 @@ def _floor(y: np.ndarray, min_scale: float | None) -> float:
 
 
 #: Cut-off of :func:`gross_screen` in units of ``max(local scale, record spread)``.
-GROSS_THRESHOLD = 4.0
+GROSS_THRESHOLD = GROSS_SIGMAS
 
 
 def gross_screen(y, window: int = 51, threshold: float = GROSS_THRESHOLD) -> np.ndarray:

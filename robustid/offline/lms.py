@@ -10,6 +10,7 @@ import math
 import numpy as np
 from scipy.optimize import linprog
 
+from .._scale import MAD_TO_SIGMA
 from ._results import RegressionData, RobustRegressionResults, reweighted_fit
 from .lts import EXHAUSTIVE_LIMIT, SubsetError, best_distinct, elemental_fits
 
@@ -139,7 +140,7 @@ class LMS:
         ]
         raw_params, objective = min(cands, key=lambda c: c[1])
         r_raw = y - x @ raw_params
-        s0 = 1.4826 * (1.0 + 5.0 / (n - p)) * math.sqrt(objective)
+        s0 = MAD_TO_SIGMA * (1.0 + 5.0 / (n - p)) * math.sqrt(objective)
         extra = dict(
             raw_params=raw_params,
             raw_scale=s0,

@@ -11,6 +11,7 @@ from itertools import combinations
 import numpy as np
 from scipy import special
 
+from .._linalg import GRAM_RCOND
 from ._kernels import concentrate, independent_subsets, subset_normal_fits
 from ._results import OUTLIER_CUTOFF, RegressionData, RobustRegressionResults, reweighted_fit
 
@@ -23,9 +24,6 @@ _N_MINI, _K_MINI = 300, 5
 _N_BEST = 10
 #: Elemental starts drawn at a time when the search stops adaptively (``confidence``).
 START_BATCH = 25
-#: Subsets whose Gram matrix has a condition number below ``1 / GRAM_RCOND`` are solved
-#: directly; worse ones by SVD.
-GRAM_RCOND = 1e-8
 #: Relative threshold of :func:`._kernels.independent_subsets` (a kept row's component
 #: orthogonal to the rows before it, relative to its norm, on standardised columns).
 INDEPENDENCE_TOL = 1e-4

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._scale import mad_scale
+from .._scale import CLEAN_SIGMAS, mad_scale
 from ._kernels import raw_errors, sequential_clean
 from .arx import arx_regressors, gross_screen
 
 __all__ = ["model_screen"]
 
 #: Cut-off of the model-based cleaner, in robust standard deviations of the one-step error.
-CLEAN_CUTOFF = 3.5
+CLEAN_CUTOFF = CLEAN_SIGMAS
 
 
 def _robust_scale(resid: np.ndarray) -> float:

@@ -58,7 +58,8 @@ import numpy as np
 from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 
 from .. import esr
-from .._scale import MAD_TO_SIGMA
+from .._linalg import GRAM_RCOND
+from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA
 from .._validation import as_signal, check_nonnegative, check_order
 from ._results import RANK_DEFICIENT
 from .arx import _rolling_median_mad, arx_regressors, as_inputs, check_excitation, gross_screen
@@ -73,15 +74,12 @@ __all__ = ["InitialGuess", "initial_guess", "minimum_samples", "model_screen"]
 #: colour of the equation error and would make the PLID over-confident in its start).
 P0_FLOOR = 0.01
 #: Rows whose 2SLS residual exceeds this many robust standard deviations are left out.
-IV_CUTOFF = 3.5
+IV_CUTOFF = CLEAN_SIGMAS
 _IV_ITERATIONS = 3
-#: Gram matrices of condition number below ``1 / GRAM_RCOND`` (their factors below 10⁴) are
-#: solved by the normal equations; worse ones by SVD-based least squares.
-GRAM_RCOND = 1e-8
 #: Singular values below this share of the largest count as 0 in the 2SLS by least squares.
 SVD_RCOND = 1e-8
 #: Thresholds of the gross pre-screen, tried in turn while too few usable rows remain.
-GROSS_THRESHOLDS = (4.0, 8.0)
+GROSS_THRESHOLDS = (GROSS_SIGMAS, 8.0)
 #: Order in which the regressions are tried after the requested one fails.
 FALLBACKS = ("lts", "mm", "huber")
 #: ``confidence`` of the LTS search (:meth:`robustid.offline.LTS.fit`): its elemental
