@@ -120,7 +120,12 @@ def test_sequence_methods_take_garbage(make, zs, us, history):
 
 
 @FUZZ
-@given(z=garbage, R=garbage, H=st.one_of(st.none(), garbage), psi=st.sampled_from([None, "huber"]))
+@given(
+    z=garbage,
+    R=garbage,
+    H=st.one_of(st.none(), garbage),
+    psi=st.sampled_from([None, "huber", "imq"]),
+)
 def test_robust_kalman_filter_update_takes_garbage(z, R, H, psi):
     kf = RobustKalmanFilter(dim_x=2, dim_z=1, psi=psi)
     _call(kf.update, z, R=R, H=H)

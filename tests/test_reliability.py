@@ -69,7 +69,7 @@ def test_plid_survives_absurd_values_in_both_paths(psi):
 
 
 def test_robust_kalman_filter_survives_absurd_values():
-    for psi in (None, "huber", sm_norms.TukeyBiweight()):
+    for psi in (None, "huber", "imq", sm_norms.TukeyBiweight()):
         kf = RobustKalmanFilter(dim_x=2, dim_z=1, psi=psi)
         kf.F = np.array([[1.0, 1.0], [0.0, 1.0]])
         kf.H = np.array([[1.0, 0.0]])

@@ -539,6 +539,15 @@ def test_imq_is_the_wolf_imq_update_of_the_paper():
     assert kf.n_resets == 0
 
 
+@pytest.mark.parametrize("R", [np.zeros((2, 2)), np.diag([1.0, -1.0])])
+def test_imq_needs_a_positive_definite_R(R):
+    kf = _setup(RobustKalmanFilter(4, 2, psi="imq"), 2)
+    kf.R = R
+    kf.predict()
+    with pytest.raises(ValueError, match="R must be positive definite"):
+        kf.update([[3.0], [1.0]])
+
+
 def test_imq_is_invariant_to_the_measurement_unit():
     """WoLF's ``c`` is in units of the measurement noise: metres or millimetres, same track."""
     rng = np.random.default_rng(6)

@@ -375,13 +375,15 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         z = reshape_z(z, self.dim_z, x.ndim)
         y = z - H @ x
         yf = y.reshape(self.dim_z)
-        try:
-            d2 = float(yf @ np.linalg.solve(R, yf))
-        except np.linalg.LinAlgError:
+        LR = np.zeros((self.dim_z, self.dim_z))
+        if not cholesky_lower(np.ascontiguousarray(R), LR):
             raise np.linalg.LinAlgError(  # a ValueError too
                 "psi='imq' (WoLF-IMQ) weights the innovation by R⁻¹: R must be positive "
                 "definite (a scalar assigned to R fills every entry, as in filterpy)"
-            ) from None
+            )
+        with np.errstate(over="ignore"):  # an absurd innovation: d² = inf, w² = 0
+            r = _forward_solve(LR, yf)
+            d2 = float(r @ r)
         c2 = self.norm.c**2
         w2 = c2 / (c2 + d2) if math.isfinite(d2) else 0.0
         PHT = P @ H.T
