@@ -15,8 +15,8 @@ variance ``r = 10`` per axis; 5 % of the measurements are gross outliers, 50 to 
 noise standard deviations off per axis. At step 300 the target changes its velocity by
 10 m/s, a manoeuvre the model does not know.
 
-Compared: filterpy's ``KalmanFilter``, and ``RobustKalmanFilter`` with Huber's ψ, the
-IMQ ψ (the weight of the WoLF filter) and Hampel's redescending ψ, with its rejection
+Compared: filterpy's ``KalmanFilter``, and ``RobustKalmanFilter`` with Huber's ψ,
+``psi="imq"`` (the WoLF-IMQ filter's update) and Hampel's redescending ψ, with its rejection
 guard (on by default) and without it (``max_rejections=None``). Hampel's ψ gives the
 outliers no influence at all — and, without the guard, after the manoeuvre the good
 measurements neither: the filter has lost the track for good. With the guard it notices
@@ -70,7 +70,7 @@ def make(filter_class, **kwargs):
 filters = {
     "filterpy KalmanFilter": make(KalmanFilter),
     "Huber": make(RobustKalmanFilter, psi="huber"),
-    "IMQ": make(RobustKalmanFilter, psi="imq"),
+    "WoLF-IMQ": make(RobustKalmanFilter, psi="imq"),
     "Hampel, guard": make(RobustKalmanFilter, psi="hampel"),
     "Hampel, no guard": make(RobustKalmanFilter, psi="hampel", max_rejections=None),
 }
