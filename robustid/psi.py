@@ -80,14 +80,20 @@ class NormEntry:
 
 
 _REGISTRY: dict[str, NormEntry] = {}
-_CLASSES: set[type] = set()  # the registered classes themselves
 #: Every registered ψ by class name (read-only view of the registry).
 NORMS = MappingProxyType(_REGISTRY)
 #: ``psi=`` names: the least-squares aliases and each registered name.
 _NAMES: dict[str, type | None] = {"ls": None, "none": None, "identity": None}
 
 
-def register(cls=None, *, name=None, tuning=(), code=None, spec=None):
+def register(
+    cls: type | None = None,
+    *,
+    name: str | None = None,
+    tuning: tuple[str, ...] = (),
+    code: int | None = None,
+    spec: Callable[[RobustNorm], KernelSpec] | None = None,
+):
     """Declare a ψ once: its ``psi=`` name, tuning fields and compiled-kernel code.
 
     Parameters
@@ -114,6 +120,8 @@ def register(cls=None, *, name=None, tuning=(), code=None, spec=None):
 
     Raises
     ------
+    TypeError
+        ``cls`` is not a RobustNorm subclass, or has no ``_kernel_params`` for a ``code``.
     ValueError
         If the class name or ``name`` is registered already, or both ``code`` and ``spec``
         are given.
@@ -125,18 +133,28 @@ def register(cls=None, *, name=None, tuning=(), code=None, spec=None):
     """
     if cls is None:
         return lambda c: register(c, name=name, tuning=tuning, code=code, spec=spec)
+    if not (isinstance(cls, type) and issubclass(cls, RobustNorm)):
+        raise TypeError(f"register: cls must be a RobustNorm subclass, got {cls!r}")
     if code is not None and spec is not None:
         raise ValueError("register: give code or spec, not both")
+    if code is not None and not hasattr(cls, "_kernel_params"):
+        raise TypeError(f"register: {cls.__name__} has a kernel code but no _kernel_params()")
+    name = None if name is None else name.lower()
     key = cls.__name__
     if key in _REGISTRY or (name is not None and name in _NAMES):
         raise ValueError(f"register: {key!r} / {name!r} is registered already")
     if code is not None:
         spec = lambda norm: (code, norm._kernel_params())  # noqa: E731
     _REGISTRY[key] = NormEntry(cls, tuple(tuning), spec)
-    _CLASSES.add(cls)
     if name is not None:
         _NAMES[name] = cls
     return cls
+
+
+def _entry(cls: type) -> NormEntry | None:
+    """The registry entry of exactly ``cls`` (not of a subclass of a registered class)."""
+    entry = _REGISTRY.get(cls.__name__)
+    return entry if entry is not None and entry.cls is cls else None
 
 
 class _ThesisNorm(RobustNorm):
@@ -160,7 +178,7 @@ class _ThesisNorm(RobustNorm):
         return np.where(nonzero, self.psi(z) / np.where(nonzero, z, 1.0), 1.0)
 
     def __repr__(self) -> str:
-        tuning = next(_REGISTRY[c.__name__].tuning for c in type(self).__mro__ if c in _CLASSES)
+        tuning = next(_entry(c).tuning for c in type(self).__mro__ if _entry(c) is not None)
         args = ", ".join(f"{name}={getattr(self, name)!r}" for name in tuning)
         return f"{type(self).__name__}({args})"
 
@@ -550,10 +568,8 @@ def as_kernel_spec(norm: RobustNorm | None) -> KernelSpec | None:
     """
     if norm is None:
         return _IDENTITY_SPEC
-    entry = _REGISTRY.get(type(norm).__name__)
-    if entry is None or entry.cls is not type(norm) or entry.spec is None:
-        return None
-    return entry.spec(norm)
+    entry = _entry(type(norm))
+    return None if entry is None or entry.spec is None else entry.spec(norm)
 
 
 def psi_weight(norm: RobustNorm | None, r: float) -> tuple[float, float]:

@@ -319,16 +319,16 @@ def test_tuning_constants_are_validated(make, match, error):
 @pytest.fixture
 def scratch_registry():
     """The registry as it is, restored after the test (which may register a ψ)."""
-    saved = (dict(psi_module._REGISTRY), dict(psi_module._NAMES), set(psi_module._CLASSES))
+    saved = (dict(psi_module._REGISTRY), dict(psi_module._NAMES))
     yield
-    live = (psi_module._REGISTRY, psi_module._NAMES, psi_module._CLASSES)
+    live = (psi_module._REGISTRY, psi_module._NAMES)
     for now, copy in zip(live, saved, strict=True):
         now.clear()
         now.update(copy)
 
 
 def test_one_registration_gives_name_checkpoint_and_python_path(scratch_registry):
-    @psi_module.register(name="welsch", tuning=("c",))
+    @psi_module.register(name="Welsch", tuning=("c",))
     class Welsch(norms.RobustNorm):
         def __init__(self, c=2.9846):
             self.c = c
@@ -347,7 +347,7 @@ def test_one_registration_gives_name_checkpoint_and_python_path(scratch_registry
             u = (np.asarray(z, dtype=float) / self.c) ** 2
             return (1.0 - 2.0 * u) * np.exp(-u)
 
-    norm = as_norm("Welsch")
+    norm = as_norm("WELSCH")
     assert type(norm) is Welsch and norm.c == 2.9846
     back = norm_from_dict(json.loads(json.dumps(norm_to_dict(Welsch(c=2.0)))))
     assert type(back) is Welsch and back.c == 2.0
@@ -368,5 +368,9 @@ def test_registry_covers_every_builtin_and_rejects_duplicates(scratch_registry):
         psi_module.register(type("Huber", (norms.RobustNorm,), {}))
     with pytest.raises(ValueError, match="registered already"):
         psi_module.register(type("Other", (norms.RobustNorm,), {}), name="huber")
+    with pytest.raises(TypeError, match="RobustNorm subclass"):
+        psi_module.register(dict)
+    with pytest.raises(TypeError, match="_kernel_params"):
+        psi_module.register(type("NoParams", (norms.RobustNorm,), {}), code=1)
     with pytest.raises(ValueError, match="code or spec"):
         psi_module.register(type("Both", (norms.RobustNorm,), {}), code=1, spec=lambda n: None)
