@@ -387,7 +387,7 @@ def test_guard_state_survives_a_checkpoint(psi):
 
 
 @pytest.mark.filterwarnings("ignore::robustid.DivergenceWarning")  # hard rejection, b = 1.4
-@pytest.mark.parametrize("psi", ["huber", "hampel", "reject"])  # "imq": WoLF's, numpy only
+@pytest.mark.parametrize("psi", ["huber", "hampel", "reject", "imq"])
 @pytest.mark.parametrize("dim", [1, 2, 3])
 def test_compiled_update_equals_the_numpy_update(psi, dim):
     """The compiled step (built-in ψ) against the numpy reference :meth:`_robust_step`."""
@@ -523,7 +523,7 @@ def test_imq_is_the_wolf_imq_update_of_the_paper():
     _, zs, bad = _track(60, 2, rng, outliers=0.15)
     kf = _setup(RobustKalmanFilter(4, 2, psi="imq"), 2)
     kf.R = sigma2 * np.eye(2)
-    assert kf.norm.c == 3.0 and kf._spec is None
+    assert kf.norm.c == 3.0
     ref = _wolf_imq_paper(kf.x.copy(), kf.P.copy(), zs, kf.F, kf.Q, kf.H, kf.R, 3.0 * 0.7)
     weights = []
     for z, (x_ref, P_ref) in zip(zs, ref, strict=True):

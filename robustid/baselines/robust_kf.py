@@ -302,7 +302,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         self.norm = IMQ(WOLF_C) if named_imq else as_norm(psi)
         self.max_rejections = _resolve_max_rejections(max_rejections, self.norm)
         self._wolf = type(self.norm) is IMQ  # the IMQ weight weights the likelihood
-        spec = as_kernel_spec(self.norm) if self.norm is not None and not self._wolf else None
+        spec = as_kernel_spec(self.norm) if self.norm is not None else None
         self._spec = None if spec is None else (spec[0], tuple(float(v) for v in spec[1]))
         self.weights = np.ones(dim_z)
         self.n_missing = 0
@@ -464,17 +464,13 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
     def _step(self, z, R, H, P=None, x=None):
         """The robust update's tuple (see :meth:`_robust_step`), or None if ``z`` is missing.
 
-        The built-in ψ family with filterpy's default ``inv`` runs compiled
-        (:func:`_robust_update_kernel`, the same arithmetic up to rounding); anything
-        else, and a non positive definite ``S`` (for numpy's error), runs
-        :meth:`_robust_step`.
+        The built-in ψ family (and WoLF's update) with filterpy's default ``inv`` runs
+        compiled (:func:`_robust_update_kernel`, the same arithmetic up to rounding);
+        anything else, and a non positive definite ``S`` or ``R`` (for the errors), runs
+        :meth:`_robust_step` (:meth:`_wolf_step`).
         """
         if z is None:
             return None
-        if self._wolf:
-            if _is_missing(z) or not self._innovation_finite(z, H, x):
-                return None
-            return self._wolf_step(z, R, H, P, x)
         if self._spec is not None and self.inv is np.linalg.inv:
             zf = _flat_measurement(z, self.dim_z)
             H = self.H if H is None else H
@@ -495,6 +491,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
                 np.ascontiguousarray(H, dtype=float),
                 np.ascontiguousarray(R),
                 *self._spec,
+                self._wolf,
             )
             if status == 1:
                 return None
@@ -504,7 +501,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
             x = x0
         if _is_missing(z) or not self._innovation_finite(z, H, x):
             return None
-        return self._robust_step(z, R, H, P, x)
+        return (self._wolf_step if self._wolf else self._robust_step)(z, R, H, P, x)
 
     def _reacquire(self, current, H):
         """Rejection guard: replay the run from its first prior, with ``P = γ diag(P)``.
@@ -655,16 +652,17 @@ def _flat_measurement(z, dim_z: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _robust_update_kernel(x, P, z, H, R, code, params):
+def _robust_update_kernel(x, P, z, H, R, code, params, wolf):
     """The Masreliez–Martin update of the module docstring, compiled, for one measurement.
 
     With ``L`` the lower Cholesky factor of ``S = H P Hᵀ + R``, ``G = L⁻¹ H P`` and
     ``r = L⁻¹ y``: ``SI = L⁻ᵀ L⁻¹``, ``K = P Hᵀ SI``, ``K L = Gᵀ``, so
     ``x⁺ = x + Gᵀ ψ(r)`` and ``P⁺ = sym(P) − Gᵀ W G``, symmetric by construction.
+    ``wolf``: WoLF-IMQ's update instead (``params[0] = c``, :meth:`RobustKalmanFilter._wolf_step`).
 
     Returns ``(status, x, P, y, S, SI, K, w)``; status 1: the innovation is not finite
-    (a missing measurement), 2: ``S`` is not positive definite or its inverse not finite
-    (left to numpy).
+    (a missing measurement), 2: ``S`` (or WoLF's ``R``) is not positive definite or its
+    inverse not finite (left to numpy).
     """
     n, m = x.shape[0], z.shape[0]
     y = np.empty(m)
@@ -680,12 +678,13 @@ def _robust_update_kernel(x, P, z, H, R, code, params):
             for j in range(n):
                 acc += P[a, j] * H[i, j]
             PHT[a, i] = acc
-    S = np.empty((m, m))
+    HPH, S = np.empty((m, m)), np.empty((m, m))
     for i in range(m):
         for k in range(m):
             acc = 0.0
             for j in range(n):
                 acc += H[i, j] * PHT[j, k]
+            HPH[i, k] = acc
             S[i, k] = acc + R[i, k]
     dummy = (np.empty(n), np.empty((n, n)), np.empty((m, m)), np.empty((n, m)), np.empty(m))
     for i in range(m):
@@ -701,6 +700,11 @@ def _robust_update_kernel(x, P, z, H, R, code, params):
             for i in range(m):
                 acc += PHT[a, i] * SI[i, k]
             K[a, k] = acc
+    if wolf:
+        status, x_new, P_new, w = _wolf_kernel_update(x, P, y, PHT, HPH, R, params[0])
+        if status:
+            return 2, dummy[0], dummy[1], y, S, dummy[2], dummy[3], dummy[4]
+        return 0, x_new, P_new, y, S, SI, K, w
     G = np.empty((m, n))  # L⁻¹ H P = (P Hᵀ L⁻ᵀ)ᵀ
     for i in range(m):
         for a in range(n):
@@ -735,3 +739,56 @@ def _robust_update_kernel(x, P, z, H, R, code, params):
             P_new[a, b] = v
             P_new[b, a] = v
     return 0, x_new, P_new, y, S, SI, K, w
+
+
+@numba.njit(cache=True)
+def _wolf_kernel_update(x, P, y, PHT, HPH, R, c):
+    """WoLF-IMQ's ``(status, x⁺, P⁺, w)`` from the innovation moments (see ``_wolf_step``).
+
+    ``w² = c² / (c² + |L_R⁻¹ y|²)``, ``K_w = w² P Hᵀ (w² H P Hᵀ + R)⁻¹``,
+    ``x⁺ = x + K_w y``, ``P⁺ = sym(P) − K_w H P`` (symmetrised); status 1 when ``R`` or
+    ``w² H P Hᵀ + R`` is not positive definite.
+    """
+    n, m = x.shape[0], y.shape[0]
+    fail = (1, np.empty(n), np.empty((n, n)), np.empty(m))
+    LR = np.zeros((m, m))
+    if not cholesky_lower(R, LR):
+        return fail
+    r, d2 = np.empty(m), 0.0
+    for i in range(m):
+        acc = y[i]
+        for k in range(i):
+            acc -= LR[i, k] * r[k]
+        r[i] = acc / LR[i, i]
+        d2 += r[i] * r[i]
+    w2 = c * c / (c * c + d2) if math.isfinite(d2) else 0.0
+    Sw = np.empty((m, m))
+    for i in range(m):
+        for k in range(m):
+            Sw[i, k] = w2 * HPH[i, k] + R[i, k]
+    L, Li, Swi = np.zeros((m, m)), np.zeros((m, m)), np.empty((m, m))
+    if not (cholesky_lower(Sw, L) and inverse_from_cholesky(L, Li, Swi)):
+        return fail
+    Kw = np.empty((n, m))
+    for a in range(n):
+        for k in range(m):
+            acc = 0.0
+            for i in range(m):
+                acc += PHT[a, i] * Swi[i, k]
+            Kw[a, k] = w2 * acc
+    x_new = np.empty(n)
+    for a in range(n):
+        acc = x[a]
+        for i in range(m):
+            acc += Kw[a, i] * y[i]
+        x_new[a] = acc
+    P_new = np.empty((n, n))
+    for a in range(n):
+        for b in range(a, n):
+            acc = 0.0
+            for i in range(m):
+                acc += Kw[a, i] * PHT[b, i]
+            v = 0.5 * (P[a, b] + P[b, a]) - acc
+            P_new[a, b] = v
+            P_new[b, a] = v
+    return 0, x_new, P_new, np.full(m, w2)
