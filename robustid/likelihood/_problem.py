@@ -310,10 +310,15 @@ def _best_gain(problem: _Problem, phi0: np.ndarray, fit_x0: bool) -> np.ndarray:
     return best
 
 
+def _mad(x: np.ndarray) -> float:
+    """The uncentred MAD scale of residuals, :func:`robustid._scale.mad_scale`."""
+    return mad_scale(x, center=False)
+
+
 def _robust_scale(e: np.ndarray) -> float:
     """The MAD scale of ``e``, or its RMS where more than half of ``e`` is exactly 0 (a
     noise-free record); 0 only for a perfect fit, where a Huber bound means nothing."""
-    sigma = mad_scale(e, center=False)
+    sigma = _mad(e)
     return sigma if not sigma == 0.0 else float(np.sqrt(np.mean(e * e)))
 
 

@@ -13,8 +13,7 @@ import numpy as np
 from scipy import stats
 
 from .._identifiability import masked_covariance, pseudo_covariance
-from .._scale import mad_scale
-from ._problem import _huber_factor, _Problem, _robust_scale, _safe_inv
+from ._problem import _huber_factor, _mad, _Problem, _robust_scale, _safe_inv
 
 
 class MLResult:
@@ -267,7 +266,7 @@ def _result(problem: _Problem, phi: np.ndarray, huber, res) -> dict | None:
         "loglike": float(loglike),
         "innovations": innovations,
         "innovation_variance": variance,
-        "scale": mad_scale(nu / np.sqrt(S), center=False),
+        "scale": _mad(nu / np.sqrt(S)),
     }
 
 
