@@ -255,7 +255,7 @@ def _identify(args: argparse.Namespace) -> int:
         print("  dt = 1 assumed (no --time-column, no --dt): times are sample numbers, "
               "frequencies in rad/sample")
     if result.structure.offset:
-        print(f"  offset c = {result.offset:.6g} (y0 = {result.y0:.6g} at u0 = "
+        print(f"  offset c = {result.c:.6g} (y0 = {result.y0:.6g} at u0 = "
               f"{np.round(result.u0, 6).tolist()})")
     if args.validate:
         fit = _score(result, args.validate, ucols, args.y, args.time_column,

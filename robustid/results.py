@@ -177,7 +177,7 @@ class Model(ParameterStatistics):
     >>> import numpy as np
     >>> from robustid import esr
     >>> m = Model(esr.Structure(1, offset=True), [-0.5, 2.0, 1.0], dt=0.1)
-    >>> m.a, m.b, m.offset, m.y0
+    >>> m.a, m.b, m.c, m.y0
     (array([-0.5]), array([2.]), 1.0, 2.0)
     >>> m.simulate(np.ones(5)).round(3).tolist()
     [0.0, 3.0, 4.5, 5.25, 5.625]
@@ -244,9 +244,12 @@ class Model(ParameterStatistics):
         return self.structure.b0(self._theta_esr())
 
     @property
-    def offset(self) -> float:
-        """The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` (0 without offset)."""
+    def c(self) -> float:
+        """The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` (0 without offset; whether
+        there is one is ``structure.offset``, a bool, as ``identify(offset=...)``)."""
         return float(self._split()[2])
+
+    offset = deprecated_alias("c", "offset", "Model")
 
     @property
     def y0(self) -> float:
@@ -324,7 +327,7 @@ class Model(ParameterStatistics):
         """MATLAB's ``compare``: NRMSE fit % on ``(u, y)``, initial state by least squares.
 
         Returns the :func:`robustid.validation.compare` result (``.fit``, ``.y_hat``,
-        ``.offset``, ``.plot()``); ``plot=True`` (or an ``ax``) draws it. pandas data with
+        ``.c``, ``.plot()``); ``plot=True`` (or an ``ax``) draws it. pandas data with
         a time index are put on their regular grid. Where the input is missing (a gap) the
         data are separate experiments, as MATLAB's merged ``iddata``: each stretch of known
         input gets its own initial state (and operating point), and the fit is taken over
@@ -353,7 +356,7 @@ class Model(ParameterStatistics):
         >>> u = np.random.default_rng(0).normal(size=200)
         >>> y = validation.simulate(s, m.params, u + 2.0) + 5.0   # other levels of u and y
         >>> res = m.compare(u, y)
-        >>> round(res.fit, 6), round(res.offset, 6)                # c + A(1) 5 + B(1) 2
+        >>> round(res.fit, 6), round(res.c, 6)                # c + A(1) 5 + B(1) 2
         (100.0, 4.3)
         >>> m.compare(u, y, offset="model").fit < 0
         True
@@ -391,7 +394,7 @@ class Model(ParameterStatistics):
         check_scorable(self.structure, scored)  # also when every stretch was too short
         res = validation.CompareResult(
             validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
-            parts[0].horizon, self.structure, self.params, self.dt, parts[0].offset,
+            parts[0].horizon, self.structure, self.params, self.dt, parts[0].c,
         )
         return self._show(res, start, plot, ax)
 

@@ -68,7 +68,7 @@ def test_identify_converges_through_outliers(epsilon, seed):
     result = identify(d.u, d.z, 3, random_state=seed)
     assert metrics.parameter_error(result.tf, d.theta) < -1.5
     assert result.theta_history.shape == (2000, 7)  # a, b and the offset c
-    assert abs(result.offset) < 0.1
+    assert abs(result.c) < 0.1
     # the one-sided outliers of 1000 are all flagged, and almost nothing else
     assert np.all(result.outliers[d.outliers])
     assert np.mean(result.outliers[~d.outliers]) < 0.01
@@ -92,7 +92,7 @@ def test_offset_does_not_change_the_transfer_function():
         np.testing.assert_allclose(y, x, rtol=1e-3, atol=1e-3 * np.abs(x).max())
     # the operating point: A(1) y0 = B(1) u0 + c, shifted by (5, 10)
     A1, B1 = 1.0 + moved.a.sum(), moved.b.sum()
-    assert moved.offset - base.offset == pytest.approx(10.0 * A1 - 5.0 * B1, rel=1e-2)
+    assert moved.c - base.c == pytest.approx(10.0 * A1 - 5.0 * B1, rel=1e-2)
 
 
 def test_delay_and_tf_with_poles_at_the_origin():
@@ -100,7 +100,7 @@ def test_delay_and_tf_with_poles_at_the_origin():
     result = identify(u, y, 1, delay=3, dt=0.08, random_state=0)
     np.testing.assert_allclose(result.a, [-0.7], atol=0.02)
     np.testing.assert_allclose(result.b, [1.0], atol=0.03)
-    assert result.offset == pytest.approx(2.0, abs=0.1)
+    assert result.c == pytest.approx(2.0, abs=0.1)
     assert result.tf.dt == 0.08
     np.testing.assert_allclose(result.tf.den[0][0], [1.0, result.a[0], 0.0, 0.0])
 

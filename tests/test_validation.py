@@ -550,9 +550,9 @@ def test_offset_estimate_fits_the_records_operating_point():
     A1, B1 = 1 + sum(A2), sum(B2)
     res = compare(s, theta, u, y, offset="estimate")
     assert res.fit == pytest.approx(100.0, abs=1e-8)
-    assert res.offset == pytest.approx(0.3 + A1 * 5.0 + B1 * 2.0, rel=1e-9)
+    assert res.c == pytest.approx(0.3 + A1 * 5.0 + B1 * 2.0, rel=1e-9)
     model = compare(s, theta, u, y, offset="model")
-    assert model.offset == 0.3 and model.fit < 50.0
+    assert model.c == 0.3 and model.fit < 50.0
     assert compare(s, theta, u, y).fit == model.fit  # the functional default: the model
     # Model's default is the record's own operating point
     m = robustid.Model(s, theta)
@@ -571,7 +571,7 @@ def test_offset_estimate_for_a_model_without_offset_and_none_drops_c():
     m1 = robustid.Model(s1, np.r_[A2, B2, 4.0])
     u, y = _other_levels(s1, np.r_[A2, B2, 0.0], du=0.0, dy=0.0)
     none = m1.compare(u, y, offset="none")
-    assert none.fit == pytest.approx(100.0, abs=1e-8) and none.offset == 0.0
+    assert none.fit == pytest.approx(100.0, abs=1e-8) and none.c == 0.0
     assert m1.compare(u, y, offset="model").fit < 60
 
 
@@ -611,7 +611,7 @@ def test_offset_estimate_per_stretch_of_a_record_with_input_gaps():
     m = robustid.Model(s, theta)
     res = m.compare(u, y)
     assert res.fit == pytest.approx(100.0, abs=1e-8)
-    assert res.offset == pytest.approx(0.3 + 0.2 * 2.0 + 1.5 * 1.0, rel=1e-9)
+    assert res.c == pytest.approx(0.3 + 0.2 * 2.0 + 1.5 * 1.0, rel=1e-9)
     assert m.compare(u, y, offset="model").fit < 90
 
 

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from .._statistics import deprecated_alias
 from .._validation import as_real_array
 from ._model import (
     _check_horizon,
@@ -234,10 +235,10 @@ class CompareResult:
         The measured output it is scored against.
     x0 : ndarray (n,)
         The initial state used (least squares by default).
-    offset : float
+    c : float
         The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` the output was computed with:
         the model's (``offset="model"``), 0 (``"none"``) or the one fitted to the record
-        (``"estimate"``).
+        (``"estimate"``). ``offset`` is its deprecated 0.1 spelling.
     horizon : int or None
         None for the free run.
     structure : robustid.esr.Structure
@@ -265,12 +266,14 @@ class CompareResult:
     time_label = "time"
     y_name = "y"
 
-    def __init__(self, fit, y_hat, y, x0, horizon, structure, theta, dt, offset=0.0):
+    offset = deprecated_alias("c", "offset", "CompareResult")
+
+    def __init__(self, fit, y_hat, y, x0, horizon, structure, theta, dt, c=0.0):
         self.fit = fit
         self.y_hat = y_hat
         self.y = y
         self.x0 = x0
-        self.offset = offset
+        self.c = c
         self.horizon = horizon
         self.structure = structure
         self.theta = theta
