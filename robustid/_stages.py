@@ -1,16 +1,25 @@
-"""The stages of :func:`robustid.identify` (:mod:`robustid.identification`): the flags
-from robust prediction errors, the state at rest, the maximum-likelihood refinement with
-its choice of noise model and focus, and the steady-state predictor gain.
+"""Shared pieces of the stages of :func:`robustid.identify` (:mod:`robustid.pipeline`) and
+of :func:`robustid.select_structure`: the events a stage reports, the flags from robust
+prediction errors, the state at rest, the instrumental-variable ARX start of a candidate,
+and the maximum-likelihood refinement with its choice of noise model and focus.
+
+No stage warns: the lower layers' warnings (the offline start's fallbacks, the
+refinement's non-convergence) are collected where a stage calls them (:func:`collect`)
+into :class:`Event` records that travel up with the stage's result; the public functions
+emit each once (:func:`emit`).
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import esr
+from ._data import hold_inputs
 from ._scale import mad_scale
 
 #: A sample is flagged when its prediction error exceeds this many robust standard
@@ -21,6 +30,49 @@ FLAG_SIGMAS = 4.0
 FOCUS_RATIO = 1.25
 #: refine options of the output-error model (no state noise, ``R`` estimated)
 OUTPUT_ERROR = {"noise": "state", "Q": 0.0}
+#: Instrumental-variable iterations of a candidate's start (:func:`iv_start`).
+IV_STEPS = 2
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something a stage reports to the user: at the public surface, one warning of
+    ``category`` with ``message`` (``stage`` names where it happened).
+
+    Examples
+    --------
+    >>> Event("start", UserWarning, "initial_guess: …").stage
+    'start'
+    """
+
+    stage: str
+    category: type[Warning]
+    message: str
+
+
+def collect(stage: str, fn: Callable, *args, **kwargs) -> tuple[object, tuple[Event, ...]]:
+    """``fn(*args, **kwargs)`` and the warnings it issued, as events of ``stage`` (none of
+    them escapes: a lower layer's warning becomes part of the stage's result)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        value = fn(*args, **kwargs)
+    return value, tuple(Event(stage, w.category, str(w.message)) for w in caught)
+
+
+def without(events: Iterable[Event], *categories: type[Warning]) -> tuple[Event, ...]:
+    """The events not of ``categories`` (those the caller reports otherwise)."""
+    return tuple(e for e in events if not issubclass(e.category, categories))
+
+
+def emit(events: Iterable[Event], stacklevel: int) -> None:
+    """Warn once per distinct ``(category, message)``; ``stacklevel`` as for
+    :func:`warnings.warn` called where :func:`emit` is."""
+    seen = set()
+    for event in events:
+        key = (event.category, event.message)
+        if key not in seen:
+            seen.add(key)
+            warnings.warn(event.message, event.category, stacklevel=stacklevel + 1)
 
 
 def _flag(errors: np.ndarray) -> np.ndarray:
@@ -43,47 +95,100 @@ def _rest_state(structure: esr.Structure, theta_esr, u0, y0) -> np.ndarray:
     return x
 
 
+def iv_start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
+    """Start of a candidate's refinement (public order): least-squares ARX on the rows of
+    unflagged samples, then ``IV_STEPS`` instrumental-variable steps whose instruments are
+    the regressors with the output replaced by the previous model's free-run simulation
+    (the auxiliary-model IV, Ljung 1999 § 15.3). Least squares is biased when the noise
+    is not white equation error, and a refinement started there may end in a local
+    optimum; the IV estimate is consistent for any noise uncorrelated with the input.
+    An IV step whose simulation diverges or whose system is singular is not taken; None
+    without enough complete rows."""
+    from .offline import arx_regressors
+    from .validation import simulate
+
+    n = structure.order
+    y = np.where(flags, np.nan, y)
+    try:
+        phi, target, rows = arx_regressors(
+            u, y, n, delay=structure.delay, intercept=structure.offset, mask=flags
+        )
+    except ValueError:  # no complete row (e.g. every other sample missing)
+        return None
+    if phi.shape[0] <= phi.shape[1]:
+        return None
+    params = np.linalg.lstsq(phi, target, rcond=None)[0]
+    theta = _public(structure, params)
+    bound = 1e3 * (np.nanmax(np.abs(y)) + 1.0)
+    u_held = hold_inputs(u.reshape(u.shape[0], -1))
+
+    def simulation(theta):
+        with np.errstate(all="ignore"):
+            x = simulate(structure, theta, u_held)
+        return x if np.all(np.abs(x) < bound) else None
+
+    x_sim = simulation(theta)
+    for _ in range(IV_STEPS):
+        if x_sim is None:
+            break
+        Z, _, z_rows = arx_regressors(  # the rows of phi: missing where y is
+            u, np.where(np.isnan(y), np.nan, x_sim), n, delay=structure.delay,
+            intercept=structure.offset, mask=flags,
+        )
+        if not np.array_equal(rows, z_rows):
+            break
+        try:
+            step = _public(structure, np.linalg.solve(Z.T @ phi, Z.T @ target))
+        except np.linalg.LinAlgError:
+            break
+        x_sim = simulation(step)
+        if x_sim is not None:
+            theta = step
+    return theta
+
+
+def _public(structure: esr.Structure, params: np.ndarray) -> np.ndarray:
+    """ARX coefficients ``[-a, b_1, …, b_m, (c)]`` in the public order."""
+    n = structure.order
+    a = -params[:n]
+    b = params[n : n * (1 + structure.dim_u)].reshape(structure.dim_u, n)
+    c = params[-1] if structure.offset else 0.0
+    return structure.public(structure.theta_esr(a, b, c))
+
+
 def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=None,
             alternative=None):
     """The maximum-likelihood stage: known noise, or the noise model chosen by BIC (state
     noise ``Q ∝ R`` or a free innovations gain), checked against the output-error model for
-    the simulation ``focus`` (module docstring). Returns the result and the refine options
-    it used (``form``: repeat those instead of choosing again). A given noise model and
-    the output-error check are also fitted from ``alternative`` (the offline start), the
+    the simulation ``focus`` (module docstring of :mod:`robustid.identification`).
+    Returns the result, the refine options it used (``form``: repeat those instead of
+    choosing again) and the events of the fit returned. A given noise model and the
+    output-error check are also fitted from ``alternative`` (the offline start), the
     converged fit of higher likelihood kept: their local optimisers can stay where a start
     biased by a wrong ``Q`` left them, and the output-error likelihood has local optima."""
     from .likelihood import refine as ml_refine
 
     def fit(start, options):
-        return ml_refine(u, z, structure, start, outliers=flagged, **options)
-
-    def quiet_fit(start, options):
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            return fit(start, options), caught
+        return collect("refine", ml_refine, u, z, structure, start, outliers=flagged,
+                       **options)
 
     def kept(fits):
-        """The converged fit of the highest likelihood; only its own warnings are shown."""
-        result, caught = max(fits, key=lambda fc: (fc[0].converged, fc[0].loglike))
-        for w in caught:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        return result
-
-    def best(starts, options):
-        return kept([quiet_fit(start, options) for start in starts if start is not None])
+        """The converged fit of the highest likelihood, with its own events."""
+        return max(fits, key=lambda fe: (fe[0].converged, fe[0].loglike))
 
     if form is None and noise is not None:
         form = {"noise": "state", "R": noise[0], "Q": noise[1]}
     if form is None and focus == "simulation":
         form = OUTPUT_ERROR
     if form is not None:
-        return best((theta0, alternative), form), form
-    ml = fit(theta0, {"noise": "auto"})
+        ml, events = kept([fit(start, form) for start in (theta0, alternative)
+                           if start is not None])
+        return ml, form, events
+    ml, events = fit(theta0, {"noise": "auto"})
     # the form chosen, to repeat: the state-noise candidate of "auto" has Q = R (relative)
     chosen = {"noise": "state", "Q": 1.0} if ml.noise == "state" else {"noise": ml.noise}
     if focus == "prediction":
-        return ml, chosen
-    from .selection import _start  # the instrumental-variable fit: consistent for OE data
+        return ml, chosen, events
     from .validation import compare
 
     z_used = np.where(flagged, np.nan, z)
@@ -96,17 +201,17 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
                 return math.inf
         return error if math.isfinite(error) else math.inf
 
-    fits = [quiet_fit(ml.params, OUTPUT_ERROR)]
+    fits = [fit(ml.params, OUTPUT_ERROR)]
     first = simulation_error(fits[0][0].params) if fits[0][0].converged else math.inf
     # the output-error likelihood has local optima: a start that simulates better already,
     # before any refinement, than the fit from the noise model's estimate is refined too
-    for start in (alternative, _start(structure, u, z, flagged)):
+    for start in (alternative, iv_start(structure, u, z, flagged)):
         if start is not None and simulation_error(start) < first:
-            fits.append(quiet_fit(start, OUTPUT_ERROR))
-    oe = kept(fits)
+            fits.append(fit(start, OUTPUT_ERROR))
+    oe, oe_events = kept(fits)
     if not oe.converged:
-        return ml, chosen
+        return ml, chosen, events
     e_oe = first if oe is fits[0][0] else simulation_error(oe.params)
     if FOCUS_RATIO * e_oe < simulation_error(ml.params):
-        return oe, OUTPUT_ERROR
-    return ml, chosen
+        return oe, OUTPUT_ERROR, oe_events
+    return ml, chosen, events

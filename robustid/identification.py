@@ -32,42 +32,33 @@ from __future__ import annotations
 
 import math
 import warnings
+from types import MappingProxyType
 
 import numpy as np
 
 from . import esr
 from ._blas import one_blas_thread
-from ._data import as_record, hold_inputs
-from ._scale import mad_scale
+from ._data import as_record
 from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
-from ._stages import _flag, _refine, _rest_state
+from ._stages import emit
 from ._validation import check_nonnegative, check_order, check_positive
-from .divergence import DivergenceWarning
 from .exceptions import RobustIDWarning
-from .likelihood._riccati import kalman_gain as _kalman_gain
 from .offline import METHODS
-from .offline.arx import ExcitationWarning, check_excitation, gross_screen
-from .offline.screen import model_screen
-from .offline.start import initial_guess
-from .plid import RobustPLID
-from .psi import HardRejection, as_norm
+from .offline.arx import check_excitation
+from .pipeline import CLOSE_P0 as CLOSE_P0
+from .pipeline import FINAL_REJECTION as FINAL_REJECTION
+from .pipeline import THESIS_P0 as THESIS_P0
+from .pipeline import Options, Problem, refinement, run
+from .psi import as_norm
 from .results import Model, new_figure
 
 __all__ = ["Identification", "OutlierWarning", "identify"]
 
-#: Hard-rejection threshold (innovation standard deviations) of the ``refine=None`` pass.
-FINAL_REJECTION = 4.0
-#: Parameter block of P0 when ``init`` is None (the thesis' s(0) = 0, P(0) = 10³).
-THESIS_P0 = 1e3
-#: Parameter block of the final pass's P0 when ``init`` is None (T 5.3: close guess, P(0)=10).
-CLOSE_P0 = 10.0
 #: More flagged samples than this share triggers an :class:`OutlierWarning`.
 FLAGGED_WARNING = 0.2
 REFINE = ("ml", None)
-#: Longest delay tried by ``delay="auto"`` (one input).
-AUTO_MAX_DELAY = 10
 FOCUS = ("auto", "prediction", "simulation")
 
 
@@ -366,8 +357,8 @@ def _check_options(init, psi, refine, dt, R, Q):
         init = None
     if init is not None and init not in METHODS:
         raise ValueError(f"init must be None or one of {METHODS}, got {init!r}")
-    if refine not in REFINE:
-        raise ValueError(f"refine must be 'ml' or None, got {refine!r}")
+    if refine not in REFINE and not callable(refine):
+        raise ValueError(f"refine must be 'ml', None or a pipeline.Refinement, got {refine!r}")
     as_norm(psi)
     if dt is not None:
         check_positive(dt, "dt")
@@ -530,168 +521,70 @@ def identify(
     if rec.note is not None:
         fallback = "; dt = 1 (one sample) is assumed" if rec.dt is None else ""
         warnings.warn(rec.note + fallback, UserWarning, stacklevel=3)  # the caller's line
-    dt = 1.0 if rec.dt is None else rec.dt
     if order is None:
         raise TypeError("identify() needs the model order (an int or 'auto')")
     if order != "auto":
         order = check_order(order)
-    if isinstance(delay, str) and delay == "auto":
-        delay = _auto_delay(rec, order, offset, criterion, random_state)
-    if order == "auto":
-        from .selection import select_structure
-
-        order = select_structure(
-            rec.u, rec.y, orders=range(1, 9), delays=[delay], criterion=criterion,
-            offset=offset, random_state=random_state,
-        ).order
-    n = order
-    structure = esr.Structure(n, 1 if rec.u.ndim == 1 else rec.u.shape[1], delay, offset)
-    uu = structure.inputs(rec.u)
-    yy = rec.y
-    missing = ~(np.isfinite(yy) & np.all(np.isfinite(uu), axis=1))
-    if missing.all():
-        raise ValueError("every sample is missing (NaN in y or in an input)")
-    if np.ptp(yy[~missing]) == 0.0:
-        raise ValueError("y is constant (a dead sensor, or the wrong column?): it carries "
-                         "nothing to identify")
-    z = np.where(missing, np.nan, yy)
+    auto_delay = isinstance(delay, str) and delay == "auto"
+    if order == "auto" or auto_delay:
+        order, delay = _auto_structure(rec, order, delay, auto_delay, offset, criterion,
+                                       random_state)
+    structure = esr.Structure(order, 1 if rec.u.ndim == 1 else rec.u.shape[1], delay, offset)
+    problem = Problem.of(structure, rec.u, rec.y)
     # a thin input is fitted, with one warning (identify, its BLAS-thread wrapper: caller)
-    check_excitation(uu, n, offset=offset, stacklevel=4)
-    u_held = hold_inputs(uu)
-    u_arg = u_held[:, 0] if structure.dim_u == 1 else u_held
-    x0 = plid_options.pop("x0", None)
-    P0 = plid_options.pop("P0", None)
-    # the gross screen depends on z only: shared by the start and the model screens
-    gross = gross_screen(z, min(51, max(3, z.size // 5)))
-    if init is None:
-        guess = None
-        theta0 = np.zeros(structure.n_theta)
-        P_theta = THESIS_P0 * np.eye(structure.n_theta)
-        screened = np.zeros(z.size, bool)
-    else:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ExcitationWarning)  # warned above
-            guess = initial_guess(
-                uu[:, 0] if structure.dim_u == 1 else uu, z, n, init,
-                delay=structure.delay, offset=offset, window=window,
-                random_state=random_state, instruments=instruments, Q=Q, dt=dt,
-                gross=None if window else gross,
-            )
-        theta0 = guess.x0[n:]
-        P_theta = guess.P0[n:, n:]
-        R = guess.R if R is None else R
-        screened = np.zeros(z.size, bool)
-        screened[: guess.outliers.size] = guess.outliers
-    known_noise = R is not None and Q is not None
-    R = check_positive(R, "R")
-    Q_pass = R if Q is None else Q
-    z1 = np.where(screened, np.nan, z)
-    first = int(np.flatnonzero(np.isfinite(z1))[0]) if np.isfinite(z1).any() else 0
-    x_state = _rest_state(structure, theta0, u_held[first], z1[first] if first < z.size else 0.0)
-    # the plant states' prior spread: of the sample-to-sample change, or (no two
-    # consecutive samples present) of the output itself
-    spread = mad_scale(np.diff(z1))
-    spread = spread if math.isfinite(spread) else mad_scale(z1, empty=0.0)
-    scale_y = spread**2 + R
-    options = dict(dim_u=structure.dim_u, delay=structure.delay, offset=offset, dt=dt)
-
-    def start(theta, Pt):
-        P = np.zeros((structure.dim_x, structure.dim_x))
-        P[:n, :n] = scale_y * np.eye(n)
-        P[n:, n:] = 0.5 * (Pt + Pt.T)
-        return np.concatenate([x_state, theta]), P
-
-    s1, P1 = start(theta0, P_theta)
-    robust = RobustPLID(
-        n, psi=psi, R=R, Q=Q_pass, x0=s1 if x0 is None else x0, P0=P1 if P0 is None else P0,
-        **options, **plid_options,
+    check_excitation(problem.u, order, offset=offset, stacklevel=4)
+    options = Options(
+        psi=psi, init=init, refine=refine, focus=focus, window=window, R=R, Q=Q,
+        dt=1.0 if rec.dt is None else rec.dt, random_state=random_state,
+        instruments=instruments, x0=plid_options.pop("x0", None),
+        P0=plid_options.pop("P0", None), plid=MappingProxyType(plid_options),
     )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DivergenceWarning)  # recorded in divergence_events
-        h1 = robust.run(z1, u_arg)
-    events = {"robust": list(robust.divergence_events)}
-    usable = np.isfinite(z1)
-    suspect = screened | (usable & _flag(np.where(usable, h1.innovation, np.nan)))
-    if guess is not None and not guess.screened:  # step responses withdrawn from its flags
-        gross[: guess.start] = guess.gross_outliers
-
-    def screen(theta, prior):
-        return model_screen(structure, theta, u_held, z, prior=prior, gross=gross) & ~missing
-
-    flagged = screen(robust.theta, suspect)
-    ml = None
-    plid = robust
-    history = h1
-    if refine == "ml":
-        noise = (R, Q) if known_noise else None
-        ml, form = _refine(structure, uu, u_held, z, robust.theta, flagged, noise, focus,
-                           alternative=None if guess is None else guess.theta)
-        # the flags re-judged against the refined model, and the refinement repeated once
-        new = screen(ml.params, flagged)
-        if not np.array_equal(new, flagged):
-            flagged = new
-            ml, _ = _refine(structure, uu, u_held, z, ml.params, flagged, noise, focus, form)
-        theta, cov, R_out = ml.params, ml.cov_params(mask=False), ml.R
-        K = ml.K if ml.K is not None else _kalman_gain(structure, theta, ml.Q, ml.R)
-    else:
-        P_final = CLOSE_P0 * np.eye(structure.n_theta) if init is None else P_theta
-        s2, P2 = start(robust.x[n:, 0], P_final)
-        final = RobustPLID(
-            n, psi=HardRejection(FINAL_REJECTION), R=R, Q=Q_pass, x0=s2, P0=P2,
-            **options, **plid_options,
-        )
-        z2 = np.where(flagged, np.nan, z)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DivergenceWarning)
-            history = final.run(z2, u_arg)
-        events["final"] = list(final.divergence_events)
-        flagged = screen(final.theta, flagged)
-        plid = final
-        theta, cov, K, R_out = final.theta, final.theta_cov, None, R
-    _warn_flagged(flagged, missing, offset)
+    out = run(problem, options)
+    emit(out.events, stacklevel=3)  # emit, identify, its BLAS-thread wrapper: the caller
+    fit = out.refined
+    _warn_flagged(fit.outliers, problem.missing, offset)
+    missing = problem.missing
     psi_name = psi if psi is None or isinstance(psi, str) else repr(psi)
+    uu = problem.u
     u0 = np.nanmean(uu[~missing], axis=0) if (~missing).any() else np.zeros(structure.dim_u)
+    ml = fit.ml
     model_args = (
-        structure, theta, rec.dt,
-        dict(K=K, cov=cov, R=R_out, u_names=rec.u_names, y_name=rec.y_name, u0=u0,
+        structure, fit.theta, rec.dt,
+        dict(K=fit.K, cov=fit.cov, R=fit.R, u_names=rec.u_names, y_name=rec.y_name, u0=u0,
              unidentified=None if ml is None else ml.unidentified),
     )
     return Identification(
-        model_args, history=history, outliers=flagged, missing=missing, initial=guess,
-        plid=plid, ml=ml, events=events, psi=psi_name, init=init, refine=refine,
-        Q=None if not known_noise else Q, data=(uu, yy, rec.start),
+        model_args, history=fit.history, outliers=fit.outliers, missing=missing,
+        initial=out.start.guess, plid=fit.plid, ml=ml, events=dict(fit.divergence),
+        psi=psi_name, init=init, refine=refinement(refine).name,
+        Q=Q if options.known_noise else None, data=(uu, rec.y, rec.start),
     )
 
 
-def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
-    """``delay="auto"``: one input — the delay ``1 … AUTO_MAX_DELAY`` that
-    :func:`~robustid.select_structure` ranks best for ``order`` (2 when the order is
-    chosen too: the delay first, then the order for it); several inputs —
-    :func:`~robustid.estimate_delay`, input by input."""
-    n = 2 if order == "auto" else order
-    seed = 0 if random_state is None else random_state
-    if rec.u.ndim == 1 or rec.u.shape[1] == 1:
-        from .selection import select_structure
+def _auto_structure(rec, order, delay, auto_delay: bool, offset: bool, criterion: str,
+                    random_state):
+    """``order="auto"`` / ``delay="auto"``: the structure that
+    :func:`~robustid.select_structure` chooses among the orders ``ORDERS`` (or the given
+    one) and, with one input, the delays ``DELAYS`` (or the given one); with several
+    inputs ``delay="auto"`` is :func:`~robustid.estimate_delay`'s (input by input), as in
+    ``select_structure(delays=None)``. ``identify(u, y, "auto", delay="auto")`` is thus
+    the structure of ``select_structure(u, y)``."""
+    from .selection import ORDERS, select_candidates
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ExcitationWarning)  # identify warns once
-            delay = select_structure(
-                rec.u, rec.y, orders=[n], delays=range(1, AUTO_MAX_DELAY + 1),
-                criterion=criterion, offset=offset, random_state=seed,
-            ).delay
-        if delay == AUTO_MAX_DELAY:
-            warnings.warn(
-                f"delay='auto' chose {delay}, the longest delay it tries: the dead time "
-                "may be longer; give delay= or rank longer delays with select_structure",
-                UserWarning,
-                stacklevel=4,  # _auto_delay, identify, its BLAS-thread wrapper: the caller
-            )
-        return delay
-    from .validation import estimate_delay
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # fallbacks of the trial fits
-        return estimate_delay(rec.u, rec.y, order=n, offset=offset, random_state=seed)
+    # quiet: identify warns about the chosen order's excitation itself, once
+    sel = select_candidates(
+        rec.u, rec.y, orders=ORDERS if order == "auto" else [order],
+        delays=None if auto_delay else [delay], criterion=criterion, offset=offset,
+        random_state=random_state,
+    )
+    if auto_delay and sel.delay_limit is not None and sel.delay == sel.delay_limit:
+        warnings.warn(
+            f"delay='auto' chose {sel.delay}, the longest delay it tries: the dead time "
+            "may be longer; give delay= or rank longer delays with select_structure",
+            UserWarning,
+            stacklevel=4,  # _auto_structure, identify, its BLAS-thread wrapper: the caller
+        )
+    return sel.order, sel.delay
 
 
 def _warn_flagged(flagged, missing, offset: bool) -> None:

@@ -7,27 +7,33 @@ criterion of its maximum-likelihood fit (:ref:`theory-ml`),
 
     \mathrm{AIC} = -2\ell + 2p, \qquad \mathrm{BIC} = -2\ell + p \log N_C,
 
-or by the fit on a held-out part of the record; near-ties (ΔIC < 2) of the best order
-go to the longest delay (a shorter delay with a free leading coefficient mimics it).
+or by the fit on a held-out part of the record. The choice has two steps: the delay is
+the best at the candidate order nearest ``DELAY_ORDER`` (2; near-ties, ΔIC < 2, go to the
+longest delay: a shorter delay with free leading coefficients mimics it, and a high order
+mimics it better), then the order is the best at that delay. :func:`robustid.identify`
+with ``order="auto"``, ``delay="auto"`` fits the structure this function chooses with its
+default candidates.
 The criterion is made robust by computing it for every candidate on one common set ``C``
 of samples: those not flagged as outliers by one robust identification of a moderate
-model, and past the longest initial transient of all candidates. Outliers therefore
+model (the gross screen, offline start and model screen of :mod:`robustid.pipeline`),
+and past the longest initial transient of all candidates. Outliers therefore
 never enter the likelihood of any candidate, and cannot push the order up.
 """
 
 from __future__ import annotations
 
-import contextlib
 import itertools
 import math
-import warnings
 
 import numpy as np
 
 from . import esr
 from ._blas import one_blas_thread
-from ._data import hold_inputs
+from ._stages import collect, emit, iv_start
+from ._stages import iv_start as _start  # noqa: F401  (the candidate start's former name)
 from ._validation import as_real_array, check_positive
+from .offline.arx import ExcitationWarning
+from .pipeline import GrossScreen, ModelScreen, OfflineStart, Options, Problem
 
 __all__ = ["StructureSelection", "select_structure"]
 
@@ -41,6 +47,12 @@ FLAG_ORDER = 4
 #: information: the criterion floors the innovation variance at ``(RESOLUTION sd(y))²``,
 #: so that on noise-free data every order that fits exactly ties and the smallest wins.
 RESOLUTION = 1e-8
+#: Candidate orders of :func:`select_structure` (and of ``identify(order="auto")``).
+ORDERS = range(1, 9)
+#: Candidate delays of one input by default (and of ``identify(delay="auto")``).
+DELAYS = range(1, 11)
+#: The delay is chosen at the candidate order nearest this one (then the order for it).
+DELAY_ORDER = 2
 
 
 class StructureSelection:
@@ -62,6 +74,11 @@ class StructureSelection:
         The common flags (samples left out of every candidate's criterion).
     nobs : int
         Size of the common sample set.
+    events : tuple of robustid._stages.Event
+        What the fits reported (a candidate's refinement that did not converge, the
+        start's fallbacks); only the excitation of the inputs is warned about.
+    delay_limit : int or None
+        The longest delay tried when the delays were the default (one input), else None.
 
     Examples
     --------
@@ -76,13 +93,16 @@ class StructureSelection:
     (['order', 'delay', 'n_params'], (1, 1))
     """
 
-    def __init__(self, table, order, delay, criterion, outliers, nobs):
+    def __init__(self, table, order, delay, criterion, outliers, nobs, events=(),
+                 delay_limit=None):
         self.table = table
         self.order = order
         self.delay = delay
         self.criterion = criterion
         self.outliers = outliers
         self.nobs = nobs
+        self.events = tuple(events)
+        self.delay_limit = delay_limit
 
     def __repr__(self) -> str:
         return (
@@ -104,78 +124,13 @@ def _candidates(values, name: str) -> list[int]:
     return out
 
 
-#: Instrumental-variable iterations of a candidate's start (:func:`_start`).
-IV_STEPS = 2
-
-
-def _start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
-    """Start of a candidate's refinement (public order): least-squares ARX on the rows of
-    unflagged samples, then ``IV_STEPS`` instrumental-variable steps whose instruments are
-    the regressors with the output replaced by the previous model's free-run simulation
-    (the auxiliary-model IV, Ljung 1999 § 15.3). Least squares is biased when the noise
-    is not white equation error, and a refinement started there may end in a local
-    optimum; the IV estimate is consistent for any noise uncorrelated with the input.
-    An IV step whose simulation diverges or whose system is singular is not taken; None
-    without enough complete rows."""
-    from .offline import arx_regressors
-    from .validation import simulate
-
-    n = structure.order
-    y = np.where(flags, np.nan, y)
-    try:
-        phi, target, rows = arx_regressors(
-            u, y, n, delay=structure.delay, intercept=structure.offset, mask=flags
-        )
-    except ValueError:  # no complete row (e.g. every other sample missing)
-        return None
-    if phi.shape[0] <= phi.shape[1]:
-        return None
-    params = np.linalg.lstsq(phi, target, rcond=None)[0]
-    theta = _public(structure, params)
-    bound = 1e3 * (np.nanmax(np.abs(y)) + 1.0)
-    u_held = hold_inputs(u.reshape(u.shape[0], -1))
-
-    def simulation(theta):
-        with np.errstate(all="ignore"):
-            x = simulate(structure, theta, u_held)
-        return x if np.all(np.abs(x) < bound) else None
-
-    x_sim = simulation(theta)
-    for _ in range(IV_STEPS):
-        if x_sim is None:
-            break
-        Z, _, z_rows = arx_regressors(  # the rows of phi: missing where y is
-            u, np.where(np.isnan(y), np.nan, x_sim), n, delay=structure.delay,
-            intercept=structure.offset, mask=flags,
-        )
-        if not np.array_equal(rows, z_rows):
-            break
-        try:
-            step = _public(structure, np.linalg.solve(Z.T @ phi, Z.T @ target))
-        except np.linalg.LinAlgError:
-            break
-        x_sim = simulation(step)
-        if x_sim is not None:
-            theta = step
-    return theta
-
-
-def _public(structure: esr.Structure, params: np.ndarray) -> np.ndarray:
-    """ARX coefficients ``[-a, b_1, …, b_m, (c)]`` in the public order."""
-    n = structure.order
-    a = -params[:n]
-    b = params[n : n * (1 + structure.dim_u)].reshape(structure.dim_u, n)
-    c = params[-1] if structure.offset else 0.0
-    return structure.public(structure.theta_esr(a, b, c))
-
-
 @one_blas_thread
 def select_structure(
     u,
     y,
     *,
-    orders=range(1, 9),
-    delays=range(1, 6),
+    orders=ORDERS,
+    delays=None,
     criterion: str = "bic",
     offset: bool = True,
     holdout: float = 1.0 / 3.0,
@@ -189,10 +144,14 @@ def select_structure(
         Inputs (NaN: missing).
     y : array_like (N,)
         Output (NaN: missing).
-    orders, delays : iterables of int
-        Candidate orders ``n >= 1`` and delays ``nk >= 1`` (with several inputs every
-        combination of one delay per input is tried; a delay given as a tuple of one
-        delay per input is tried as it is).
+    orders : iterable of int
+        Candidate orders ``n >= 1`` (default 1–8).
+    delays : iterable of int, optional
+        Candidate delays ``nk >= 1`` (with several inputs every combination of one delay
+        per input is tried; a delay given as a tuple of one delay per input is tried as
+        it is). Default: 1–10 for one input; for several, the delays
+        :func:`~robustid.estimate_delay` finds (input by input, at the candidate order
+        nearest ``DELAY_ORDER``).
     criterion : {"bic", "aic", "validation"}
         Information criterion of the maximum-likelihood fit on the common sample set, or
         ``"validation"``: NRMSE fit % of the free-run simulation on the last ``holdout``
@@ -202,7 +161,8 @@ def select_structure(
     holdout : float
         Share of the record held out for ``criterion="validation"``.
     random_state : None, int or Generator
-        Seed of the robust identification that flags the outliers.
+        Seed of the robust identification that flags the outliers (None: 0, so that the
+        choice is reproducible).
 
     Returns
     -------
@@ -223,7 +183,8 @@ def select_structure(
 
     See Also
     --------
-    robustid.identify : Fits the chosen structure (``order="auto"`` calls this function).
+    robustid.identify : Fits the chosen structure (``identify(u, y, "auto",
+        delay="auto")`` fits the one ``select_structure(u, y)`` chooses).
     robustid.refine : The maximum-likelihood fit whose AIC/BIC rank the candidates.
     robustid.Model.compare : The validation fit of ``criterion="validation"``.
 
@@ -239,25 +200,40 @@ def select_structure(
     >>> sel.order, sel.delay
     (1, 3)
     """
+    sel = select_candidates(u, y, orders=orders, delays=delays, criterion=criterion,
+                            offset=offset, holdout=holdout, random_state=random_state)
+    # the excitation is the user's to know; a candidate's fit is reported in sel.events
+    emit([e for e in sel.events if issubclass(e.category, ExcitationWarning)], stacklevel=3)
+    return sel
+
+
+def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
+                      holdout=1.0 / 3.0) -> StructureSelection:
+    """:func:`select_structure` without warnings: what happened is in the result's
+    :attr:`~StructureSelection.events`."""
     import pandas as pd
 
-    from .likelihood import refine
     from .offline.arx import check_excitation, unidentified_count
-    from .offline.screen import model_screen
-    from .offline.start import initial_guess, minimum_samples
+    from .offline.start import minimum_samples
     from .validation._compare import fewest_scored
 
     if criterion not in CRITERIA:
         raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
     orders = _candidates(orders, "orders")
-    delays = list(delays) if np.iterable(delays) else [delays]
-    fixed = [tuple(int(v) for v in d) for d in delays if np.ndim(d) == 1]  # one per input
-    delays = sorted({v for d in fixed for v in d}) if fixed else _candidates(delays, "delays")
     y = as_real_array(y, "y").reshape(-1)
     u = as_real_array(u, "u")
     m = 1 if u.ndim == 1 else u.shape[1]
     if u.shape[0] != y.size:
         raise ValueError(f"u and y must have the same length, got {u.shape} and {y.shape}")
+    random_state = 0 if random_state is None else random_state
+    events: list = []
+    limit = max(DELAYS) if delays is None and m == 1 else None
+    if delays is None:
+        delays, found = _default_delays(u, y, m, orders, offset, random_state)
+        events += found
+    delays = list(delays) if np.iterable(delays) else [delays]
+    fixed = [tuple(int(v) for v in d) for d in delays if np.ndim(d) == 1]  # one per input
+    delays = sorted({v for d in fixed for v in d}) if fixed else _candidates(delays, "delays")
     N = y.size
     if criterion == "validation":
         holdout = check_positive(holdout, "holdout")
@@ -283,14 +259,15 @@ def select_structure(
             )
     # the orders the inputs identify (a sum of s sines excites orders n <= s only; beside
     # a rich input, orders up to 2s); if none, the lowest is fitted with a warning
-    # (select_structure, its BLAS wrapper: the caller)
     orders = [n for n in feasible if not unidentified_count(u, n, offset=offset)]
     if not orders:
-        check_excitation(u, feasible[0], offset=offset, stacklevel=3)  # or a constant u
+        _, thin = collect("selection", check_excitation, u, feasible[0], offset=offset)
+        events += thin  # (or a constant u: ValueError)
         orders = feasible[:1]
     # one robust fit of a moderate model flags the outliers for all candidates
-    flags, missing = _common_flags(u, y, min(max(orders), FLAG_ORDER), min(delays), offset,
-                                   random_state, refine, initial_guess, model_screen)
+    flags, missing, found = common_flags(u, y, min(max(orders), FLAG_ORDER), min(delays),
+                                         offset, random_state)
+    events += found
     lead = max(orders) + max(delays)
     common = ~(flags | missing)
     common[:lead] = False
@@ -301,14 +278,15 @@ def select_structure(
         row = {"order": n, "delay": nk[0] if m == 1 else nk, "n_params": math.nan}
         if criterion == "validation":
             row["n_params"] = structure.n_theta
-            row["fit"] = _holdout_fit(structure, u, y, flags, fit_size, refine)
+            row["fit"], found = _holdout_fit(structure, u, y, flags, fit_size)
         else:
-            start = _start(structure, u, y, flags)
-            fit = None if start is None else _criteria(structure, u, y, start, flags, common,
-                                                       refine)
+            start = iv_start(structure, u, y, flags)
+            fit, found = (None, ()) if start is None else _criteria(structure, u, y, start,
+                                                                   flags, common)
             if fit is None:
                 continue
             row.update(fit)
+        events += found
         rows.append(row)
     if not rows:
         raise ValueError("no candidate structure could be fitted to these data")
@@ -316,28 +294,62 @@ def select_structure(
     key = "fit" if criterion == "validation" else criterion
     table = table.sort_values(key, ascending=criterion != "validation", kind="stable")
     table = table.reset_index(drop=True)
-    best = table.iloc[0]
-    if criterion != "validation":
-        # near-ties (ΔIC < IC_TIE): a shorter delay with a free leading coefficient fits a
-        # longer one almost as well, so among the best order's near-ties the longest delay
-        tied = table[(table["order"] == best["order"])
-                     & (table[criterion] < best[criterion] + IC_TIE)]
-        best = tied.iloc[int(np.argmax([np.sum(d) for d in tied["delay"]]))]
+    best = _choose(table, key, criterion != "validation")
     delay = int(best["delay"]) if m == 1 else tuple(int(d) for d in best["delay"])
     return StructureSelection(table, int(best["order"]), delay, criterion, flags,
-                              int(common.sum()))
+                              int(common.sum()), events, limit)
 
 
-def _criteria(structure, u, y, start, flags, common, refine) -> dict | None:
+def _delay_order(orders) -> int:
+    """The candidate order nearest ``DELAY_ORDER`` (the lower of two)."""
+    return min(orders, key=lambda n: (abs(n - DELAY_ORDER), n))
+
+
+def _default_delays(u, y, m: int, orders, offset: bool, random_state):
+    """``delays=None``: ``DELAYS`` for one input; for several, the one combination that
+    :func:`~robustid.estimate_delay` finds at the order :func:`_delay_order`, with the
+    events of its trial fits."""
+    if m == 1:
+        return DELAYS, ()
+    from .validation import estimate_delay
+
+    delay, events = collect(
+        "selection", estimate_delay, u, y, order=_delay_order(orders), offset=offset,
+        random_state=random_state,
+    )
+    return [tuple(delay)], events
+
+
+def _best(rows, key: str, ascending: bool):
+    """The best row by ``key``; by an information criterion, among the best order's
+    near-ties (ΔIC < IC_TIE: a shorter delay with a free leading coefficient fits a
+    longer one almost as well) the longest delay."""
+    best = rows.iloc[0]
+    if not ascending:
+        return best
+    tied = rows[(rows["order"] == best["order"]) & (rows[key] < best[key] + IC_TIE)]
+    return tied.iloc[int(np.argmax([np.sum(d) for d in tied["delay"]]))]
+
+
+def _choose(table, key: str, ascending: bool):
+    """The two-step choice of the module docstring on ``table`` (sorted by ``key``): the
+    delay at the order :func:`_delay_order`, then the best order at that delay."""
+    at_order = table[table["order"] == _delay_order(table["order"].unique())]
+    delay = _best(at_order, key, ascending)["delay"]
+    return _best(table[[d == delay for d in table["delay"]]], key, ascending)
+
+
+def _criteria(structure, u, y, start, flags, common):
     """The candidate's ``n_params``, ``loglike``, ``aic`` and ``bic``: of its
     maximum-likelihood fit (innovations form), the likelihood on the common samples only
-    (None if no common sample has a finite innovation)."""
-    with _quiet():
-        ml = refine(u, y, structure, start, outliers=flags)
+    (None if no common sample has a finite innovation); and the fit's events."""
+    from .likelihood import refine
+
+    ml, events = collect("selection", refine, u, y, structure, start, outliers=flags)
     nu = np.asarray(ml.innovations)[common]
     nu = nu[np.isfinite(nu)]
     if not nu.size:
-        return None
+        return None, events
     variance = max(float(np.mean(nu**2)), (RESOLUTION * float(np.std(y[common]))) ** 2)
     loglike = -0.5 * nu.size * (math.log(2.0 * math.pi * variance) + 1.0)
     p = int(ml.n_params)
@@ -346,59 +358,48 @@ def _criteria(structure, u, y, start, flags, common, refine) -> dict | None:
         loglike=loglike,
         aic=-2.0 * loglike + 2.0 * p,
         bic=-2.0 * loglike + p * math.log(nu.size),
-    )
+    ), events
 
 
-@contextlib.contextmanager
-def _quiet():
-    """Silence robustid's own warnings about a candidate fit (non-convergence, the guard's
-    resets, the start's fallbacks) — not numpy's nor the user's."""
-    from .divergence import DivergenceWarning
-    from .likelihood import ConvergenceWarning
-    from .offline.arx import ExcitationWarning
+def common_flags(u, y, order: int, delay: int, offset: bool, random_state):
+    """The flags shared by every candidate, of one moderate model: the pipeline's gross
+    screen and offline start (:mod:`robustid.pipeline`), the maximum-likelihood fit of the
+    innovations form from the start, and the model screen of that fit. Returns the flags,
+    the missing samples (both (N,)) and the events of the fits."""
+    from .likelihood import refine
 
-    with warnings.catch_warnings():
-        for category in (ConvergenceWarning, DivergenceWarning, ExcitationWarning):
-            warnings.simplefilter("ignore", category)
-        warnings.filterwarnings("ignore", message="initial_guess: ", category=UserWarning)
-        with np.errstate(all="ignore"):
-            yield
-
-
-def _common_flags(u, y, order, delay, offset, random_state, refine, initial_guess, screen):
-    """Flags of a robust fit of one moderate model: start, refinement, model-based screen."""
-    u2 = u if u.ndim == 2 else u[:, None]
-    missing = ~(np.isfinite(y) & np.all(np.isfinite(u2), axis=1))
-    structure = esr.Structure(order, u2.shape[1], delay, offset)
-    with _quiet():  # a mis-structured flagging model may warn
-        guess = initial_guess(u, np.where(missing, np.nan, y), order, delay=delay,
-                              offset=offset, random_state=random_state)
-        flags = guess.outliers & ~missing
-        held = hold_inputs(u2)
-        ml = refine(u, y, structure, guess.theta, outliers=flags, noise="innovations")
-        # a sample that the gross pre-screen and the start's cleaner both call an outlier
-        # stays flagged: the moderate model may be mis-structured for the record (its
-        # delay is the shortest candidate), and its one-step predictions can then let an
-        # absurd value through, which would dominate every candidate's likelihood
-        kept = guess.gross_outliers & guess.outliers
-        gross = None if guess.screened else guess.gross_outliers
-        flags = (screen(structure, ml.params, held, y, prior=flags, gross=gross) | kept) & ~missing
-    return flags, missing
+    m = 1 if u.ndim == 1 else u.shape[1]
+    structure = esr.Structure(order, m, delay, offset)
+    problem = Problem.of(structure, u, y)
+    gross = GrossScreen()(problem)
+    start = OfflineStart()(problem, Options(random_state=random_state), gross)
+    guess, missing = start.guess, problem.missing
+    flags = start.outliers & ~missing
+    ml, events = collect("flags", refine, u, y, structure, guess.theta, outliers=flags,
+                         noise="innovations")
+    # a sample that the gross pre-screen and the start's cleaner both call an outlier
+    # stays flagged: the moderate model may be mis-structured for the record (its
+    # delay is the shortest candidate), and its one-step predictions can then let an
+    # absurd value through, which would dominate every candidate's likelihood
+    kept = guess.gross_outliers & guess.outliers
+    flags = (ModelScreen()(problem, ml.params, flags, start.gross) | kept) & ~missing
+    return flags, missing, start.events + events
 
 
-def _holdout_fit(structure, u, y, flags, fit_size, refine) -> float:
-    """Fit % on the held-out tail of a model refined on the head (flagged samples out)."""
+def _holdout_fit(structure, u, y, flags, fit_size) -> tuple[float, tuple]:
+    """Fit % on the held-out tail of a model refined on the head (flagged samples out),
+    and the refinement's events."""
     from . import validation
+    from .likelihood import refine
 
     y_est = np.where(flags, np.nan, y)
-    start = _start(structure, u[:fit_size], y[:fit_size], flags[:fit_size])
+    start = iv_start(structure, u[:fit_size], y[:fit_size], flags[:fit_size])
     if start is None:
-        return -math.inf
-    with _quiet():
-        ml = refine(u[:fit_size], y[:fit_size], structure, start, outliers=flags[:fit_size])
+        return -math.inf, ()
+    ml, events = collect("selection", refine, u[:fit_size], y[:fit_size], structure, start,
+                         outliers=flags[:fit_size])
     try:
         tail = validation.compare(structure, ml.params, u[fit_size:], y_est[fit_size:])
     except ValueError:  # the flags leave too few (or constant) held-out samples
-        return -math.inf
-    return float(tail.fit)
-
+        return -math.inf, events
+    return float(tail.fit), events

@@ -766,9 +766,7 @@ def test_common_flags_keep_the_absurd_values_the_start_flagged(order, delay, see
     or three outliers of 1000 through (they then ruled every candidate's likelihood: the
     chosen structures were (2, 5) and (4, 5)). Samples that the gross pre-screen and the
     start both flag stay flagged."""
-    from robustid.offline.screen import model_screen
-    from robustid.offline.start import initial_guess
-    from robustid.selection import _common_flags
+    from robustid.selection import common_flags
 
     bench = _structure_benchmark()
     u, z = bench.record(order, delay, seed, 1000, 0.1)
@@ -776,8 +774,7 @@ def test_common_flags_keep_the_absurd_values_the_start_flagged(order, delay, see
     outliers = np.abs(z - clean) > 1.0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        flags, _ = _common_flags(u, z, 4, 1, True, seed, robustid.refine, initial_guess,
-                                 model_screen)
+        flags, _, _ = common_flags(u, z, 4, 1, True, seed)
     assert not np.any(outliers & ~flags)
 
 
