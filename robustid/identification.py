@@ -2,8 +2,11 @@ r"""Robust identification of a real plant: robust start, robust PLID, maximum li
 
 :func:`identify` is the one call most users make. The model is the general structure of
 :class:`robustid.esr.Structure` (several inputs, input delays ``nk``, an operating point
-``c``); every stage works on it:
+``c``); every stage works on it. Each stage is a small object of :mod:`robustid.pipeline`
+reading one options record and returning what happened (the lower layers' warnings become
+events, which :func:`identify` emits once):
 
+0. **screen**: the gross screen of the output, shared by the start and the flags;
 1. **start** (:func:`~robustid.offline.initial_guess`): robust ARX regression (LTS by
    default, with fallbacks) on the rows of a model-based outlier screen, 2SLS refinement,
    a noise level consistent with the one-step prediction errors;
@@ -22,7 +25,8 @@ r"""Robust identification of a real plant: robust start, robust PLID, maximum li
    and the covariance of the parameters. The flags are then re-judged against the refined
    model (the same model-based screen) and the refinement repeated once.
    ``refine=None`` runs the least-squares PLID instead (the flagged samples missing,
-   hard rejection beyond ``FINAL_REJECTION`` standard deviations).
+   hard rejection beyond ``FINAL_REJECTION`` standard deviations); any
+   :class:`~robustid.pipeline.Refinement` can be given instead.
 
 Missing data: NaN in ``y`` is a missing measurement; NaN in any input makes the whole
 sample missing and the filters hold the last finite input (zero-order hold).
@@ -406,17 +410,17 @@ def identify(
     y : array_like (N,) or (N, 1), or str
         The measured output (NaN marks a missing sample), or its column name.
     order : int or "auto"
-        Model order ``n >= 1``; ``"auto"`` chooses it (orders 1–8) with
-        :func:`~robustid.select_structure` (``criterion``) for the given or estimated
-        delay.
+        Model order ``n >= 1``; ``"auto"``: the order (1–8) that
+        :func:`~robustid.select_structure` chooses (``criterion``).
     u : str, list of str or array_like, optional
         Input column(s) with a DataFrame, or the input itself (``identify(u=…, y=…)``).
     delay : int, sequence of int or "auto"
         Input delay ``nk >= 1`` per input (MATLAB's ``nk``; 1: the input acts after one
-        sample); ``"auto"`` chooses it first: with one input the delay 1–10 that
-        :func:`~robustid.select_structure` ranks best (``criterion``) for ``order`` (for
-        order 2 when the order is chosen too, then the order for that delay), with several
-        inputs :func:`~robustid.estimate_delay` (robust ARX fits, input by input).
+        sample); ``"auto"``: the delay :func:`~robustid.select_structure` chooses among its
+        default delays (one input: 1–10, ranked at ``order``, or at order 2 when the order
+        is chosen too; several inputs: :func:`~robustid.estimate_delay`'s). With both
+        ``"auto"``, the structure is the one ``select_structure(u, y, criterion=…,
+        offset=…, random_state=…)`` chooses: one call, one choice.
     offset : bool
         Estimate the operating point (``A(q) y = Σ B_j(q) u_j + c``); False for data
         already in deviation form.
@@ -425,8 +429,9 @@ def identify(
     init : {"lts", "lms", "mm", "huber"} or None
         Regression of the start; None starts from ``s(0) = 0``, ``P(0) = 10³`` (then
         ``R`` must be given).
-    refine : {"ml", None}
-        The last stage: maximum likelihood (default) or the least-squares PLID pass.
+    refine : {"ml", None} or robustid.pipeline.Refinement
+        The last stage: maximum likelihood (default), the least-squares PLID pass, or any
+        object with the call of :class:`~robustid.pipeline.Refinement`.
     focus : {"auto", "prediction", "simulation"}
         What the refinement is for (MATLAB's ``Focus``) when the noise is not given:
         ``"prediction"`` keeps the noise model chosen by BIC (state noise ``Q ∝ R`` or a

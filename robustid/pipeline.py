@@ -210,11 +210,16 @@ class PassResult:
 
     def state(self, theta: np.ndarray, P_theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The extended state ``[x; θ]`` and its covariance for a pass from ``theta``."""
-        n = self.x_state.size
-        P = np.zeros((n + theta.size, n + theta.size))
-        P[:n, :n] = self.scale_y * np.eye(n)
-        P[n:, n:] = 0.5 * (P_theta + P_theta.T)
-        return np.concatenate([self.x_state, theta]), P
+        return _extended(self.x_state, self.scale_y, theta, P_theta)
+
+
+def _extended(x_state, scale_y: float, theta, P_theta) -> tuple[np.ndarray, np.ndarray]:
+    """``[x; θ]`` and its block-diagonal covariance ``diag(scale_y I, sym(P_theta))``."""
+    n = x_state.size
+    P = np.zeros((n + theta.size, n + theta.size))
+    P[:n, :n] = scale_y * np.eye(n)
+    P[n:, n:] = 0.5 * (P_theta + P_theta.T)
+    return np.concatenate([x_state, theta]), P
 
 
 def _run(plid: RobustPLID, z: np.ndarray, u: np.ndarray):
@@ -237,8 +242,8 @@ class RobustPass:
         # consecutive samples present) of the output itself
         spread = mad_scale(np.diff(z1))
         spread = spread if math.isfinite(spread) else mad_scale(z1, empty=0.0)
-        prior = PassResult(None, None, None, x_state, spread**2 + start.R)
-        s1, P1 = prior.state(start.theta, start.P_theta)
+        scale_y = spread**2 + start.R
+        s1, P1 = _extended(x_state, scale_y, start.theta, start.P_theta)
         robust = problem.plid(
             options, psi=options.psi, R=start.R, Q=start.R if options.Q is None else options.Q,
             x0=s1 if options.x0 is None else options.x0,
@@ -246,7 +251,7 @@ class RobustPass:
         )
         history, events = _run(robust, z1, problem.input_argument(problem.held))
         suspect = start.outliers | (finite & _flag(np.where(finite, history.innovation, np.nan)))
-        return PassResult(robust, history, suspect, x_state, prior.scale_y, events)
+        return PassResult(robust, history, suspect, x_state, scale_y, events)
 
 
 class ModelScreen:

@@ -1,0 +1,163 @@
+"""identify as explicit stages (robustid.pipeline): the stages, the pluggable refinement,
+the events that replace warnings as control flow, and one structure choice shared by
+select_structure and identify(order="auto", delay="auto")."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from _daisy import daisy
+
+import robustid
+from robustid import esr, identify, select_structure
+from robustid.pipeline import (
+    MaximumLikelihood,
+    Options,
+    Problem,
+    Refined,
+    run,
+)
+from robustid.simulation import simulate, thesis_plant
+
+#: Samples of each record in the agreement test (short: the test ranks 80 candidates twice).
+SHORT = 300
+
+
+def _spikes(y, share, seed, size=10.0):
+    """``y`` with ``share`` of its samples replaced by spikes at mean ± size sd."""
+    rng = np.random.default_rng(seed)
+    z = y.copy()
+    bad = rng.random(y.size) < share
+    z[bad] = np.mean(y) + rng.choice([-1.0, 1.0], bad.sum()) * size * np.std(y)
+    return z
+
+
+def _plant(seed, theta, delay, m=1):
+    """A record of the structure ``(2, m, delay)`` with white inputs, 10 % spikes."""
+    rng = np.random.default_rng(seed)
+    n = 2
+    st = esr.Structure(n, m, delay, offset=True)
+    u = rng.normal(size=(SHORT, m))
+    y = robustid.validation.simulate(st, theta, u) + 0.05 * rng.normal(size=SHORT)
+    return (u[:, 0] if m == 1 else u), _spikes(y, 0.1, seed)
+
+
+def _record(name):
+    if name.startswith("thesis"):
+        seed = int(name[-1])
+        data = simulate(thesis_plant(), SHORT, epsilon=0.1, magnitude=1000.0,
+                        random_state=seed)
+        return data.u, data.z
+    if name == "plant delay 3":
+        return _plant(3, [-1.2, 0.5, 1.0, 0.4, 2.0], 3)
+    if name == "plant two inputs":
+        return _plant(4, [-1.2, 0.5, 1.0, 0.4, 0.5, -0.3, 1.0], [1, 2], m=2)
+    base, _, channel = name.partition(":")
+    rec = daisy(base)
+    u, y = rec.u[:SHORT], rec.y[:SHORT]
+    if y.ndim == 2:  # the CD-player arm: one output at a time, both inputs
+        y = y[:, int(channel)]
+    return u, y
+
+
+#: The records, with the true structure of the simulated ones that have one (order, delay).
+RECORDS = {"dryer": None, "heating_system": None, "ballbeam": None, "CD_player_arm:0": None,
+           "CD_player_arm:1": None, "thermic_res_wall": None, "thesis 0": (3, (1,)),
+           "thesis 1": (3, (1,)), "thesis 2": (3, (1,)), "plant delay 3": (2, (3,)),
+           "plant two inputs": (2, (1, 2))}
+
+
+@pytest.mark.parametrize("name", RECORDS)
+def test_select_structure_and_auto_identify_choose_the_same_structure(name):
+    """Every shared DaISy record (its first 300 samples) and simulated ones with 10 %
+    outliers: ``select_structure(u, y)`` and ``identify(u, y, "auto", delay="auto")``
+    choose one structure (they chose (3, 2) and (3, 3) on the dryer's estimation part),
+    the true one on the simulated records."""
+    u, y = _record(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # excitation / outlier shares of short records
+        sel = select_structure(u, y, random_state=0)
+        fit = identify(u, y, "auto", delay="auto", random_state=0)
+    delay = sel.delay if isinstance(sel.delay, tuple) else (sel.delay,)
+    assert (fit.order, fit.delay) == (sel.order, delay)
+    if RECORDS[name] is not None:
+        assert (sel.order, delay) == RECORDS[name]
+
+
+def test_the_dryer_delay_is_chosen_at_a_low_order():
+    """On the dryer's estimation part order 3 with delay 2 has the best BIC of the grid
+    (a free leading coefficient soaks up the 3-sample dead time); the delay chosen at
+    order 2 is the record's dead time 3, and order 3 is the best order for it."""
+    rec = daisy("dryer")
+    n_est = 2 * rec.y.size // 3
+    sel = select_structure(rec.u[:n_est], rec.y[:n_est], random_state=0)
+    best = sel.table.iloc[0]
+    assert (int(best["order"]), int(best["delay"])) == (3, 2)
+    assert (sel.order, sel.delay) == (3, 3)
+
+
+def _record_with_spikes(n=600):
+    data = simulate(thesis_plant(), n, epsilon=0.1, magnitude=1000.0, random_state=0)
+    return data
+
+
+def test_the_stages_are_identify():
+    """identify is the sequence of stages on one options record: run() on the same
+    problem gives its parameters, flags and start."""
+    data = _record_with_spikes()
+    st = esr.Structure(3, offset=False)
+    out = run(Problem.of(st, data.u, data.z), Options(random_state=0))
+    result = identify(data.u, data.z, 3, offset=False, random_state=0)
+    np.testing.assert_array_equal(out.refined.theta, result.theta)
+    np.testing.assert_array_equal(out.refined.outliers, result.outliers)
+    assert out.start.guess.method == result.initial.method
+    assert out.start.method == "lts" and out.start.fallbacks == ()
+    assert np.all(result.outliers[data.outliers])
+
+
+def test_the_start_reports_its_fallbacks_as_data():
+    """A fallback of the offline start is data of the start (method, iv, the reasons, an
+    event), and one warning at the surface, at the caller's line: with 30 % spikes an
+    order-6 start finds too few ARX rows free of gross outliers."""
+    from robustid.pipeline import GrossScreen, OfflineStart
+
+    data = simulate(thesis_plant(), 300, epsilon=0.3, magnitude=1000.0, random_state=0)
+    problem = Problem.of(esr.Structure(6, offset=False), data.u, data.z)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a stage never warns
+        start = OfflineStart()(problem, Options(random_state=0), GrossScreen()(problem))
+    assert (start.method, start.iv) == ("lts", True)
+    assert start.fallbacks == ("too few clean rows: screen at 4.0 sd, flagged samples "
+                               "interpolated in the regressors",)
+    assert [e.message[:33] for e in start.events] == ["initial_guess: too few usable ARX"]
+    with pytest.warns(UserWarning, match="initial_guess: too few usable") as caught:
+        warnings.simplefilter("ignore", robustid.OutlierWarning)  # 30 % are outliers
+        identify(data.u, data.z, 6, offset=False, random_state=0)
+    mine = [w for w in caught if "initial_guess" in str(w.message)]
+    assert len(mine) == 1 and mine[0].filename == __file__
+
+
+class _CountingML(MaximumLikelihood):
+    """A refinement plugged in: the maximum likelihood, counting its calls."""
+
+    name = "counted ml"
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, problem, options, start, robust, flags) -> Refined:
+        self.calls += 1
+        return super().__call__(problem, options, start, robust, flags)
+
+
+def test_refine_takes_any_refinement():
+    data = _record_with_spikes()
+    plug = _CountingML()
+    result = identify(data.u, data.z, 3, offset=False, refine=plug, random_state=0)
+    reference = identify(data.u, data.z, 3, offset=False, random_state=0)
+    assert plug.calls == 1 and result.refine == "counted ml"
+    np.testing.assert_array_equal(result.theta, reference.theta)
+    with pytest.raises(ValueError, match="refine must be"):
+        identify(data.u, data.z, 3, refine="pem")
