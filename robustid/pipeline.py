@@ -16,8 +16,8 @@ r"""The stages of :func:`robustid.identify`, each a small object with one job.
 
 Every stage reads one :class:`Options` record and returns what happened: its result and
 its :class:`~robustid._stages.Event` records; :func:`robustid.identify` emits those once.
-:func:`robustid.select_structure` flags the outliers shared by all candidates with the
-same screen, start and model screen (:func:`robustid.selection.common_flags`).
+:func:`robustid.select_structure` flags the outliers shared by all candidates by
+:func:`run` on one moderate model (:func:`robustid.selection.common_flags`).
 """
 
 from __future__ import annotations
@@ -89,9 +89,9 @@ class Options:
 
 @dataclass(frozen=True)
 class Problem:
-    """One structure on one record: ``u`` (N, m) inputs delayed-aligned by the structure,
-    ``held`` the inputs with missing samples held, ``z`` (N,) the output with NaN where a
-    sample is ``missing``."""
+    """One structure on one record: ``u`` (N, m) the inputs, ``held`` (N, m) the inputs
+    with missing samples held (zero-order hold), ``z`` (N,) the output with NaN where a
+    sample is ``missing`` (NaN in the output or in an input)."""
 
     structure: esr.Structure
     u: np.ndarray

@@ -13,11 +13,12 @@ longest delay: a shorter delay with free leading coefficients mimics it, and a h
 mimics it better), then the order is the best at that delay. :func:`robustid.identify`
 with ``order="auto"``, ``delay="auto"`` fits the structure this function chooses with its
 default candidates.
+
 The criterion is made robust by computing it for every candidate on one common set ``C``
 of samples: those not flagged as outliers by one robust identification of a moderate
-model (the gross screen, offline start and model screen of :mod:`robustid.pipeline`),
-and past the longest initial transient of all candidates. Outliers therefore
-never enter the likelihood of any candidate, and cannot push the order up.
+model (the stages of :func:`robustid.identify`, :mod:`robustid.pipeline`), and past the
+longest initial transient of all candidates. Outliers therefore never enter the
+likelihood of any candidate, and cannot push the order up.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from ._stages import collect, emit, iv_start
 from ._stages import iv_start as _start  # noqa: F401  (the candidate start's former name)
 from ._validation import as_real_array, check_positive
 from .offline.arx import ExcitationWarning
-from .pipeline import GrossScreen, ModelScreen, OfflineStart, Options, Problem
+from .pipeline import Options, Problem, run
 
 __all__ = ["StructureSelection", "select_structure"]
 
@@ -362,28 +363,19 @@ def _criteria(structure, u, y, start, flags, common):
 
 
 def common_flags(u, y, order: int, delay: int, offset: bool, random_state):
-    """The flags shared by every candidate, of one moderate model: the pipeline's gross
-    screen and offline start (:mod:`robustid.pipeline`), the maximum-likelihood fit of the
-    innovations form from the start, and the model screen of that fit. Returns the flags,
-    the missing samples (both (N,)) and the events of the fits."""
-    from .likelihood import refine
-
+    """The flags shared by every candidate: those of :func:`robustid.identify`'s stages
+    (:func:`robustid.pipeline.run`, default options) on one moderate model. Returns the
+    flags, the missing samples (both (N,)) and the stages' events."""
     m = 1 if u.ndim == 1 else u.shape[1]
-    structure = esr.Structure(order, m, delay, offset)
-    problem = Problem.of(structure, u, y)
-    gross = GrossScreen()(problem)
-    start = OfflineStart()(problem, Options(random_state=random_state), gross)
-    guess, missing = start.guess, problem.missing
-    flags = start.outliers & ~missing
-    ml, events = collect("flags", refine, u, y, structure, guess.theta, outliers=flags,
-                         noise="innovations")
+    problem = Problem.of(esr.Structure(order, m, delay, offset), u, y)
+    out = run(problem, Options(random_state=random_state))
+    guess = out.start.guess
     # a sample that the gross pre-screen and the start's cleaner both call an outlier
     # stays flagged: the moderate model may be mis-structured for the record (its
     # delay is the shortest candidate), and its one-step predictions can then let an
     # absurd value through, which would dominate every candidate's likelihood
     kept = guess.gross_outliers & guess.outliers
-    flags = (ModelScreen()(problem, ml.params, flags, start.gross) | kept) & ~missing
-    return flags, missing, start.events + events
+    return (out.refined.outliers | kept) & ~problem.missing, problem.missing, out.events
 
 
 def _holdout_fit(structure, u, y, flags, fit_size) -> tuple[float, tuple]:
