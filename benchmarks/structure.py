@@ -6,8 +6,7 @@ least 1 % of the strongest: Hankel singular values ``σ_n / σ_1 >= 0.01``; whit
 white measurement noise at 20 dB SNR; an operating point), ``--samples`` samples,
 ``--seeds`` seeds each; the same records clean and with 10 % one-sided outliers of
 magnitude 1000. For each record
-:func:`robustid.select_structure` with its defaults (orders 1–8, delays 1–10, BIC; the
-delay at order 2, then the order at that delay) is run;
+:func:`robustid.select_structure` with its defaults (orders 1–8, delays 1–10, BIC) is run;
 the script prints, per plant, the share of seeds where the true structure was chosen
 (clean / with outliers) and the share where the choice with outliers equals the clean one.
 

@@ -417,8 +417,8 @@ def identify(
     delay : int, sequence of int or "auto"
         Input delay ``nk >= 1`` per input (MATLAB's ``nk``; 1: the input acts after one
         sample); ``"auto"``: the delay :func:`~robustid.select_structure` chooses among its
-        default delays (one input: 1–10, ranked at ``order``, or at order 2 when the order
-        is chosen too; several inputs: :func:`~robustid.estimate_delay`'s). With both
+        default delays (one input: 1–10; several inputs: :func:`~robustid.estimate_delay`'s,
+        input by input) for ``order``. With both
         ``"auto"``, the structure is the one ``select_structure(u, y, criterion=…,
         offset=…, random_state=…)`` chooses: one call, one choice.
     offset : bool

@@ -7,12 +7,10 @@ criterion of its maximum-likelihood fit (:ref:`theory-ml`),
 
     \mathrm{AIC} = -2\ell + 2p, \qquad \mathrm{BIC} = -2\ell + p \log N_C,
 
-or by the fit on a held-out part of the record. The choice has two steps: the delay is
-the best at the candidate order nearest ``DELAY_ORDER`` (2; near-ties, ΔIC < 2, go to the
-longest delay: a shorter delay with free leading coefficients mimics it, and a high order
-mimics it better), then the order is the best at that delay. :func:`robustid.identify`
-with ``order="auto"``, ``delay="auto"`` fits the structure this function chooses with its
-default candidates.
+or by the fit on a held-out part of the record; near-ties (ΔIC < ``IC_TIE``) of the best
+order go to the longest delay (a shorter delay with a free leading coefficient mimics
+it). :func:`robustid.identify` with ``order="auto"``, ``delay="auto"`` fits the structure
+this function chooses with its default candidates.
 
 The criterion is made robust by computing it for every candidate on one common set ``C``
 of samples: those not flagged as outliers by one robust identification of a moderate
@@ -39,9 +37,11 @@ from .pipeline import Options, Problem, run
 __all__ = ["StructureSelection", "select_structure"]
 
 CRITERIA = ("bic", "aic", "validation")
-#: Information-criterion differences below this count as ties (Kass & Raftery: "not worth
-#: more than a bare mention"); among the best order's ties the longest delay is chosen.
-IC_TIE = 2.0
+#: Information-criterion differences below this count as near-ties (Kass & Raftery: at most
+#: "positive" evidence); among the best order's near-ties the longest delay is chosen: a
+#: shorter delay with free leading coefficients fits a dead time almost as well (the
+#: dryer's estimation part: order 3 with delay 2 is 4.6 below delay 3, its dead time).
+IC_TIE = 6.0
 #: Order of the robust identification that flags the outliers shared by all candidates.
 FLAG_ORDER = 4
 #: Innovations smaller than this share of the output's spread are rounding error, not
@@ -52,7 +52,7 @@ RESOLUTION = 1e-8
 ORDERS = range(1, 9)
 #: Candidate delays of one input by default (and of ``identify(delay="auto")``).
 DELAYS = range(1, 11)
-#: The delay is chosen at the candidate order nearest this one (then the order for it).
+#: Several inputs: the default delays are estimated at the candidate order nearest this.
 DELAY_ORDER = 2
 
 
@@ -295,7 +295,7 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
     key = "fit" if criterion == "validation" else criterion
     table = table.sort_values(key, ascending=criterion != "validation", kind="stable")
     table = table.reset_index(drop=True)
-    best = _choose(table, key, criterion != "validation")
+    best = _best(table, key, criterion != "validation")
     delay = int(best["delay"]) if m == 1 else tuple(int(d) for d in best["delay"])
     return StructureSelection(table, int(best["order"]), delay, criterion, flags,
                               int(common.sum()), events, limit)
@@ -321,23 +321,15 @@ def _default_delays(u, y, m: int, orders, offset: bool, random_state):
     return [tuple(delay)], events
 
 
-def _best(rows, key: str, ascending: bool):
-    """The best row by ``key``; by an information criterion, among the best order's
-    near-ties (ΔIC < IC_TIE: a shorter delay with a free leading coefficient fits a
-    longer one almost as well) the longest delay."""
-    best = rows.iloc[0]
+def _best(table, key: str, ascending: bool):
+    """The best row of ``table`` (sorted by ``key``); by an information criterion, among
+    the best order's near-ties (ΔIC < IC_TIE: a shorter delay with a free leading
+    coefficient fits a longer one almost as well) the longest delay."""
+    best = table.iloc[0]
     if not ascending:
         return best
-    tied = rows[(rows["order"] == best["order"]) & (rows[key] < best[key] + IC_TIE)]
+    tied = table[(table["order"] == best["order"]) & (table[key] < best[key] + IC_TIE)]
     return tied.iloc[int(np.argmax([np.sum(d) for d in tied["delay"]]))]
-
-
-def _choose(table, key: str, ascending: bool):
-    """The two-step choice of the module docstring on ``table`` (sorted by ``key``): the
-    delay at the order :func:`_delay_order`, then the best order at that delay."""
-    at_order = table[table["order"] == _delay_order(table["order"].unique())]
-    delay = _best(at_order, key, ascending)["delay"]
-    return _best(table[[d == delay for d in table["delay"]]], key, ascending)
 
 
 def _criteria(structure, u, y, start, flags, common):

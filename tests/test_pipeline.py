@@ -86,15 +86,20 @@ def test_select_structure_and_auto_identify_choose_the_same_structure(name):
         assert (sel.order, delay) == RECORDS[name]
 
 
-def test_the_dryer_delay_is_chosen_at_a_low_order():
-    """On the dryer's estimation part order 3 with delay 2 has the best BIC of the grid
-    (a free leading coefficient soaks up the 3-sample dead time); the delay chosen at
-    order 2 is the record's dead time 3, and order 3 is the best order for it."""
+def test_the_dryer_delay_is_its_dead_time():
+    """On the dryer's estimation part order 3 with delay 2 has the best BIC of the grid (a
+    free leading coefficient soaks up the dead time), 4.6 below delay 3, a near-tie: the
+    longer delay, the record's 3 samples of dead time, is chosen (identify's delay-first
+    search found 3, select_structure 2: they now agree)."""
     rec = daisy("dryer")
     n_est = 2 * rec.y.size // 3
-    sel = select_structure(rec.u[:n_est], rec.y[:n_est], random_state=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sel = select_structure(rec.u[:n_est], rec.y[:n_est], random_state=0)
     best = sel.table.iloc[0]
     assert (int(best["order"]), int(best["delay"])) == (3, 2)
+    gap = sel.table.set_index(["order", "delay"])["bic"]
+    assert 2.0 < gap[(3, 3)] - gap[(3, 2)] < robustid.selection.IC_TIE
     assert (sel.order, sel.delay) == (3, 3)
 
 
