@@ -172,7 +172,8 @@ def auto(data_dir: Path, plants: int) -> None:
     for label, ue, ye, uv, yv, n, d in cases:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            chosen, held = choose_family(ue, ye, n, delay=d, random_state=0)
+            chosen, held = choose_family(ue, ye, n, fit_tf=robustid.identify, delay=d,
+                                         random_state=0)
             tf = robustid.identify(ue, ye, n, delay=d, random_state=0)
             ss = identify_ss(ue, ye, n, delay=d)
         uv2, yv2 = np.reshape(uv, (len(yv), -1)), np.reshape(yv, (-1, 1))

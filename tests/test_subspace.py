@@ -390,7 +390,7 @@ def test_model_auto_on_one_output_fits_the_plant():
     for k in range(2, N):
         y[k] = 1.5 * y[k - 1] - 0.7 * y[k - 2] + u[k - 1] + 0.5 * u[k - 2]
     y = y + 0.1 * y.std() * rng.normal(size=N)
-    family, fits = choose_family(u, y, 2, random_state=0)
+    family, fits = choose_family(u, y, 2, fit_tf=robustid.identify, random_state=0)
     assert family in ("tf", "ss") and fits["tf"].shape == fits["ss"].shape == (BLOCKS,)
     assert np.all(np.abs(fits["tf"] - fits["ss"]) < 1.0)  # a tie: both contain the plant
     model = robustid.identify(u, y, 2, model="auto", random_state=0)

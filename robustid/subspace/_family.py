@@ -98,9 +98,12 @@ def holdout_fit(model, u: np.ndarray, y: np.ndarray) -> float:
     return float(np.mean(fit))
 
 
-def choose_family(u, y, order: int, *, delay=1, offset: bool = True, random_state=None,
-                  **options) -> tuple[str, dict]:
+def choose_family(u, y, order: int, *, fit_tf, delay=1, offset: bool = True,
+                  random_state=None, **options) -> tuple[str, dict]:
     """``model="auto"``'s choice by the hold-out fit (module docstring).
+
+    ``fit_tf`` is the transfer-function family's fit, :func:`robustid.identify` (passed
+    in, so that this lower layer does not import the identify layer above it).
 
     Returns
     -------
@@ -108,8 +111,6 @@ def choose_family(u, y, order: int, *, delay=1, offset: bool = True, random_stat
     fits : dict
         Each family's hold-out fit per stretch, ndarray (BLOCKS,) (NaN: its fit failed).
     """
-    from ..identification import identify
-
     u_arr, y_arr = as_io(u, y)
     if y_arr.shape[1] > 1:
         return "ss", {}
@@ -119,7 +120,7 @@ def choose_family(u, y, order: int, *, delay=1, offset: bool = True, random_stat
     for family in ("tf", "ss"):
         try:
             if family == "tf":
-                m = identify(fit_u, y_arr[:cut, 0], order, delay=delay, offset=offset,
+                m = fit_tf(fit_u, y_arr[:cut, 0], order, delay=delay, offset=offset,
                              random_state=random_state, **options)
             else:
                 m = identify_ss(u_arr[:cut], y_arr[:cut], order, delay=delay, offset=offset,
@@ -137,28 +138,27 @@ def choose_family(u, y, order: int, *, delay=1, offset: bool = True, random_stat
     return ("ss" if np.mean(diff) > se else "tf"), fits
 
 
-def dispatch(model: str, data, y, order, *, u=None, delay=1, offset: bool = True,
+def dispatch(model: str, data, y, order, *, fit_tf, u=None, delay=1, offset: bool = True,
              dt=None, focus: str = "auto", refine: str | None = "ml", random_state=None,
              **options):
-    """``identify(..., model=model)`` for ``model`` "ss" or "auto" (module docstring).
+    """``identify(..., model=model)`` for ``model`` "ss" or "auto" (module docstring);
+    ``fit_tf`` as in :func:`choose_family`.
 
     Returns
     -------
     StateSpaceModel or Identification
     """
-    from ..identification import identify
-
     check_model(model, y)
     u_obj, y_obj = _io(data, y, u)
     if isinstance(order, str) or isinstance(delay, str):
         raise ValueError(f"model={model!r} needs an integer order and delay (order='auto' "
                          "and delay='auto' are of model='tf')")
     if model == "auto":
-        model, _ = choose_family(u_obj, y_obj, order, delay=delay, offset=offset,
+        model, _ = choose_family(u_obj, y_obj, order, fit_tf=fit_tf, delay=delay, offset=offset,
                                  random_state=random_state, focus=focus, refine=refine,
                                  **options)
         if model == "tf":
-            return identify(data, y, order, u=u, delay=delay, offset=offset, dt=dt,
+            return fit_tf(data, y, order, u=u, delay=delay, offset=offset, dt=dt,
                             focus=focus, refine=refine, random_state=random_state, **options)
     return identify_ss(u_obj, y_obj, order, delay=delay, offset=offset, dt=dt, focus=focus,
                        refine=refine)
