@@ -37,6 +37,7 @@ from __future__ import annotations
 import hashlib
 import math
 import pathlib
+import types
 from typing import NamedTuple
 
 import numba
@@ -120,7 +121,9 @@ class KernelRecords(NamedTuple):
 
 # The helpers below take the sizes first. The large ones (_update, _predict) are ordinary
 # compiled functions: forcing them inline (numba IR) costs compile time and gained no
-# speed (benchmarks/cold_start.py, bench_plid.py). The small ones called every sample
+# speed with run-time sizes (benchmarks/cold_start.py, bench_plid.py); only the fast path
+# of fixed sizes (_fast_path) inlines them, where the sizes become constants the compiler
+# unrolls. The small ones called every sample
 # (_record, _copy, _regressor, _divergence_code) are inlined: as calls they cost about a
 # third of a step in argument passing and reference counts.
 
@@ -397,7 +400,7 @@ def plid_kernel(config, state, data, records):
     """
     zs, us = data.zs, data.us
     x, P, PHt, u_buf, u_reg = state.x, state.P, state.PHt, state.u_buf, state.u_reg
-    n, m, d = config.Q.shape[0], us.shape[1], x.shape[0]
+    n, m, d = _SIZES if _SIZES else (config.Q.shape[0], us.shape[1], x.shape[0])
     off = d - n * (2 + m)  # 0 or 1
     N = zs.shape[0]
     # every record read once, outside the loop (an attribute read in the loop costs a
@@ -467,5 +470,42 @@ def plid_kernel(config, state, data, records):
     )  # fmt: skip
 
 
-plid_kernel.__name__ = plid_kernel.__qualname__ = f"plid_kernel_{KERNELS_DIGEST}"
-plid_kernel = numba.njit(cache=True, error_model="numpy")(plid_kernel)
+#: The sizes of the fast path (a compile-time constant of its copy of the kernel); ``()``:
+#: read from the arrays (:func:`plid_kernel`)
+_SIZES = ()
+
+
+def _fast_path(sizes):
+    """A copy of :func:`plid_kernel` with ``sizes = (n, m, dim_x)`` compile-time constants
+    and the update and time update inlined, so that the compiler unrolls their loops."""
+    scope = {**globals(), "_SIZES": sizes, "_update": _inlined(_update),
+             "_predict": _inlined(_predict)}
+    name = f"plid_kernel_{KERNELS_DIGEST}_fast_{'_'.join(map(str, sizes))}"
+    return _compiled(types.FunctionType(plid_kernel.__code__, scope, name), name)
+
+
+def _inlined(dispatcher):
+    return numba.njit(cache=True, error_model="numpy", inline="always")(dispatcher.py_func)
+
+
+def _compiled(function, name):
+    function.__name__ = function.__qualname__ = name
+    function.__doc__ = plid_kernel.__doc__
+    return numba.njit(cache=True, error_model="numpy")(function)
+
+
+plid_kernel = _compiled(plid_kernel, f"plid_kernel_{KERNELS_DIGEST}")
+
+#: The sizes ``(n, m, dim_x)`` of the fast path of
+#: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>`: order 3, one input,
+#: no offset (the thesis plant), where the unrolled kernel takes about half the time of
+#: :func:`plid_kernel` (``benchmarks/bench_plid.py``). Compiled once per machine (at
+#: install, :mod:`robustid._warmup`), never per structure; the results are the same.
+FAST_SIZES = ((3, 1, 9),)
+_FAST = {sizes: _fast_path(sizes) for sizes in FAST_SIZES}
+
+
+def kernel_for(n: int, m: int, d: int):
+    """The fast path for order ``n``, ``m`` inputs and ``dim_x = d`` if one of
+    :data:`FAST_SIZES`, else :func:`plid_kernel`."""
+    return _FAST.get((n, m, d), plid_kernel)

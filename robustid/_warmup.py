@@ -17,10 +17,12 @@ __all__ = ["warm_up"]
 
 def warm_up() -> None:
     """Run the calls a first session makes: ``identify`` of a record with outliers
-    (the robust start, the robust PLID pass, the screens, the likelihood refinement) and
-    the model's validation. ``setup.py`` calls it; it takes about half a minute when
-    nothing is cached yet."""
+    (the robust start, the robust PLID pass, the screens, the likelihood refinement), the
+    model's validation and ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
+    :data:`robustid._plid_kernel.FAST_SIZES`). ``setup.py`` calls it; it takes about half
+    a minute when nothing is cached yet."""
     from .identification import identify
+    from .plid import RobustPLID
     from .simulation import simulate, thesis_plant
 
     data = simulate(thesis_plant(), 600, epsilon=0.05, magnitude=1000.0, random_state=0)
@@ -28,3 +30,4 @@ def warm_up() -> None:
         warnings.simplefilter("ignore")
         model = identify(data.u, data.z, 3, random_state=0)
         model.compare(data.u, data.y)
+        RobustPLID(3, psi="hampel").batch_filter(data.z, data.u)

@@ -58,7 +58,14 @@ import numpy as np
 
 from . import divergence, esr
 from ._kernels import psd_floor
-from ._plid_kernel import KernelConfig, KernelData, KernelRecords, KernelState, plid_kernel
+from ._plid_kernel import (
+    KernelConfig,
+    KernelData,
+    KernelRecords,
+    KernelState,
+    kernel_for,
+    plid_kernel,
+)
 from ._validation import (
     MAX_ORDER,
     as_covariance,
@@ -504,8 +511,9 @@ class RobustPLID(OnlineIdentifier):
         self.n_missing, self.n_resets = s.n_missing, s.n_resets
         self.n_samples, self._n_rejected = s.n_samples, s.n_rejected
 
-    def _run_compiled(self, zs, us, spec, records: KernelRecords) -> None:
-        """Advance over validated ``zs`` (N,), ``us`` (N, m) with the compiled recursion."""
+    def _run_compiled(self, zs, us, spec, records: KernelRecords, kernel=plid_kernel) -> None:
+        """Advance over validated ``zs`` (N,), ``us`` (N, m) with the compiled recursion
+        (``kernel``: :func:`~robustid._plid_kernel.plid_kernel` or a fast path of it)."""
         N = zs.shape[0]
         if N == 0:
             return
@@ -515,7 +523,7 @@ class RobustPLID(OnlineIdentifier):
             data = KernelData(zs[done:], us[done:])
             rec = KernelRecords(*(r[done:] for r in records))
             before = state.n_samples
-            state = plid_kernel(config, state, data, rec)
+            state = kernel(config, state, data, rec)
             done += state.n_samples - before
             if state.reason:
                 events.append((state.n_samples - 1, divergence.REASONS[state.reason]))
@@ -551,7 +559,9 @@ class RobustPLID(OnlineIdentifier):
         means, means_p = np.empty((N, d, 1)), np.empty((N, d, 1))
         covs, covs_p = np.empty((N, d, d)), np.empty((N, d, d))
         records = self._records(N, means.reshape(N, d), covs, means_p.reshape(N, d), covs_p)
-        self._run_compiled(zs, us, spec, records)
+        # the fast path of the common sizes (compiled once per machine, robustid._warmup)
+        kernel = kernel_for(self.order, self._structure.dim_u, d)
+        self._run_compiled(zs, us, spec, records, kernel)
         return means, covs, means_p, covs_p
 
     def run(self, zs, us, history: bool = True) -> RunHistory | None:

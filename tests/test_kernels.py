@@ -388,3 +388,25 @@ def test_every_structure_runs_through_one_compiled_kernel():
     RobustPLID(2, dim_u=2, psi="huber").batch_filter(np.broadcast_to(z, z.shape), frozen)
     identify(pd.DataFrame({"u": u[:, 0], "y": z}), u="u", y="y", order=1)
     assert plid_kernel.signatures == compiled and len(compiled) == 1
+
+
+@pytest.mark.parametrize("opts", [{}, {"max_rejections": 3, "fading": 0.99, "stochastic": False}])
+def test_fast_path_gives_the_same_bits_as_the_generic_kernel(monkeypatch, opts):
+    """batch_filter of order 3 with one input runs the fast path of fixed sizes; it is
+    the generic kernel with constant sizes, so every record is bit for bit the same."""
+    import robustid.plid as plid
+    from robustid._plid_kernel import FAST_SIZES, kernel_for, plid_kernel
+
+    assert (3, 1, 9) in FAST_SIZES and kernel_for(3, 1, 9) is not plid_kernel
+    assert kernel_for(4, 1, 12) is plid_kernel
+    z, u = _data(3, 600, 3)  # outliers and missing samples
+    filters = [RobustPLID(3, psi="hampel", R=0.02, Q=0.02, P0=1e3, **opts) for _ in range(2)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fast = filters[0].batch_filter(z, u)
+        monkeypatch.setattr(plid, "kernel_for", lambda *sizes: plid_kernel)
+        generic = filters[1].batch_filter(z, u)
+    for a, b in zip(fast, generic, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert filters[0].n_resets == filters[1].n_resets
+    np.testing.assert_array_equal(filters[0].theta, filters[1].theta)
