@@ -30,6 +30,14 @@ new order, number of inputs, delay or offset costs no compilation. The loops ove
 blocks of the state are written with block offsets computed at run time (``(2 + q) n``
 for input ``q``), not with a fixed layout, so that further blocks (a direct feedthrough,
 more outputs) extend them without making the kernel per-structure again.
+
+One fast path remains: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>`
+of order 3 with one input and no offset (:data:`FAST_SIZES`, :func:`kernel_for`) runs a
+copy of the same function whose sizes are compile-time constants and whose update and
+time update are inlined, so that the compiler unrolls their loops: half the time per
+sample of the generic kernel, the same results bit for bit (``benchmarks/bench_plid.py``).
+It is compiled once per machine (by :mod:`robustid._warmup` at install, else on its first
+call), not per structure; :func:`robustid.identify` and ``run`` use the generic kernel.
 """
 
 from __future__ import annotations

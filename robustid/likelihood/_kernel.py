@@ -295,14 +295,3 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
         if not (abs(x[n - 1]) < BIG):
             return 1
     return 0
-
-
-def _warmup() -> None:  # pragma: no cover - used by the benchmark to exclude compile time
-    n, m = 1, 1
-    z = np.zeros(3)
-    out = np.zeros((3, 3))
-    filter_pass(
-        np.zeros(2), n, m, np.zeros(1), np.zeros(1), np.zeros((1, 1)), 1.0, True,
-        np.zeros((3, 1)), z, np.ones(3, dtype=np.bool_), True, z.copy(), z.copy(), out,
-        out.copy(),
-    )
