@@ -24,18 +24,20 @@ def describe_setup() -> str:
     )
 
 
-def median_times(fns: dict, repeats: int) -> dict:
-    """Median wall time (s) of each ``fn()``, measured in interleaved rounds.
+def median_times(fns: dict, repeats: int, clock=time.perf_counter) -> dict:
+    """Median time (s) of each ``fn()`` by ``clock`` (wall time; ``time.process_time``:
+    CPU time), measured in interleaved rounds.
 
     Interleaving makes the ratios robust to a varying machine load: every round times
-    every candidate once.
+    every candidate once. CPU time is the steadier figure where other processes share
+    the cores (a loaded machine stretches wall times unevenly between the candidates).
     """
     times = {name: [] for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
-            t0 = time.perf_counter()
+            t0 = clock()
             fn()
-            times[name].append(time.perf_counter() - t0)
+            times[name].append(clock() - t0)
     return {name: statistics.median(t) for name, t in times.items()}
 
 

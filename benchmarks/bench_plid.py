@@ -1,14 +1,18 @@
 """Speed of the compiled RobustPLID against filterpy and a dense compiled loop (issue 6).
 
 Run ``python benchmarks/bench_plid.py [--repeats 15] [--quick]``.  Every figure is a median
-over repeats measured in this run; ratios are against baselines measured in the same run:
+over repeats measured in this run, in process-CPU time (steady on a shared machine, where
+wall times of single-threaded loops stretch with the load; ``--wall`` for wall time);
+ratios are against baselines measured in the same run:
 
 (a) filterpy ``KalmanFilter`` predict/update loop, ``dim_x = 9``, ``dim_z = 1``;
 (b) ``RobustPLID.batch_filter``, order 3, Hampel ψ, and its ratio to (a);
 (c) a dense compiled loop of the same step (numba, plain arrays, ``F P Fᵀ`` by full
     matrix products, written below), with the state dimension known at run time and with
     ``d = 9`` compiled in (robustid's kernel takes the sizes at run time), and the ratios (b) / (c);
-(d) µs per sample for orders 1..6;
+(d) µs per sample for orders 1..6, and the first write of batch_filter's fresh output
+    arrays alone (their page faults, which any fresh output costs: most of batch_filter's
+    cost over run(history=False) from order 4 on);
 (e) first-call compilation time (fresh ``NUMBA_CACHE_DIR``) and the cached call;
 (f) memory of ``run(history=False)``: tracemalloc peak for 10⁵ and 10⁶ samples;
 (g) the general model (spec §8): order 3 with 2 inputs, delays (1, 3) and an offset.
@@ -117,6 +121,12 @@ def dense_plid_for(d: int):
     return dense
 
 
+def touch_outputs(d: int) -> None:
+    """Write once into fresh arrays of batch_filter's output shapes (2 × (N, d, d), 2 × (N, d))."""
+    for shape in ((N, d, d), (N, d, d), (N, d), (N, d)):
+        np.empty(shape).fill(0.0)
+
+
 def section(title: str) -> None:
     print(f"\n== {title}")
 
@@ -168,14 +178,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--quick", action="store_true", help="fewer repeats, 10⁵ in (f)")
+    parser.add_argument("--wall", action="store_true", help="wall time instead of CPU time")
     args = parser.parse_args()
     reps = 5 if args.quick else args.repeats
+    clock = time.perf_counter if args.wall else time.process_time
+    timed = functools.partial(median_times, clock=clock)
     data = simulate(thesis_plant(), N, epsilon=0.05, magnitude=1000.0, random_state=1)
     zs, us = data.z, data.u
     opts = {"R": 0.02, "Q": 0.02, "P0": 1e3}
     warnings.simplefilter("ignore", RuntimeWarning)
     print(describe_setup())
-    print(f"N = {N}, medians of {reps}")
+    print(f"N = {N}, medians of {reps}, {'wall' if args.wall else 'process-CPU'} time")
 
     f = RobustPLID(3, psi="hampel", **opts)  # built once: construction is not per sample
     f.batch_filter(zs[:5], us[:5])  # compile / load from the cache
@@ -188,7 +201,7 @@ def main() -> None:
     dense9 = functools.partial(dense, dense_plid_for(9))
     dense()
     dense9()
-    t = median_times(
+    t = timed(
         {
             "filterpy": lambda: filterpy_pass(zs),
             "batch_filter": lambda: f.batch_filter(zs, us),
@@ -204,7 +217,7 @@ def main() -> None:
     section("(a) filterpy KalmanFilter, dim_x = 9")
     print(f"filterpy predict/update          {t['filterpy'] * 1e6:8.2f} µs/step")
 
-    section("(b) RobustPLID order 3, Hampel")
+    section("(b) RobustPLID order 3, Hampel (batch_filter: the kernel's fast path of these sizes)")
     for label in ("batch_filter", "run()", "run(history=False)"):
         ratio = t["filterpy"] / t[label]
         print(f"{label:32s} {t[label] * 1e6:8.3f} µs/sample  {ratio:6.0f}x filterpy (target >= 30)")
@@ -222,16 +235,18 @@ def main() -> None:
     for order in range(1, 7):
         g = RobustPLID(order, psi="hampel", **opts)
         g.run(zs[:5], us[:5])
-        t = median_times(
+        t = timed(
             {
                 "run": lambda g=g: g.run(zs, us, history=False),
                 "bf": lambda g=g: g.batch_filter(zs, us),
+                "touch": lambda g=g: touch_outputs(g.dim_x),
             },
             reps,
         )
         print(
             f"order {order} (dim_x {3 * order:2d})  run(history=False) {t['run'] / N * 1e6:7.3f}  "
-            f"batch_filter {t['bf'] / N * 1e6:7.3f} µs/sample"
+            f"batch_filter {t['bf'] / N * 1e6:7.3f}  fresh output write "
+            f"{t['touch'] / N * 1e6:7.3f} µs/sample"
         )
 
     section("(e) compilation")
@@ -244,7 +259,7 @@ def main() -> None:
     us2 = np.c_[us, np.sin(0.1 * np.arange(N))]
     g = RobustPLID(3, dim_u=2, delay=(1, 3), offset=True, psi="hampel", **opts)
     g.run(zs[:5], us2[:5])
-    t = median_times(
+    t = timed(
         {
             "run": lambda: g.run(zs, us2, history=False),
             "bf": lambda: g.batch_filter(zs, us2),
