@@ -14,7 +14,7 @@ from scipy import optimize
 
 from .. import esr
 from .._validation import as_real_array
-from ._kernel import filter_pass
+from ._kernel import pass_for
 
 _MAD = 1.482602218505602
 # relative tolerance of the optimisers' cost and step: at 1e-6 the log-likelihood of the
@@ -198,7 +198,7 @@ class _Problem:
         run)."""
         self.nfev += 1
         theta, K, x0 = self.split(np.ascontiguousarray(phi))
-        status = filter_pass(
+        status = pass_for(self.n, self.m)(
             np.ascontiguousarray(theta), self.n, self.m, np.ascontiguousarray(K),
             np.ascontiguousarray(x0), self.Q, self.R, self.innov or self._oe, self.ur[self.lead :],
             self.y[self.lead :], self.obs[self.lead :], jac, self._nu, self._s, self._dnu,
