@@ -30,14 +30,6 @@ new order, number of inputs, delay or offset costs no compilation. The loops ove
 blocks of the state are written with block offsets computed at run time (``(2 + q) n``
 for input ``q``), not with a fixed layout, so that further blocks (a direct feedthrough,
 more outputs) extend them without making the kernel per-structure again.
-
-One fast path remains: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>`
-of order 3 with one input and no offset (:data:`FAST_SIZES`, :func:`kernel_for`) runs a
-copy of the same function whose sizes are compile-time constants and whose update and
-time update are inlined, so that the compiler unrolls their loops: half the time per
-sample of the generic kernel, the same results bit for bit (``benchmarks/bench_plid.py``).
-It is compiled once per machine (by :mod:`robustid._warmup` at install, else on its first
-call), not per structure; :func:`robustid.identify` and ``run`` use the generic kernel.
 """
 
 from __future__ import annotations
@@ -411,9 +403,10 @@ def plid_kernel(config, state, data, records):
     """
     zs, us = data.zs, data.us
     x, P, PHt, u_buf, u_reg = state.x, state.P, state.PHt, state.u_buf, state.u_reg
-    n, m, d = _SIZES if _SIZES else (config.Q.shape[0], us.shape[1], x.shape[0])
+    n, m, d = config.Q.shape[0], us.shape[1], x.shape[0]
     off = d - n * (2 + m)  # 0 or 1
     N = zs.shape[0]
+    n, m, d = _SIZES if _SIZES else (n, m, d)  # constants in a fast path (FAST_SIZES)
     # every record read once, outside the loop (an attribute read in the loop costs a
     # reference count update per sample)
     means, covs, means_p, covs_p, scalars = records
@@ -485,10 +478,13 @@ plid_kernel.__name__ = plid_kernel.__qualname__ = f"plid_kernel_{KERNELS_DIGEST}
 plid_kernel = numba.njit(cache=True, error_model="numpy")(plid_kernel)
 
 #: The sizes ``(n, m, dim_x)`` of the fast path of
-#: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>`: order 3, one input,
-#: no offset (the thesis plant), where the unrolled kernel takes about half the time of
-#: :func:`plid_kernel` (``benchmarks/bench_plid.py``). Compiled once per machine (at
-#: install, :mod:`robustid._warmup`), never per structure; the results are the same.
+#: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>` (:func:`kernel_for`):
+#: order 3, one input, no offset (the thesis plant). A copy of :func:`plid_kernel` with
+#: these sizes compile-time constants and the update and time update inlined
+#: (:mod:`robustid._fast_path`), whose loops the compiler unrolls: about half the time per
+#: sample (``benchmarks/bench_plid.py``), the same results bit for bit. Compiled once per
+#: machine (at install, :mod:`robustid._warmup`, else on its first call), never per
+#: structure; ``run`` and :func:`robustid.identify` use the generic kernel.
 FAST_SIZES = ((3, 1, 9),)
 _FAST = {
     sizes: fixed_sizes(
