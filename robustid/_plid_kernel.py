@@ -48,6 +48,7 @@ import numba
 import numpy as np
 
 from . import _kernels
+from ._fast_path import fixed_sizes
 from ._kernels import psd_floor, psi_weight_kernel
 from .divergence import DIVERGED, EXPLODING, NON_FINITE, REJECTING
 
@@ -59,6 +60,9 @@ KERNELS_DIGEST = hashlib.sha1(pathlib.Path(_kernels.__file__).read_bytes()).hexd
 __all__ = ["KernelConfig", "KernelState", "KernelData", "KernelRecords", "plid_kernel"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
+#: ``(n, m, dim_x)`` in a fast path's copy of :func:`plid_kernel` (:data:`FAST_SIZES`);
+#: ``()``: read from the arrays
+_SIZES = ()
 
 
 class KernelConfig(NamedTuple):
@@ -127,7 +131,9 @@ class KernelRecords(NamedTuple):
 
 # The helpers below take the sizes first. The large ones (_update, _predict) are ordinary
 # compiled functions: forcing them inline (numba IR) costs compile time and gained no
-# speed (benchmarks/cold_start.py, bench_plid.py). The small ones called every sample
+# speed with run-time sizes (benchmarks/cold_start.py, bench_plid.py); only the fast path
+# of fixed sizes (FAST_SIZES) inlines them, where the sizes become constants the compiler
+# unrolls. The small ones called every sample
 # (_record, _copy, _regressor, _divergence_code) are inlined: as calls they cost about a
 # third of a step in argument passing and reference counts.
 
@@ -436,6 +442,7 @@ def plid_kernel(config, state, data, records):
     fpos, fin = config.feed_pos, config.feed_in
     off = d - n * (2 + m) - fpos.shape[0]  # 0 or 1
     N = zs.shape[0]
+    n, m, d = _SIZES if _SIZES else (n, m, d)  # constants in a fast path (FAST_SIZES)
     # every record read once, outside the loop (an attribute read in the loop costs a
     # reference count update per sample)
     means, covs, means_p, covs_p, scalars = records
@@ -505,3 +512,26 @@ def plid_kernel(config, state, data, records):
 
 plid_kernel.__name__ = plid_kernel.__qualname__ = f"plid_kernel_{KERNELS_DIGEST}"
 plid_kernel = numba.njit(cache=True, error_model="numpy")(plid_kernel)
+
+#: The sizes ``(n, m, dim_x)`` of the fast path of
+#: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>` (:func:`kernel_for`):
+#: order 3, one input, no offset (the thesis plant). A copy of :func:`plid_kernel` with
+#: these sizes compile-time constants and the update and time update inlined
+#: (:mod:`robustid._fast_path`), whose loops the compiler unrolls: about half the time per
+#: sample (``benchmarks/bench_plid.py``), the same results bit for bit. Compiled once per
+#: machine (at install, :mod:`robustid._warmup`, else on its first call), never per
+#: structure; ``run`` and :func:`robustid.identify` use the generic kernel.
+FAST_SIZES = ((3, 1, 9),)
+_FAST = {
+    sizes: fixed_sizes(
+        plid_kernel, f"{plid_kernel.py_func.__name__}_fast_{'_'.join(map(str, sizes))}",
+        {"_SIZES": sizes}, inline=("_update", "_predict"), error_model="numpy",
+    )
+    for sizes in FAST_SIZES
+}
+
+
+def kernel_for(n: int, m: int, d: int):
+    """The fast path for order ``n``, ``m`` inputs and ``dim_x = d`` if one of
+    :data:`FAST_SIZES`, else :func:`plid_kernel`."""
+    return _FAST.get((n, m, d), plid_kernel)
