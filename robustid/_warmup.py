@@ -18,13 +18,10 @@ __all__ = ["warm_up"]
 def warm_up() -> None:
     """Run the calls a first session makes: ``identify`` of a record with outliers
     (the robust start, the robust PLID pass, the screens, the likelihood refinement), the
-    model's validation, ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
-    :data:`robustid._plid_kernel.FAST_SIZES`) and the likelihood refinement of another
-    order (the generic kernel beside its fast path of order 3,
-    :data:`robustid.likelihood._kernel.FAST_SIZES`). ``setup.py`` calls it; it takes
-    about half a minute when nothing is cached yet."""
+    model's validation and ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
+    :data:`robustid._plid_kernel.FAST_SIZES`). ``setup.py`` calls it; it takes about half
+    a minute when nothing is cached yet."""
     from .identification import identify
-    from .likelihood import refine
     from .plid import RobustPLID
     from .simulation import simulate, thesis_plant
 
@@ -34,4 +31,3 @@ def warm_up() -> None:
         model = identify(data.u, data.z, 3, random_state=0)
         model.compare(data.u, data.y)
         RobustPLID(3, psi="hampel").batch_filter(data.z, data.u)
-        refine(data.u, data.z, 2, model.theta[[0, 1, 3, 4]])

@@ -467,29 +467,3 @@ def test_the_refinement_is_damped_along_the_unidentified_directions(monkeypatch)
     monkeypatch.setattr(problem_module, "RIDGE", 0.0)
     free, ll_free = drift()
     assert damped < 0.8 * free and ll_damped > ll_free - 1.0
-
-
-@pytest.mark.parametrize("noise", ["innovations", "state"])
-def test_fast_path_of_order_3_gives_the_same_bits_as_the_generic_pass(monkeypatch, noise):
-    """Order 3 with one input runs the filter pass's fast path (its sizes fixed); the
-    arithmetic is the generic kernel's, so the whole fit is bit for bit the same."""
-    import robustid.likelihood._kernel as kernel
-    import robustid.likelihood._problem as problem
-    from robustid.simulation import simulate, thesis_plant
-
-    assert kernel.pass_for(3, 1) is not kernel.filter_pass
-    assert kernel.pass_for(3, 2) is kernel.filter_pass
-    data = simulate(thesis_plant(), 800, epsilon=0.1, magnitude=50.0, random_state=2)
-    z = data.z.copy()
-    z[100:104] = np.nan  # a gap: P leaves 0 in the innovations form
-    flags = np.abs(z - data.y) > 5.0
-    options = {"Q": 1.0} if noise == "state" else {}
-    theta0 = data.theta + 0.05
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        fast = refine(data.u, z, 3, theta0, outliers=flags, noise=noise, **options)
-        monkeypatch.setattr(problem, "pass_for", lambda n, m: kernel.filter_pass)
-        generic = refine(data.u, z, 3, theta0, outliers=flags, noise=noise, **options)
-    np.testing.assert_array_equal(fast.params, generic.params)
-    np.testing.assert_array_equal(fast.cov_params(), generic.cov_params())
-    assert fast.loglike == generic.loglike and fast.n_iter == generic.n_iter
