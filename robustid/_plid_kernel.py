@@ -42,13 +42,13 @@ from __future__ import annotations
 import hashlib
 import math
 import pathlib
+import types
 from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from . import _kernels
-from ._fast_path import fixed_sizes
 from ._kernels import psd_floor, psi_weight_kernel
 from .divergence import DIVERGED, EXPLODING, NON_FINITE, REJECTING
 
@@ -60,9 +60,6 @@ KERNELS_DIGEST = hashlib.sha1(pathlib.Path(_kernels.__file__).read_bytes()).hexd
 __all__ = ["KernelConfig", "KernelState", "KernelData", "KernelRecords", "plid_kernel"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
-#: ``(n, m, dim_x)`` in a fast path's copy of :func:`plid_kernel` (:data:`FAST_SIZES`);
-#: ``()``: read from the arrays
-_SIZES = ()
 
 
 class KernelConfig(NamedTuple):
@@ -132,7 +129,7 @@ class KernelRecords(NamedTuple):
 # The helpers below take the sizes first. The large ones (_update, _predict) are ordinary
 # compiled functions: forcing them inline (numba IR) costs compile time and gained no
 # speed with run-time sizes (benchmarks/cold_start.py, bench_plid.py); only the fast path
-# of fixed sizes (FAST_SIZES) inlines them, where the sizes become constants the compiler
+# of fixed sizes (_fast_path) inlines them, where the sizes become constants the compiler
 # unrolls. The small ones called every sample
 # (_record, _copy, _regressor, _divergence_code) are inlined: as calls they cost about a
 # third of a step in argument passing and reference counts.
@@ -510,8 +507,31 @@ def plid_kernel(config, state, data, records):
     )  # fmt: skip
 
 
-plid_kernel.__name__ = plid_kernel.__qualname__ = f"plid_kernel_{KERNELS_DIGEST}"
-plid_kernel = numba.njit(cache=True, error_model="numpy")(plid_kernel)
+#: The sizes of the fast path (a compile-time constant of its copy of the kernel); ``()``:
+#: read from the arrays (:func:`plid_kernel`)
+_SIZES = ()
+
+
+def _fast_path(sizes):
+    """A copy of :func:`plid_kernel` with ``sizes = (n, m, dim_x)`` compile-time constants
+    and the update and time update inlined, so that the compiler unrolls their loops."""
+    scope = {**globals(), "_SIZES": sizes, "_update": _inlined(_update),
+             "_predict": _inlined(_predict)}
+    name = f"plid_kernel_{KERNELS_DIGEST}_fast_{'_'.join(map(str, sizes))}"
+    return _compiled(types.FunctionType(plid_kernel.__code__, scope, name), name)
+
+
+def _inlined(dispatcher):
+    return numba.njit(cache=True, error_model="numpy", inline="always")(dispatcher.py_func)
+
+
+def _compiled(function, name):
+    function.__name__ = function.__qualname__ = name
+    function.__doc__ = plid_kernel.__doc__
+    return numba.njit(cache=True, error_model="numpy")(function)
+
+
+plid_kernel = _compiled(plid_kernel, f"plid_kernel_{KERNELS_DIGEST}")
 
 #: The sizes ``(n, m, dim_x)`` of the fast path of
 #: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>` (:func:`kernel_for`):
@@ -522,13 +542,7 @@ plid_kernel = numba.njit(cache=True, error_model="numpy")(plid_kernel)
 #: machine (at install, :mod:`robustid._warmup`, else on its first call), never per
 #: structure; ``run`` and :func:`robustid.identify` use the generic kernel.
 FAST_SIZES = ((3, 1, 9),)
-_FAST = {
-    sizes: fixed_sizes(
-        plid_kernel, f"{plid_kernel.py_func.__name__}_fast_{'_'.join(map(str, sizes))}",
-        {"_SIZES": sizes}, inline=("_update", "_predict"), error_model="numpy",
-    )
-    for sizes in FAST_SIZES
-}
+_FAST = {sizes: _fast_path(sizes) for sizes in FAST_SIZES}
 
 
 def kernel_for(n: int, m: int, d: int):

@@ -40,12 +40,8 @@ import numba
 import numpy as np
 
 from .. import _first_use  # noqa: F401  (announces the first compilation)
-from .._fast_path import fixed_sizes
 
 BIG = 1e150  # |x̂| beyond this is a diverged (unstable) predictor
-#: ``(n, m)`` in a fast path's copy of :func:`filter_pass` (:data:`FAST_SIZES`); ``()``:
-#: the arguments
-_SIZES = ()
 
 
 @numba.njit(cache=True)
@@ -98,7 +94,6 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
         0 ok, 1 the predictor diverged (non-finite or ``|x̂| > 1e150``, or a variance
         ``s_k <= 0``).
     """
-    n, m = _SIZES if _SIZES else (n, m)
     N = y.shape[0]
     nt = theta.shape[0]
     nb = n * (1 + m)  # θa and θb; then b0 (m0 entries)
@@ -314,21 +309,3 @@ def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds
         if not (abs(x[n - 1]) < BIG):
             return 1
     return 0
-
-
-#: The sizes ``(n, m)`` of the fast path of :func:`filter_pass`: order 3, one input (the
-#: thesis plant, :func:`robustid.identify`'s benchmarks), a copy with the sizes
-#: compile-time constants and the companion products inlined (:mod:`robustid._fast_path`):
-#: less than half the time per pass of the generic kernel, the same results bit for bit.
-FAST_SIZES = ((3, 1),)
-_FAST = {
-    sizes: fixed_sizes(filter_pass, f"filter_pass_fast_{'_'.join(map(str, sizes))}",
-                       {"_SIZES": sizes}, inline=("_a_times", "_times_at"))
-    for sizes in FAST_SIZES
-}
-
-
-def pass_for(n: int, m: int):
-    """The fast path of :data:`FAST_SIZES` for order ``n`` and ``m`` inputs, else
-    :func:`filter_pass`."""
-    return _FAST.get((n, m), filter_pass)

@@ -15,7 +15,7 @@ from scipy import optimize
 from .. import esr
 from .._scale import mad_scale
 from .._validation import as_real_array
-from ._kernel import pass_for
+from ._kernel import filter_pass
 
 # relative tolerance of the optimisers' cost and step: at 1e-6 the log-likelihood of the
 # thesis plant's records (N = 2000) agreed with 1e-8 to 1e-4, the parameters to 5e-5
@@ -201,7 +201,7 @@ class _Problem:
         run)."""
         self.nfev += 1
         theta, K, x0 = self.split(np.ascontiguousarray(phi))
-        status = pass_for(self.n, self.m)(
+        status = filter_pass(
             np.ascontiguousarray(theta), self.n, self.m, np.ascontiguousarray(K),
             np.ascontiguousarray(x0), self.Q, self.R, self.innov or self._oe, self.ur[self.lead :],
             self.y[self.lead :], self.obs[self.lead :], jac, self._nu, self._s, self._dnu,
