@@ -537,7 +537,7 @@ plid_kernel = _compiled(plid_kernel, f"plid_kernel_{KERNELS_DIGEST}")
 #: :meth:`RobustPLID.batch_filter <robustid.RobustPLID.batch_filter>` (:func:`kernel_for`):
 #: order 3, one input, no offset (the thesis plant). A copy of :func:`plid_kernel` with
 #: these sizes compile-time constants and the update and time update inlined
-#: (:mod:`robustid._fast_path`), whose loops the compiler unrolls: about half the time per
+#: (:func:`_fast_path`), whose loops the compiler unrolls: about half the time per
 #: sample (``benchmarks/bench_plid.py``), the same results bit for bit. Compiled once per
 #: machine (at install, :mod:`robustid._warmup`, else on its first call), never per
 #: structure; ``run`` and :func:`robustid.identify` use the generic kernel.
