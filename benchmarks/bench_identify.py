@@ -35,8 +35,8 @@ import robustid.identification as identification
 import robustid.likelihood as likelihood
 from robustid import RLS, identify, identify_many
 from robustid._parallel import default_workers
+from robustid.data.simulation import simulate, thesis_plant
 from robustid.online import OnlineIdentifier
-from robustid.simulation import simulate, thesis_plant
 
 N = 2000
 
@@ -174,7 +174,7 @@ def compile_times() -> None:
         "import time\n"
         "t0 = time.perf_counter()\n"
         "from robustid import identify\n"
-        "from robustid.simulation import simulate, thesis_plant\n"
+        "from robustid.data.simulation import simulate, thesis_plant\n"
         "t1 = time.perf_counter()\n"
         "d = simulate(thesis_plant(), 500, epsilon=0.15, magnitude=1000.0, random_state=0)\n"
         "t2 = time.perf_counter()\n"

@@ -28,9 +28,9 @@ import numpy as np
 from _timing import describe_setup, filterpy_pass, fresh_process_runs, median_times
 
 from robustid import RobustPLID
+from robustid.data.simulation import simulate, thesis_plant
 from robustid.online import check_sequences
-from robustid.psi import as_kernel_spec
-from robustid.simulation import simulate, thesis_plant
+from robustid.robust.psi import as_kernel_spec
 
 N = 2000
 

@@ -64,7 +64,7 @@ event.register("numba:compile", _Compiles())
 import numpy as np
 from scipy.signal import lfilter
 from robustid import identify
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 t_import = time.perf_counter() - t0
 d = simulate(thesis_plant(), 2000, epsilon=0.15, magnitude=1000.0, random_state=0)
 def timed(*args, **kw):

@@ -26,7 +26,7 @@ import numpy as np
 
 import robustid
 from robustid import esr, identify
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 TRUTH = np.array([-1.8, 1.3, -0.4, 1.0, 0.0, 0.0])
 

@@ -44,8 +44,8 @@ import numpy as np
 from _timing import describe_setup, filterpy_pass
 
 from robustid import ConvergenceWarning, OutlierWarning, identify, metrics, refine
-from robustid.esr import Structure
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
+from robustid.model.esr import Structure
 
 EPSILONS = (0.0, 0.15, 0.40)
 GOAL = -1.3

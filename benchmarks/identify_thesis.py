@@ -25,7 +25,7 @@ import warnings
 import numpy as np
 
 from robustid import PLID, RobustPLID, esr, identify, metrics
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 EPSILONS = (0.0, 0.05, 0.15, 0.40)
 NOISE = dict(R=0.02, Q=0.02)

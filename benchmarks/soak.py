@@ -20,8 +20,8 @@ import warnings
 import numpy as np
 
 from robustid import RobustPLID
+from robustid.data.simulation import simulate, thesis_plant
 from robustid.metrics import parameter_error
-from robustid.simulation import simulate, thesis_plant
 
 
 def contaminated(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

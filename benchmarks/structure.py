@@ -101,7 +101,7 @@ def record(order: int, delay: int, seed: int, samples: int, outliers: float,
     plant_rng, rng = streams(order, delay, seed)
     a, b, _ = plant(order, plant_rng, filtered)
     u = rng.normal(size=samples)
-    s = robustid.esr.Structure(order, delay=delay, offset=True)
+    s = robustid.model.esr.Structure(order, delay=delay, offset=True)
     ur = s.regressors(u)[:, 0]
     x = np.zeros(samples)
     for k in range(order, samples):

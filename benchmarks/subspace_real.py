@@ -89,7 +89,7 @@ def miso_record(seed: int, N: int = 4000, order: int = 6, inputs: int = 3):
 def timing(repeats: int) -> None:
     """The bar of issue 23: a 3-input order-6 state-space fit on 4000 samples against the
     SISO order-3 identify on 2000, CPU-time medians of interleaved rounds."""
-    from robustid.simulation import simulate, thesis_plant
+    from robustid.data.simulation import simulate, thesis_plant
 
     u, y = miso_record(0)
     data = simulate(thesis_plant(), 2000, epsilon=0.15, magnitude=1000.0, random_state=0)

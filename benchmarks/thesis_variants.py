@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import argparse
 
-from robustid.psi import HardRejection
-from robustid.simulation import thesis_plant
+from robustid.data.simulation import thesis_plant
+from robustid.robust.psi import HardRejection
 from robustid.study import Condition, Estimator, run_experiment
 from robustid.study.experiments import THESIS
 

@@ -62,8 +62,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from _timing import describe_setup, median_times  # noqa: E402
 
 from robustid import DivergenceWarning, RobustKalmanFilter  # noqa: E402
-from robustid.baselines.robust_kf import WOLF_C  # noqa: E402
-from robustid.psi import Huber  # noqa: E402
+from robustid.filters.robust_kf import WOLF_C  # noqa: E402
+from robustid.robust.psi import Huber  # noqa: E402
 
 DT, Q_VAR, R_VAR, EPSILON = 0.1, 0.1, 10.0, 0.05
 OUTLIER_RANGE = (50.0, 100.0)  # in noise standard deviations sqrt(r), per axis

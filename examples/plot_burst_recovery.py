@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustid import PLID, RobustPLID, metrics
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 burst = (100, 200)
 seeds = range(5)

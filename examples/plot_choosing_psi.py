@@ -15,7 +15,7 @@ import numpy as np
 from statsmodels.robust.norms import TukeyBiweight
 
 from robustid import HampelTanh, HardRejection, Huber, RobustPLID, metrics
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 norms = {
     "least squares": None,

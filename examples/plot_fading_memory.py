@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustid import RobustPLID, esr, metrics
-from robustid.simulation import contaminate, thesis_plant
+from robustid.data.simulation import contaminate, thesis_plant
 
 rng = np.random.default_rng(7)
 n_samples, switch = 3000, 1500

@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustid import identify_many, metrics
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 epsilons = np.linspace(0.05, 0.40, 8)
 streams = [

@@ -9,7 +9,7 @@ python-control's :func:`control.place`, and both controllers are then connected 
 **true** plant.
 
 The design, for an estimate :math:`(A, B, C)` in the observable canonical form of the
-identified transfer function (:func:`robustid.esr.canonical_ss`):
+identified transfer function (:func:`robustid.model.esr.canonical_ss`):
 
 * state feedback :math:`u = -K\\hat x + N r` with the closed-loop poles
   :math:`0.6, 0.5 \\pm 0.2j` (``control.place(A, B, poles)``);
@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustid import PLID, RobustPLID, esr
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 plant = thesis_plant()
 data = simulate(plant, 2000, epsilon=0.10, magnitude=1000.0, random_state=0)

@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustid import HampelTanh, RobustPLID, esr, metrics
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 plant = thesis_plant()
 a, b = esr.ab_from_tf(plant)

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustid import PLID, RobustPLID, metrics
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 data = simulate(thesis_plant(), 2000, epsilon=0.05, magnitude=1000.0, random_state=4)
 options = dict(R=0.02, Q=0.02, P0=1e3)

@@ -16,7 +16,7 @@ also sits in the regressor of the next row it is a leverage point as well.
 import matplotlib.pyplot as plt
 
 from robustid import PLID, RLS, KalmanParameterEstimator, RobustPLID, compare_estimators
-from robustid.simulation import intro_plant, simulate
+from robustid.data.simulation import intro_plant, simulate
 
 plant = intro_plant()
 

@@ -17,7 +17,7 @@ start offline with LTS. :func:`robustid.initial_guess` does it on a first window
    lagged inputs as instruments (the ARX equation error is coloured, so least squares
    and LTS are biased);
 3. reconstruct the state after the window and return ``x0``, ``P0`` and a robust
-   estimate of ``R`` (an :class:`robustid.offline.InitialGuess`).
+   estimate of ``R`` (an :class:`robustid.robust.offline.InitialGuess`).
 
 The robust PLID then continues from sample 300 with that start. :func:`robustid.identify`
 wraps the whole procedure for a recorded data set (start on the whole record, a robust
@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustid import RobustPLID, identify, initial_guess, metrics
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 window, n_samples, order = 300, 2000, 3
 seeds = range(5)

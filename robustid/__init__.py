@@ -8,7 +8,10 @@ plant, made robust with M-estimator influence functions ψ, with a filterpy-styl
 
 import importlib
 
+from . import _moved
+
 __version__ = "0.1.0"
+_moved.install()  # the old paths of the modules moved in 0.2 (robustid.esr, ...)
 
 # name -> the submodule defining it. The package imports nothing at start-up (numba,
 # statsmodels, python-control, scipy and pandas are slow to import): a name is imported
@@ -20,48 +23,61 @@ _LAZY = {
     "compare_estimators": "baselines",
     "compare": "baselines",
     "ComparisonResult": "baselines",
-    "LTS": "offline",
-    "LMS": "offline",
-    "arx_regressors": "offline",
-    "screen_outliers": "offline",
-    "initial_guess": "offline",
+    "LTS": "robust.offline",
+    "LMS": "robust.offline",
+    "arx_regressors": "robust.offline",
+    "screen_outliers": "robust.offline",
+    "initial_guess": "robust.offline",
     "identify": "identification",
-    "identify_many": "streams",
+    "identify_many": "identification.streams",
     "identify_ss": "subspace",
     "StateSpaceModel": "subspace",
     "Identification": "identification",
     "OutlierWarning": "identification",
-    "ExcitationWarning": "offline",
-    "Model": "results",
-    "FrequencyResponse": "results",
-    "select_structure": "selection",
-    "StructureSelection": "selection",
+    "ExcitationWarning": "robust.offline",
+    "Model": "model.results",
+    "FrequencyResponse": "model.results",
+    "select_structure": "identification.selection",
+    "StructureSelection": "identification.selection",
     "refine": "likelihood",
     "loglike": "likelihood",
     "MLResult": "likelihood",
     "ConvergenceWarning": "likelihood",
     "OnlineIdentifier": "online",
-    "PLID": "plid",
-    "RobustPLID": "plid",
-    "RunHistory": "history",
-    "DivergenceWarning": "divergence",
+    "PLID": "online.plid",
+    "RobustPLID": "online.plid",
+    "RunHistory": "online.history",
+    "DivergenceWarning": "online.divergence",
     "RobustIDWarning": "exceptions",
-    "Huber": "psi",
-    "HampelTanh": "psi",
-    "HardRejection": "psi",
-    "IMQ": "psi",
-    "as_norm": "psi",
-    "simulate": "simulation",
-    "thesis_plant": "simulation",
+    "Huber": "robust.psi",
+    "HampelTanh": "robust.psi",
+    "HardRejection": "robust.psi",
+    "IMQ": "robust.psi",
+    "as_norm": "robust.psi",
+    "simulate": "data.simulation",
+    "thesis_plant": "data.simulation",
     "fit_percent": "validation",
     "estimate_delay": "validation",
     "scan_delays": "validation",
     "DelayScan": "validation",
     "detrend": "validation",
-    "load_daisy": "datasets",
-    "fetch_daisy": "datasets",
+    "load_daisy": "data.datasets",
+    "fetch_daisy": "data.datasets",
 }
-_SUBMODULES = ("datasets", "divergence", "esr", "exceptions", "metrics", "simulation", "validation")
+# public submodules reachable as attributes: name -> the module (some moved into folders
+# in 0.2; the old import paths are shims, see robustid._moved)
+_SUBMODULES = {
+    "datasets": "data.datasets",
+    "divergence": "online.divergence",
+    "esr": "model.esr",
+    "exceptions": "exceptions",
+    "metrics": "metrics",
+    "simulation": "data.simulation",
+    "validation": "validation",
+}
+# the concept folders (docs/developer.rst), attributes on first use, not in __all__
+_FOLDERS = ("data", "filters", "identification", "likelihood", "model", "online", "robust",
+            "subspace", "validation")
 
 __all__ = list(_LAZY) + list(_SUBMODULES)
 
@@ -70,6 +86,8 @@ def __getattr__(name: str):
     if name in _LAZY:
         value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     elif name in _SUBMODULES:
+        value = importlib.import_module(f".{_SUBMODULES[name]}", __name__)
+    elif name in _FOLDERS:
         value = importlib.import_module(f".{name}", __name__)
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,8 +1,8 @@
 """One home for the linear-algebra helpers and tolerances shared by several modules.
 
 ``GRAM_RCOND`` is the reciprocal condition number below which a Gram matrix is not solved
-by its normal equations (the FAST-LTS subsets of :mod:`robustid.offline.lts`, the 2SLS
-of :mod:`robustid.offline.start`); :func:`cholesky_lower` and
+by its normal equations (the FAST-LTS subsets of :mod:`robustid.robust.offline.lts`, the 2SLS
+of :mod:`robustid.robust.offline.start`); :func:`cholesky_lower` and
 :func:`inverse_from_cholesky` are the compiled Cholesky factorisation and inverse of a
 small symmetric positive definite matrix (the LTS kernels, the compiled update of
 :class:`robustid.RobustKalmanFilter`), plain loops that compile fast and match LAPACK's

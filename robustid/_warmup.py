@@ -20,8 +20,8 @@ def warm_up() -> None:
     (the robust start, the robust PLID pass, the screens, the likelihood refinement) and
     the model's validation. ``setup.py`` calls it; it takes about half a minute when
     nothing is cached yet."""
+    from .data.simulation import simulate, thesis_plant
     from .identification import identify
-    from .simulation import simulate, thesis_plant
 
     data = simulate(thesis_plant(), 600, epsilon=0.05, magnitude=1000.0, random_state=0)
     with warnings.catch_warnings():

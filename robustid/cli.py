@@ -92,10 +92,10 @@ def _progress(desc: str, after: float = 2.0):
 
 def _demo(args: argparse.Namespace) -> int:
     from . import metrics
-    from .divergence import DivergenceWarning
+    from .data.simulation import simulate, thesis_plant
     from .identification import identify
-    from .plid import PLID, RobustPLID
-    from .simulation import simulate, thesis_plant
+    from .online.divergence import DivergenceWarning
+    from .online.plid import PLID, RobustPLID
 
     data = simulate(
         thesis_plant(), args.samples, epsilon=args.epsilon, magnitude=args.magnitude,
@@ -165,7 +165,7 @@ def _read_csv(path: str, wanted: list[str], columns: list[str]):
 def _read_table(path: str, columns: list[str], time_column: str | None):
     """The named columns of a CSV file with a header (empty cells: NaN), indexed by the
     time column when one is named (seconds, integer sample numbers with ``--dt``, or
-    dates: :mod:`robustid._data`); comma, semicolon or tab separated, with a decimal
+    dates: :mod:`robustid.data._record`); comma, semicolon or tab separated, with a decimal
     point or (semicolon or tab) a decimal comma."""
     import numpy as np
     import pandas as pd
@@ -270,7 +270,7 @@ def _identify(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from .results import Model
+    from .model.results import Model
 
     try:
         with open(args.model) as fh:

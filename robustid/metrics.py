@@ -15,8 +15,8 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from . import esr
-from ._validation import check_order
+from ._checks import check_order
+from .model import esr
 
 __all__ = ["parameter_error", "state_error", "covariance_traces", "gain_norms"]
 

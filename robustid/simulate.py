@@ -1,21 +1,21 @@
-"""Deprecated alias of :mod:`robustid.simulation` (kept for one release).
+"""Deprecated alias of :mod:`robustid.data.simulation` (kept for one release).
 
 ``from robustid.simulate import simulate, thesis_plant`` still works, with a
-:class:`DeprecationWarning`; use ``from robustid.simulation import ...`` or call
+:class:`DeprecationWarning`; use ``from robustid.data.simulation import ...`` or call
 ``robustid.simulate(...)``. Importing this module rebinds the package attribute
 ``robustid.simulate`` to it, so the module itself is callable (it forwards to
-:func:`robustid.simulation.simulate`) and ``robustid.simulate(...)`` keeps working.
+:func:`robustid.data.simulation.simulate`) and ``robustid.simulate(...)`` keeps working.
 """
 
 import sys
 import types
 import warnings
 
-from . import simulation as _simulation
+from .data import simulation as _simulation
 
 _MESSAGE = (
     "robustid.simulate is the function now; the module robustid.simulate is deprecated: "
-    "import from robustid.simulation instead"
+    "import from robustid.data.simulation instead"
 )
 
 
@@ -38,6 +38,6 @@ class _CallableModule(types.ModuleType):
         return sorted(set(super().__dir__()) | set(_simulation.__all__))
 
 
-__all__: list[str] = []  # nothing public: the names live in robustid.simulation
+__all__: list[str] = []  # nothing public: the names live in robustid.data.simulation
 sys.modules[__name__].__class__ = _CallableModule
 warnings.warn(_MESSAGE, DeprecationWarning, stacklevel=2)

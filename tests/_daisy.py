@@ -1,7 +1,7 @@
 """The real DaISy records, read through :func:`robustid.load_daisy` from one location.
 
 The location is ``$ROBUSTID_DATA`` (robustid's own data home variable, see
-:func:`robustid.datasets.get_data_home`) when that holds the records, else
+:func:`robustid.data.datasets.get_data_home`) when that holds the records, else
 ``../shared/data/daisy`` beside the repository or beside a folder above it (a git
 worktree). Tests that need a record skip cleanly where it is absent (a user's clone).
 """
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from robustid.datasets import RECORDS, DaisyRecord, load_daisy
+from robustid.data.datasets import RECORDS, DaisyRecord, load_daisy
 
 _ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,7 +35,7 @@ def has_record(name: str) -> bool:
 
 
 def daisy(name: str) -> DaisyRecord:
-    """The whole record ``name`` of :data:`robustid.datasets.RECORDS`; skips if absent."""
+    """The whole record ``name`` of :data:`robustid.data.datasets.RECORDS`; skips if absent."""
     if not has_record(name):
         pytest.skip(f"DaISy record {name!r} is not in {DAISY}")
     return load_daisy(name, data_home=DAISY)

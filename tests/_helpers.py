@@ -6,7 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from robustid.history import RunHistory
+from robustid.online.history import RunHistory
 
 
 class Reference(NamedTuple):

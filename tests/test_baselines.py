@@ -18,8 +18,8 @@ from robustid import (
     compare_estimators,
     esr,
 )
+from robustid.data.simulation import intro_plant, simulate, thesis_plant
 from robustid.metrics import parameter_error
-from robustid.simulation import intro_plant, simulate, thesis_plant
 
 matplotlib.use("Agg")
 SIGMA = np.sqrt(0.02)

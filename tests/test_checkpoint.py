@@ -9,9 +9,9 @@ import pytest
 from statsmodels.robust import norms as sm_norms
 
 from robustid import PLID, RLS, KalmanParameterEstimator, RobustKalmanFilter, RobustPLID
-from robustid.checkpoint import norm_from_dict, norm_to_dict
-from robustid.psi import HampelTanh, HardRejection, Huber, psi_weight
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
+from robustid.online.checkpoint import norm_from_dict, norm_to_dict
+from robustid.robust.psi import HampelTanh, HardRejection, Huber, psi_weight
 
 DATA = simulate(thesis_plant(), 400, epsilon=0.1, magnitude=100.0, random_state=0)
 Z, U = DATA.z.copy(), DATA.u

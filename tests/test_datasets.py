@@ -1,4 +1,4 @@
-"""DaISy reader and downloader (robustid.datasets); no network: urlopen is monkeypatched."""
+"""DaISy reader and downloader (robustid.data.datasets); no network: urlopen is monkeypatched."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from _daisy import DAISY, has_record
 
 import robustid
 from robustid import datasets
-from robustid.datasets import RECORDS, DaisyRecord, fetch_daisy, get_data_home, load_daisy
+from robustid.data.datasets import RECORDS, DaisyRecord, fetch_daisy, get_data_home, load_daisy
 
 needs_shared = pytest.mark.skipif(not has_record("dryer"), reason=f"no DaISy data at {DAISY}")
 
@@ -163,7 +163,7 @@ def test_record_split_and_frame():
 
 def test_exports():
     assert robustid.load_daisy is load_daisy and robustid.fetch_daisy is fetch_daisy
-    assert robustid.datasets is datasets
+    assert robustid.data.datasets is datasets
 
 
 @needs_shared

@@ -18,7 +18,7 @@ from robustid import (
     arx_regressors,
     screen_outliers,
 )
-from robustid.offline import fit_robust
+from robustid.robust.offline import fit_robust
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
 ABSURD = [np.nan, np.inf, -np.inf, 1e300, -1e300, 1e-300, 0.0, -0.0]

@@ -24,8 +24,8 @@ from robustid import (
     metrics,
 )
 from robustid.cli import main
-from robustid.results import Model
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
+from robustid.model.results import Model
 
 matplotlib.use("Agg")
 
@@ -429,7 +429,7 @@ def test_sample_time_from_any_index_and_a_warning_when_none():
     """Integer indexes are seconds, or sample numbers with dt given (row k at k dt; their
     gaps are missing samples); a Timedelta index gives dt; an index or a column of times
     that gives none warns that dt = 1 is assumed; a RangeIndex and arrays are silent."""
-    from robustid._data import as_record
+    from robustid.data._record import as_record
 
     u, y = _held_binary_plant(300, 0)
     rec = as_record(None, pd.Series(u, index=10 * np.arange(300)), y, dt=0.1)
@@ -727,8 +727,8 @@ def test_candidate_start_is_consistent_on_output_error_data():
     """select_structure starts each candidate from an instrumental-variable ARX fit: on
     output-error data (white noise added to the output) least squares is biased, the IV
     estimate is not, so the refinement does not start far from the optimum."""
-    from robustid.offline import arx_regressors
-    from robustid.selection import _start
+    from robustid.identification.selection import _start
+    from robustid.robust.offline import arx_regressors
     from robustid.validation import simulate
 
     rng = np.random.default_rng(4)
@@ -768,9 +768,9 @@ def test_common_flags_keep_the_absurd_values_the_start_flagged(order, delay, see
     start both flag stay flagged. (Those were the records of these seeds before the
     benchmark drew its plants from a random stream of their own; the seeds now give other
     plants, inputs and noise, on which the same must hold.)"""
-    from robustid.offline.screen import model_screen
-    from robustid.offline.start import initial_guess
-    from robustid.selection import _common_flags
+    from robustid.identification.selection import _common_flags
+    from robustid.robust.offline.screen import model_screen
+    from robustid.robust.offline.start import initial_guess
 
     bench = _structure_benchmark()
     u, z = bench.record(order, delay, seed, 1000, 0.1)

@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 from statsmodels.robust.norms import HuberT, TukeyBiweight
 
 from robustid import RobustPLID, esr, identify
-from robustid.psi import as_kernel_spec
-from robustid.simulation import simulate
+from robustid.data.simulation import simulate
+from robustid.robust.psi import as_kernel_spec
 
 pytestmark = pytest.mark.slow  # compiles the numba kernels
 
@@ -440,7 +440,7 @@ def test_feedthrough_filter_recovers_b0_and_needs_the_current_input():
 def test_every_structure_runs_through_one_compiled_kernel():
     """The order, the inputs, the delays and the offset are data: a new structure, and
     each of batch_filter / run / run(history=False), reuse the one compiled kernel."""
-    from robustid._plid_kernel import plid_kernel
+    from robustid.online._plid_kernel import plid_kernel
 
     rng = np.random.default_rng(0)
     z, u = rng.standard_normal(40), rng.standard_normal((40, 3))

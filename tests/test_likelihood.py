@@ -19,9 +19,9 @@ from _helpers import periodic_record
 
 import robustid
 from robustid import ConvergenceWarning, MLResult, loglike, refine
-from robustid.esr import Structure
+from robustid.identification.selection import _start
 from robustid.likelihood import _Problem, _samples
-from robustid.selection import _start
+from robustid.model.esr import Structure
 
 A2 = np.array([-1.5, 0.7])
 B2 = np.array([1.0, 0.5])
@@ -269,7 +269,7 @@ def test_huber_bound_resists_undetected_outliers():
 
 
 def test_state_noise_reference_on_the_thesis_plant():
-    from robustid.simulation import simulate, thesis_plant
+    from robustid.data.simulation import simulate, thesis_plant
 
     data = simulate(thesis_plant(), 800, epsilon=0.2, magnitude=1000.0, random_state=1)
     fit = refine(data.u, data.z, 3, data.theta, outliers=data.outliers, noise="state",
@@ -282,7 +282,7 @@ def test_state_noise_reference_on_the_thesis_plant():
 
 
 def test_state_noise_relative_to_an_estimated_R():
-    from robustid.simulation import simulate, thesis_plant
+    from robustid.data.simulation import simulate, thesis_plant
 
     data = simulate(thesis_plant(), 800, epsilon=0.1, magnitude=1000.0, random_state=2)
     fit = refine(data.u, data.z, 3, data.theta, outliers=data.outliers, noise="state", Q=1.0,
@@ -304,7 +304,7 @@ def test_state_noise_relative_to_an_estimated_R():
 
 
 def test_auto_noise_picks_the_form_by_bic():
-    from robustid.simulation import simulate, thesis_plant
+    from robustid.data.simulation import simulate, thesis_plant
 
     data = simulate(thesis_plant(), 1000, epsilon=0.1, magnitude=1000.0, random_state=3)
     fit = refine(data.u, data.z, 3, data.theta, outliers=data.outliers, noise="auto")

@@ -1,4 +1,4 @@
-"""Tests of robustid.offline: LTS / LMS / MM / Huber, ARX rows and the outlier screen."""
+"""Tests of robustid.robust.offline: LTS / LMS / MM / Huber, ARX rows and the outlier screen."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from scipy.signal import lfilter
 from statsmodels.datasets import stackloss
 from statsmodels.robust.norms import HuberT
 
-from robustid.offline import (
+from robustid.robust.offline import (
     LMS,
     LTS,
     ExcitationWarning,
@@ -26,7 +26,7 @@ from robustid.offline import (
     initial_guess,
     screen_outliers,
 )
-from robustid.offline.arx import (
+from robustid.robust.offline.arx import (
     _rolling_median_mad,
     check_excitation,
     excitation_ranks,

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.lib.stride_tricks import sliding_window_view
 
-from robustid.offline._kernels import rolling_median_mad, subset_normal_fits
+from robustid.robust.offline._kernels import rolling_median_mad, subset_normal_fits
 
 pytestmark = pytest.mark.slow  # compiles the numba kernels
 
@@ -91,7 +91,7 @@ def _reference_c_steps(x, y, h, starts, n_steps):
 def test_compiled_c_steps_equal_a_plain_loop(seed, ties, n_steps):
     """The compiled C-steps (a pivot guessed from the previous step, candidates that meet
     an earlier candidate's subset finishing on its path) equal the plain loop."""
-    from robustid.offline.lts import c_steps
+    from robustid.robust.offline.lts import c_steps
 
     x, y, starts = _lts_problem(seed, ties)
     h = 203
@@ -108,7 +108,7 @@ def test_compiled_c_steps_equal_a_plain_loop(seed, ties, n_steps):
 def test_selection_equals_numpy_partition_with_guesses_and_many_ties():
     """The C-steps' selection (a guessed first pivot; the three-way fallback once many
     equal values stall the Lomuto partition) returns numpy's k-th smallest value."""
-    from robustid.offline._kernels import _select
+    from robustid.robust.offline._kernels import _select
 
     rng = np.random.default_rng(0)
     for trial in range(600):

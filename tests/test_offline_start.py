@@ -9,9 +9,9 @@ import pytest
 from _daisy import daisy
 from scipy.signal import lfilter
 
-from robustid.offline import LTS, arx_regressors, initial_guess
-from robustid.offline.start import minimum_samples
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
+from robustid.robust.offline import LTS, arx_regressors, initial_guess
+from robustid.robust.offline.start import minimum_samples
 
 
 def _square(seed: int, size: int = 2000):
@@ -99,7 +99,7 @@ def test_rank_deficient_reweighting_warns_in_robustids_words():
     handles such rows, stays silent on a staircase record."""
     from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 
-    from robustid.offline._results import RegressionData, reweighted_fit
+    from robustid.robust.offline._results import RegressionData, reweighted_fit
 
     x = np.r_[np.zeros(5), np.ones(5)]
     data = RegressionData(x + np.arange(10.0), np.column_stack([np.ones(10), x, np.arange(10.0)]))
@@ -178,7 +178,7 @@ def test_quantised_output_steps_are_not_outliers():
     by one step was flagged (14-22 % of the samples); the scale is now floored at half the
     record's resolution."""
     from robustid import identify
-    from robustid.offline.screen import resolution
+    from robustid.robust.offline.screen import resolution
 
     rng = np.random.default_rng(0)
     u = np.repeat(rng.uniform(-1, 1, size=6), 150)
@@ -206,7 +206,7 @@ def test_a_sensor_dropout_is_flagged_not_withdrawn_as_a_transient():
     the measured past, so the run stays flagged (it was withdrawn as an unmodelled
     transient and ruined the fit); a model that misfits everywhere still re-anchors."""
     from robustid import esr, identify
-    from robustid.offline import model_screen
+    from robustid.robust.offline import model_screen
 
     u, y = _held_binary(3)
     z = y.copy()
@@ -258,7 +258,7 @@ def test_step_responses_are_the_flag_runs_at_input_steps_within_the_levels():
     """The pre-screen's runs that answer an input step are withdrawn; bursts away from
     the steps and values beyond the record's levels are not: a burst of 1000 right at a
     step stays an outlier."""
-    from robustid.offline.start import _step_responses
+    from robustid.robust.offline.start import _step_responses
 
     u = np.r_[np.zeros(100), np.ones(200), np.zeros(100)][:, None]
     y = np.r_[np.zeros(100), np.full(200, 5.0), np.zeros(100)]
@@ -273,7 +273,7 @@ def test_step_responses_are_the_flag_runs_at_input_steps_within_the_levels():
 
 def test_a_shared_gross_screen_gives_the_same_start_and_is_checked():
     """initial_guess(gross=...) (identify shares its gross screen) equals computing it."""
-    from robustid.offline.arx import gross_screen
+    from robustid.robust.offline.arx import gross_screen
 
     data = simulate(thesis_plant(), 800, epsilon=0.15, magnitude=1000.0, random_state=3)
     gross = gross_screen(data.z, min(51, data.z.size // 5))

@@ -9,8 +9,8 @@ from filterpy.common import Saver
 from statsmodels.robust.norms import LeastSquares
 
 from robustid import PLID, RobustPLID, esr
+from robustid.data.simulation import simulate, thesis_plant
 from robustid.metrics import parameter_error
-from robustid.simulation import simulate, thesis_plant
 
 OPTS = dict(R=0.02, Q=0.02, P0=1e3)
 

@@ -1,4 +1,4 @@
-"""Tests of robustid.psi and the compiled ψ kernel (ALGORITHMS.md §4, T 136–138)."""
+"""Tests of robustid.robust.psi and the compiled ψ kernel (ALGORITHMS.md §4, T 136–138)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from scipy import integrate, stats
 from statsmodels.robust import norms
 
 from robustid import IMQ, HampelTanh, HardRejection, Huber, as_norm
-from robustid import psi as psi_module
-from robustid._kernels import psi_weight_kernel
-from robustid.checkpoint import norm_from_dict, norm_to_dict
-from robustid.psi import as_kernel_spec, psi_weight
+from robustid.online.checkpoint import norm_from_dict, norm_to_dict
+from robustid.robust import psi as psi_module
+from robustid.robust._kernels import psi_weight_kernel
+from robustid.robust.psi import as_kernel_spec, psi_weight
 
 # Hampel, Rousseeuw & Ronchetti (1981), JASA 76, Table 2: (r, k) -> A, B, p, efficiency
 HRR_TABLE = [

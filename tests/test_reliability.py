@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 from statsmodels.robust import norms as sm_norms
 
 from robustid import PLID, RLS, KalmanParameterEstimator, RobustKalmanFilter, RobustPLID, esr
-from robustid._kernels import psi_weight_kernel
-from robustid.psi import as_kernel_spec, psi_weight
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
+from robustid.robust._kernels import psi_weight_kernel
+from robustid.robust.psi import as_kernel_spec, psi_weight
 
 FAST = settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -18,8 +18,8 @@ from statsmodels.iolib.summary import Summary
 from statsmodels.tools import eval_measures
 
 from robustid import Identification, MLResult, esr, identify, refine
-from robustid.results import Model
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
+from robustid.model.results import Model
 from robustid.subspace import StateSpaceModel
 
 

@@ -9,7 +9,7 @@ from _rounding import ULP, assert_within_rounding
 from statsmodels.robust.norms import TukeyBiweight
 
 from robustid import RLS
-from robustid.simulation import simulate, thesis_plant
+from robustid.data.simulation import simulate, thesis_plant
 
 pytestmark = pytest.mark.slow  # compiles the numba kernels
 

@@ -15,8 +15,8 @@ from filterpy.kalman import KalmanFilter
 from statsmodels.robust.norms import RobustNorm, TukeyBiweight
 
 from robustid import DivergenceWarning, RobustKalmanFilter
-from robustid.baselines.robust_kf import WOLF_C
-from robustid.psi import IMQ, HampelTanh, Huber
+from robustid.filters.robust_kf import WOLF_C
+from robustid.robust.psi import IMQ, HampelTanh, Huber
 
 DT = 0.5
 

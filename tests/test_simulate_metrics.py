@@ -8,7 +8,7 @@ import pytest
 
 import robustid
 from robustid import metrics
-from robustid.simulation import contaminate, simulate, thesis_plant
+from robustid.data.simulation import contaminate, simulate, thesis_plant
 
 
 def test_robustid_simulate_is_the_function():
@@ -24,7 +24,7 @@ def test_old_simulate_module_warns_and_stays_callable(monkeypatch):
     monkeypatch.setattr(robustid, "simulate", robustid.simulate)
     monkeypatch.setitem(sys.modules, "robustid.simulate", None)  # removed at teardown
     monkeypatch.delitem(sys.modules, "robustid.simulate")
-    with pytest.warns(DeprecationWarning, match="robustid.simulation"):
+    with pytest.warns(DeprecationWarning, match="robustid.data.simulation"):
         old = importlib.import_module("robustid.simulate")
     with pytest.warns(DeprecationWarning):
         from robustid.simulate import simulate as old_simulate

@@ -8,11 +8,11 @@
   :class:`ComparisonResult`; ``compare`` is its deprecated name).
 """
 
-from ._arx import ARXIdentifier
+from ..filters.robust_kf import RobustKalmanFilter
+from ..online._arx import ARXIdentifier
+from ..online.kalman import KalmanParameterEstimator
+from ..online.rls import RLS
 from .compare import ComparisonResult, compare, compare_estimators
-from .kalman import KalmanParameterEstimator
-from .rls import RLS
-from .robust_kf import RobustKalmanFilter
 
 __all__ = [
     "ARXIdentifier",

@@ -20,15 +20,15 @@ import control
 import numpy as np
 import pandas as pd
 
-from .. import esr
-from .._validation import check_order, check_positive
+from .._checks import check_order, check_positive
 from ..metrics import parameter_error
-from ..offline import LTS, arx_regressors, screen_outliers
+from ..model import esr
 from ..online import OnlineIdentifier, check_sequences
-from ..plid import PLID, RobustPLID
-from ..psi import as_kernel_spec
-from .kalman import KalmanParameterEstimator
-from .rls import RLS
+from ..online.kalman import KalmanParameterEstimator
+from ..online.plid import PLID, RobustPLID
+from ..online.rls import RLS
+from ..robust.offline import LTS, arx_regressors, screen_outliers
+from ..robust.psi import as_kernel_spec
 
 __all__ = ["compare_estimators", "compare", "ComparisonResult", "default_estimators"]
 
@@ -58,7 +58,7 @@ class ComparisonResult:
 
     Examples
     --------
-    >>> from robustid.simulation import intro_plant, simulate
+    >>> from robustid.data.simulation import intro_plant, simulate
     >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
     >>> result = compare_estimators(data.u, data.z, 1, truth=intro_plant())
     >>> result.histories["RLS"]["theta"].shape, result.table.index.name
@@ -236,7 +236,7 @@ def compare_estimators(
 
     Examples
     --------
-    >>> from robustid.simulation import intro_plant, simulate
+    >>> from robustid.data.simulation import intro_plant, simulate
     >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
     >>> result = compare_estimators(data.u, data.z, 1, truth=intro_plant())
     >>> bool((result.table["log10_error"] < -1).all())
@@ -275,14 +275,14 @@ def compare(*args, **kwargs):
     """Deprecated name of :func:`compare_estimators` (removed after 0.1).
 
     ``robustid.compare`` ran the baselines side by side, while
-    :meth:`Model.compare <robustid.results.Model.compare>` is MATLAB's ``compare`` of a
+    :meth:`Model.compare <robustid.model.results.Model.compare>` is MATLAB's ``compare`` of a
     model with data: one name meant two jobs. This alias warns (``FutureWarning``) and calls
     :func:`compare_estimators` with the same arguments.
 
     Examples
     --------
     >>> import warnings
-    >>> from robustid.simulation import intro_plant, simulate
+    >>> from robustid.data.simulation import intro_plant, simulate
     >>> data = simulate(intro_plant(), 300, noise_variance=0.0, random_state=0)
     >>> with warnings.catch_warnings(record=True) as caught:
     ...     warnings.simplefilter("always")

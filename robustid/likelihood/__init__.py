@@ -80,7 +80,7 @@ from statsmodels.tools import sm_exceptions
 
 from .._blas import one_blas_thread
 from ..exceptions import RobustIDWarning
-from ..offline.arx import unidentified_count
+from ..robust.offline.arx import unidentified_count
 from ._problem import (
     _best_gain,
     _data,
@@ -151,7 +151,7 @@ def refine(
         Inputs (NaN: missing, see the module docstring).
     y : array_like, shape (N,)
         Measured output (NaN: missing).
-    structure : robustid.esr.Structure or int
+    structure : robustid.model.esr.Structure or int
         Model structure (an int is the SISO order ``n``, delay 1, no offset).
     theta0 : array_like, shape (n_theta,)
         Start, public order ``[a1 … an, b_1, …, b_m, (c)]`` (the robust PLID's estimate).

@@ -12,9 +12,9 @@ import math
 import numpy as np
 from scipy import optimize
 
-from .. import esr
-from .._scale import mad_scale
-from .._validation import as_real_array
+from .._checks import as_real_array
+from ..model import esr
+from ..robust._scale import mad_scale
 from ._kernel import filter_pass
 
 # relative tolerance of the optimisers' cost and step: at 1e-6 the log-likelihood of the
@@ -33,7 +33,7 @@ def _structure(structure) -> esr.Structure:
     if isinstance(structure, int | np.integer) and not isinstance(structure, bool):
         return esr.Structure(int(structure))
     raise TypeError(
-        f"structure must be a robustid.esr.Structure or an order, got {structure!r}"
+        f"structure must be a robustid.model.esr.Structure or an order, got {structure!r}"
     )
 
 
@@ -314,7 +314,7 @@ def _best_gain(problem: _Problem, phi0: np.ndarray, fit_x0: bool) -> np.ndarray:
 
 
 def _mad(x: np.ndarray) -> float:
-    """The uncentred MAD scale of residuals, :func:`robustid._scale.mad_scale`."""
+    """The uncentred MAD scale of residuals, :func:`robustid.robust._scale.mad_scale`."""
     return mad_scale(x, center=False)
 
 

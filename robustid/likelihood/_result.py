@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._identifiability import masked_covariance, pseudo_covariance
 from .._statistics import ParameterStatistics, deprecated_alias, summary
-from ..esr import Structure
+from ..model._identifiability import masked_covariance, pseudo_covariance
+from ..model.esr import Structure
 from ._problem import _huber_factor, _mad, _Problem, _robust_scale, _safe_inv
 
 
@@ -32,7 +32,7 @@ class MLResult(ParameterStatistics):
         :attr:`unidentified` directions); :meth:`cov_params` masks those.
     unidentified : ndarray (n_theta, d)
         Orthonormal basis of the directions of ``params`` the input leaves unidentified
-        (``d`` of :func:`~robustid.offline.arx.unidentified_count`: 0 columns for a
+        (``d`` of :func:`~robustid.robust.offline.arx.unidentified_count`: 0 columns for a
         persistently exciting input). The covariance is the pseudo-inverse of the
         information on the other directions; the parameters these directions move have
         NaN standard errors (and NaN rows of :meth:`cov_params`).
@@ -54,7 +54,7 @@ class MLResult(ParameterStatistics):
         ``S_k`` (NaN where not used).
     scale : float
         MAD scale of the normalised innovations ``ν_k / √S_k`` (≈ 1 for a right model).
-    structure : robustid.esr.Structure
+    structure : robustid.model.esr.Structure
         The model structure of ``params``.
     noise : str
         ``"innovations"`` or ``"state"``.
@@ -78,7 +78,7 @@ class MLResult(ParameterStatistics):
     candidates : dict or None
         With ``noise="auto"``: BIC of each noise form fitted.
 
-    Derived: ``param_names`` (:meth:`robustid.esr.Structure.names`), ``df_model``
+    Derived: ``param_names`` (:meth:`robustid.model.esr.Structure.names`), ``df_model``
     (``n_params``), ``aic = −2 llf + 2 df_model``, ``bic = −2 llf + df_model log(nobs)``,
     ``bse``, ``zvalues``, ``pvalues``, ``conf_int()``, ``a``, ``b``, ``c``, ``tf``. ``b``
     follows :attr:`robustid.Model.b`: ``(n,)`` for one input, ``(m, n)`` for several.
@@ -88,7 +88,7 @@ class MLResult(ParameterStatistics):
     --------
     >>> import numpy as np
     >>> from robustid import refine
-    >>> from robustid.esr import Structure
+    >>> from robustid.model.esr import Structure
     >>> rng = np.random.default_rng(0)
     >>> u = rng.normal(size=400)
     >>> y = np.zeros(400)
@@ -130,7 +130,7 @@ class MLResult(ParameterStatistics):
 
     @property
     def param_names(self) -> list[str]:
-        """Names of :attr:`params` (:meth:`robustid.esr.Structure.names`)."""
+        """Names of :attr:`params` (:meth:`robustid.model.esr.Structure.names`)."""
         return self.structure.names()
 
     @property
@@ -149,7 +149,7 @@ class MLResult(ParameterStatistics):
     @property
     def b(self) -> np.ndarray:
         """Numerators: ``(n,)`` for one input, ``(m, n)`` for several (as :attr:`Model.b
-        <robustid.results.Model.b>`)."""
+        <robustid.model.results.Model.b>`)."""
         b = self._split()[1]
         return b[0] if self.structure.dim_u == 1 else b
 
@@ -314,7 +314,7 @@ def _theta_covariance(information, scale, nt: int, T, d: int):
     """Covariance of ``θ`` in public order (``scale × F⁻¹``, the ``θ`` block) and the basis
     of its ``d`` unidentified directions. With ``d > 0`` the noise parameters and the
     initial state are profiled out (the Schur complement of their block) and the
-    pseudo-inverse of :func:`~robustid._identifiability.pseudo_covariance` taken."""
+    pseudo-inverse of :func:`~robustid.model._identifiability.pseudo_covariance` taken."""
     if not d:
         cov = scale * _safe_inv(information)
         return T @ cov[:nt, :nt] @ T.T, np.empty((nt, 0))

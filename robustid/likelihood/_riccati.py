@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import esr
+from ..model import esr
 
 #: Riccati iterations before the gain counts as not settling.
 RICCATI_ITERATIONS = 2000

@@ -16,13 +16,14 @@ import matplotlib.figure
 import numpy as np
 import pandas as pd
 
-from .. import esr, metrics
+from .. import metrics
 from .._parallel import map_ordered
 from ..baselines import RLS
-from ..divergence import DivergenceWarning
+from ..data.simulation import simulate
 from ..identification import OutlierWarning, identify
-from ..plid import RobustPLID
-from ..simulation import simulate
+from ..model import esr
+from ..online.divergence import DivergenceWarning
+from ..online.plid import RobustPLID
 
 __all__ = ["Estimator", "Condition", "StudyResult", "run_experiment"]
 
@@ -250,7 +251,7 @@ def run_experiment(
     --------
     A small experiment of one's own: Hampel with and without the open-loop correction.
 
-    >>> from robustid.simulation import thesis_plant
+    >>> from robustid.data.simulation import thesis_plant
     >>> hampel = {"psi": "hampel", "R": 0.02, "Q": 0.02}
     >>> r = run_experiment(
     ...     "mine",

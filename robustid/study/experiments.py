@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..simulation import intro_plant, thesis_plant
+from ..data.simulation import intro_plant, thesis_plant
 from ._engine import Condition, Estimator, StudyResult, run_experiment
 
 __all__ = [

@@ -1,7 +1,7 @@
 r"""The robust subspace start and the maximum-likelihood refinement of the state-space family.
 
 Robust start (:func:`robust_start`, spec §10)
-    1. Gross flags per output: :func:`robustid.offline.arx.gross_screen` of each column
+    1. Gross flags per output: :func:`robustid.robust.offline.arx.gross_screen` of each column
        (NaN entries are missing too).
     2. The flagged entries are filled by linear interpolation of their output's unflagged
        neighbours, the operating point is the mean of the filled record (mean removal) and
@@ -17,7 +17,7 @@ Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
     The Gaussian likelihood of the unflagged entries under the predictor of
     :mod:`._predictor` (a missing entry drops its row of ``C``), the flags those of the
     start plus the entries whose innovation exceeds ``CLEAN_CUTOFF``
-    (:mod:`robustid.offline.screen`'s 3.5) robust (MAD) standard deviations of its
+    (:mod:`robustid.robust.offline.screen`'s 3.5) robust (MAD) standard deviations of its
     output's innovations (:func:`model_flags`, after the start and after each round), with
     a Huber bound ``c`` on the whitened innovations ``Λ^{-1/2} e[k]``: for a given ``Λ``,
     scipy's ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
@@ -46,10 +46,10 @@ import numpy as np
 import scipy.optimize
 
 from .._blas import one_blas_thread
-from .._scale import mad_scale
 from ..likelihood import ConvergenceWarning
-from ..offline.arx import gross_screen
-from ..offline.screen import CLEAN_CUTOFF
+from ..robust._scale import mad_scale
+from ..robust.offline.arx import gross_screen
+from ..robust.offline.screen import CLEAN_CUTOFF
 from ._model import StateSpaceModel
 from ._n4sid import n4sid
 from ._predictor import Patterns, innovations
@@ -63,12 +63,12 @@ OUTER = 2
 #: Relative decrease of the criterion that ends a round: 1e-6 of ``Σ ρ`` (about ``N`` at
 #: the optimum) is a change of the log-likelihood far below its sampling spread (~1).
 FTOL = 1e-6
-#: Window of the gross screen (that of :func:`robustid.offline.screen.model_screen`).
+#: Window of the gross screen (that of :func:`robustid.robust.offline.screen.model_screen`).
 SCREEN_WINDOW = 51
 
 
 def gross_flags(y: np.ndarray) -> np.ndarray:
-    """:func:`~robustid.offline.arx.gross_screen` of each output column; NaN: flagged.
+    """:func:`~robustid.robust.offline.arx.gross_screen` of each output column; NaN: flagged.
 
     Returns
     -------

@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 
 from .._blas import one_blas_thread
-from .._stages import FOCUS_RATIO
-from .._validation import check_order
+from .._checks import check_order
+from ..identification._stages import FOCUS_RATIO
 from ._fit import refine_ss, robust_start
 from ._model import StateSpaceModel, as_delay, as_io
 from ._n4sid import block_rows
@@ -171,7 +171,7 @@ def _index_step(index) -> float:
     """The step of a regular pandas time index (seconds), else 1."""
     if index is None or len(index) < 2:
         return 1.0
-    from .._data import regular_grid
+    from ..data._record import regular_grid
 
     step, _ = regular_grid(index)
     return 1.0 if step is None else float(step)

@@ -7,8 +7,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._checks import as_real_array
 from .._statistics import LikelihoodStatistics, deprecated_alias, summary
-from .._validation import as_real_array
 from ..validation import fit_percent
 from ._predictor import Patterns, free_run, innovations, observability
 

@@ -1,6 +1,6 @@
 r"""Model validation: simulation, k-step prediction, fit, residual analysis, delay estimate.
 
-The functions take a model as an :class:`~robustid.esr.Structure` and its parameters
+The functions take a model as an :class:`~robustid.model.esr.Structure` and its parameters
 ``theta`` in public (transfer-function) order ``[a1 … an, b_1 (n), …, b_m (n), (c)]``
 (:ref:`theory-real-plant`), and arrays ``u`` (N,) or (N, m) and ``y`` (N,) with NaN marking a
 missing output sample. They are what MATLAB's ``sim``, ``predict``, ``compare``, ``resid`` and
@@ -17,7 +17,7 @@ state,
 ``ũ = structure.regressors(u)`` the delayed inputs ``ũ_j[k] = u_j[k − nk_j + 1]``.
 
 **Delays and the initial state.** Input samples before the start of the record are
-taken equal to the first one, as in :func:`robustid.esr.delay_inputs` (and in the
+taken equal to the first one, as in :func:`robustid.model.esr.delay_inputs` (and in the
 estimators), so the initial state is the ``n`` plant states ``x[0]`` only. MATLAB
 realises a delay ``nk`` as ``nk − 1`` extra states and estimates them too; here the
 held first input stands in for them (for a record that starts at rest the two agree).

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .._validation import as_real_array
+from .._checks import as_real_array
 from ._model import (
     _check_horizon,
     _check_K,
@@ -82,7 +82,7 @@ def simulate(structure, theta, u, *, x0=None) -> np.ndarray:
 
     Parameters
     ----------
-    structure : robustid.esr.Structure
+    structure : robustid.model.esr.Structure
     theta : array_like (n_theta,)
         Public order ``[a1 … an, b_1 … b_m, (c)]``.
     u : array_like, shape (N,) or (N, m)
@@ -123,7 +123,7 @@ def predict(
 
     Parameters
     ----------
-    structure : robustid.esr.Structure
+    structure : robustid.model.esr.Structure
     theta : array_like (n_theta,)
         Public order ``[a1 … an, b_1 … b_m, (c)]``.
     u : array_like, shape (N,) or (N, m)
@@ -240,12 +240,12 @@ class CompareResult:
         (``"estimate"``).
     horizon : int or None
         None for the free run.
-    structure : robustid.esr.Structure
+    structure : robustid.model.esr.Structure
     theta : ndarray (n_theta,)
     dt : float
     time : ndarray (N,), pandas.DatetimeIndex or None
         Time of each sample, the x axis of :meth:`plot` (None: ``k dt``);
-        :meth:`Model.compare <robustid.results.Model.compare>` sets the record's.
+        :meth:`Model.compare <robustid.model.results.Model.compare>` sets the record's.
     time_label, y_name : str
         The axis labels of :meth:`plot`.
 

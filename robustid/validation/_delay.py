@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._validation import as_real_array, as_signal, check_order
+from .._checks import as_real_array, as_signal, check_order
 
 #: A leading numerator coefficient below this many standard errors counts as zero.
 LEAD_T = 2.0
@@ -23,7 +23,7 @@ LEAD_T = 2.0
 def _delay_loss(u, y, order, delays, rows, method, random_state, offset):
     """Robust residual scale of the ARX fit with the given input delays, and the
     ``|b_j1| / se`` of each input's leading numerator coefficient."""
-    from ..offline import fit_robust
+    from ..robust.offline import fit_robust
 
     n = order
     k = rows
@@ -54,8 +54,8 @@ def _screened_rows(y: np.ndarray, rows: np.ndarray, n: int, need: int):
     clean targets are kept with the flagged samples interpolated in their regressors (the
     robust fit copes with what interpolation misses), and failing that every row.
     """
-    from ..offline.arx import gross_screen
-    from ..offline.start import _interpolated
+    from ..robust.offline.arx import gross_screen
+    from ..robust.offline.start import _interpolated
 
     gross = gross_screen(y) | ~np.isfinite(y)
     lags = rows[:, None] - np.arange(n)
@@ -141,7 +141,7 @@ def scan_delays(
     an intercept column for the operating point with ``offset``) is fitted on the same
     rows — those free of gross outliers (the gross screen of the robust start; under heavy
     contamination those of clean targets, :func:`_screened_rows`) — with a
-    robust regression (:func:`robustid.offline.fit_robust`, LTS by default; on a
+    robust regression (:func:`robustid.robust.offline.fit_robust`, LTS by default; on a
     staircase input, whose few informative rows LTS may trim, ``method="huber"`` tells
     the delays apart better when no moderate outliers remain), and the delay with the
     smallest robust residual scale wins, so outliers cannot pick it. A model of delay
@@ -162,7 +162,7 @@ def scan_delays(
     order : int
         ARX order of the fits.
     method : {"lts", "lms", "mm", "huber"}
-        Regression of :func:`~robustid.offline.fit_robust`.
+        Regression of :func:`~robustid.robust.offline.fit_robust`.
     offset : bool
         Intercept column (raw data with an operating point).
     random_state : None, int or Generator
@@ -195,7 +195,7 @@ def scan_delays(
     >>> scan.delay, int(np.nanargmin(scan.loss))
     (3, 3)
     """
-    from ..offline import METHODS
+    from ..robust.offline import METHODS
 
     D = check_order(max_delay, "max_delay")
     n = check_order(order)

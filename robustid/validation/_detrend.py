@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from .._validation import as_real_array
+from .._checks import as_real_array
 
 #: The trends :func:`detrend` removes.
 TRENDS = ("linear", "constant")

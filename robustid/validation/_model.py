@@ -14,8 +14,8 @@ import numbers
 import numba
 import numpy as np
 
-from .. import esr
-from .._validation import as_signal, as_vector
+from .._checks import as_signal, as_vector
+from ..model import esr
 
 # --------------------------------------------------------------------------------------
 # argument checks and the realisation
@@ -24,7 +24,7 @@ from .._validation import as_signal, as_vector
 def _check_structure(structure) -> esr.Structure:
     if not isinstance(structure, esr.Structure):
         raise TypeError(
-            f"structure must be a robustid.esr.Structure, got {type(structure).__name__}"
+            f"structure must be a robustid.model.esr.Structure, got {type(structure).__name__}"
         )
     return structure
 

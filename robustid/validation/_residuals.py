@@ -10,7 +10,7 @@ import numbers
 import numpy as np
 from scipy import stats
 
-from .._validation import check_order
+from .._checks import check_order
 from ._compare import _initial
 from ._model import _check_K, _check_y, _Model
 
@@ -110,7 +110,7 @@ class ResidualAnalysis:
     alpha, max_lag : float, int
     u_names : tuple of str or None
         Names of the inputs in :meth:`plot` (None: numbered);
-        :meth:`Model.residuals <robustid.results.Model.residuals>` sets the model's.
+        :meth:`Model.residuals <robustid.model.results.Model.residuals>` sets the model's.
 
     Examples
     --------

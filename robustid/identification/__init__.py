@@ -1,0 +1,858 @@
+r"""Robust identification of a real plant: robust start, robust PLID, maximum likelihood.
+
+:func:`identify` is the one call most users make. The model is the general structure of
+:class:`robustid.model.esr.Structure` (several inputs, input delays ``nk``, an operating point
+``c``); every stage works on it:
+
+1. **start** (:func:`~robustid.robust.offline.initial_guess`): robust ARX regression (LTS by
+   default, with fallbacks) on the rows of a model-based outlier screen, 2SLS refinement,
+   a noise level consistent with the one-step prediction errors;
+2. **robust pass**: :class:`~robustid.RobustPLID` (``psi``, Hampel by default) over the
+   whole record from the start, the start's flagged samples treated as missing;
+3. **flags** (:func:`~robustid.robust.offline.model_screen`): a sample is an outlier
+   when its one-step prediction error from the cleaned past exceeds a cutoff of robust
+   standard deviations of the prediction errors; a long run of flags that are not gross
+   is withdrawn as an unmodelled transient, so model misfit and informative transients
+   are not mistaken for outliers;
+4. **refinement** (``refine="ml"``, :func:`~robustid.likelihood.refine`): the maximum of
+   the Gaussian likelihood of the model, computed by a Kalman filter with the flagged
+   samples missing and a Huber bound on the normalised innovations; it estimates the
+   noise (an innovations-form gain ``K`` and the innovation variance, unless ``R`` and
+   ``Q`` are given; ``focus`` chooses between the noise model and the output-error model)
+   and the covariance of the parameters. The flags are then re-judged against the refined
+   model (the same model-based screen) and the refinement repeated once.
+   ``refine=None`` runs the least-squares PLID instead (the flagged samples missing,
+   hard rejection beyond ``FINAL_REJECTION`` standard deviations).
+
+Missing data: NaN in ``y`` is a missing measurement; NaN in any input makes the whole
+sample missing and the filters hold the last finite input (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from .._blas import one_blas_thread
+from .._checks import check_nonnegative, check_order, check_positive
+from .._statistics import deprecated_alias
+from ..data._record import as_record, hold_inputs
+from ..exceptions import RobustIDWarning
+from ..likelihood._riccati import kalman_gain as _kalman_gain
+from ..model import esr
+from ..model.results import Model, new_figure
+from ..online.divergence import DivergenceWarning
+from ..online.plid import RobustPLID
+from ..robust._scale import GROSS_SIGMAS, mad_scale
+from ..robust.offline import METHODS
+from ..robust.offline.arx import ExcitationWarning, check_excitation, gross_screen
+from ..robust.offline.screen import model_screen
+from ..robust.offline.start import initial_guess
+from ..robust.psi import HardRejection, as_norm
+from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
+from ._stages import FOCUS_RATIO as FOCUS_RATIO
+from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
+from ._stages import _flag, _refine, _rest_state
+
+__all__ = ["Identification", "OutlierWarning", "identify"]
+
+#: Hard-rejection threshold (innovation standard deviations) of the ``refine=None`` pass.
+FINAL_REJECTION = GROSS_SIGMAS
+#: Parameter block of P0 when ``init`` is None (the thesis' s(0) = 0, P(0) = 10³).
+THESIS_P0 = 1e3
+#: Parameter block of the final pass's P0 when ``init`` is None (T 5.3: close guess, P(0)=10).
+CLOSE_P0 = 10.0
+#: More flagged samples than this share triggers an :class:`OutlierWarning`.
+FLAGGED_WARNING = 0.2
+REFINE = ("ml", None)
+#: Longest delay tried by ``delay="auto"`` (one input).
+AUTO_MAX_DELAY = 10
+FOCUS = ("auto", "prediction", "simulation")
+
+
+class OutlierWarning(RobustIDWarning, UserWarning):
+    """More samples flagged as outliers than a model should need (see :func:`identify`).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error", OutlierWarning)   # make it an error
+    ...     issubclass(OutlierWarning, UserWarning)
+    True
+    """
+
+
+class Identification(Model):
+    """Result of :func:`identify`: the model, its fit statistics and the record of how it
+    was found.
+
+    A :class:`~robustid.model.results.Model` (``tf``, ``params``, ``param_names``, ``a``, ``b``,
+    ``offset``, ``y0``, ``simulate``, ``predict``, ``compare``, ``residuals``,
+    ``cov_params``, ``bse``, ``conf_int``, ``frequency_response``, ``plot_bode``,
+    ``summary``, ``to_dict``) plus the statistics of the fit and its stages.
+
+    Attributes
+    ----------
+    params, param_names, bse : ndarray (k,), list of str (k,), ndarray (k,)
+        The final parameters (public order), their names and standard errors (the
+        refinement's; ``refine=None``: of the final least-squares pass); ``conf_int()`` is
+        ``(k, 2)``, ``cov_params()`` ``(k, k)``, ``k = structure.n_theta``.
+    structure : robustid.model.esr.Structure
+        The model structure (order, delays, offset) of every parameter vector here.
+    start : InitialGuess or None
+        The offline start (:func:`~robustid.robust.offline.initial_guess`; None with
+        ``init=None``); its ``theta`` is in the same public order as :attr:`params`.
+    ml : MLResult or None
+        The maximum-likelihood refinement (None with ``refine=None``): its ``params``
+        are :attr:`params`, its ``llf``, ``aic``, ``bic``, ``nobs``, ``df_model`` those
+        below.
+    llf : float
+        Gaussian log-likelihood of the refinement (NaN with ``refine=None``).
+    nobs : int
+        Samples in that likelihood (neither missing nor flagged, nor before the longest
+        input delay; ``refine=None``: neither missing nor flagged).
+    df_model : int
+        ``k`` of the criteria: the likelihood's free parameters (``params``, the noise
+        model's ``K`` and ``R`` or ``R`` alone; ``ml.n_params``); ``refine=None``:
+        ``n_theta``.
+    aic, bic : float
+        ``−2 llf + 2 df_model`` and ``−2 llf + df_model log(nobs)`` (statsmodels'
+        convention, :func:`statsmodels.tools.eval_measures.aic`).
+    theta_history : ndarray, shape (N, n_theta)
+        Parameters (public order) after each sample of the robust pass (``refine=None``:
+        of the final least-squares pass); :meth:`plot_convergence` draws them.
+    weights : ndarray, shape (N,)
+        Weights ``w_k`` of that pass (0 for missing samples).
+    outliers : ndarray of bool, shape (N,)
+        Samples flagged as outliers; missing samples are not flagged.
+    missing : ndarray of bool, shape (N,)
+        Samples missing in the data (NaN in an input or the output).
+    filter : RobustPLID
+        The robust pass's filter after the last sample (``refine=None``: the final pass's).
+    converged : bool
+        False when the refinement did not converge (the robust PLID's estimate is kept).
+    divergence_events : dict of str to list of (int, str)
+        Re-initialisations of each pass (``"robust"``, ``"final"``).
+    psi, init, refine : str or None
+        The settings used.
+
+    Notes
+    -----
+    The 0.1 spellings ``theta`` (:attr:`params`), ``loglike`` (:attr:`llf`) and
+    ``initial`` (:attr:`start`) still work, with a DeprecationWarning, until 0.3.
+    :meth:`from_dict` returns an :class:`Identification` restored from its JSON: the
+    model, its statistics and flags; what the JSON does not hold (the passes' histories,
+    the filter, the start, the refinement's innovations, the estimation data) is None and
+    the figures that need them raise a ValueError.
+
+    Examples
+    --------
+    >>> import json
+    >>> from robustid import identify
+    >>> from robustid.data.simulation import simulate, thesis_plant
+    >>> data = simulate(thesis_plant(), 1500, epsilon=0.1, magnitude=1000.0, random_state=0)
+    >>> result = identify(data.u, data.z, 3, offset=False, random_state=0)
+    >>> result.theta_history.shape, bool(result.outliers[data.outliers].mean() > 0.9)
+    ((1500, 6), True)
+    >>> result.param_names, result.bse.shape, result.conf_int().shape
+    (['a1', 'a2', 'a3', 'b1', 'b2', 'b3'], (6,), (6, 2))
+    >>> result.ml.noise, result.df_model        # 6 of params, R of the state-noise form
+    ('state', 7)
+    >>> bool(result.aic == -2 * result.llf + 2 * result.df_model)
+    True
+    >>> d = json.loads(json.dumps(result.to_dict()))
+    >>> d["dt"], len(d["den"][0]), len(d["num"][0])
+    (1.0, 4, 3)
+    >>> back = Identification.from_dict(d)
+    >>> type(back).__name__, back.bic == result.bic, back.ml is None
+    ('Identification', True, True)
+    """
+
+    def __init__(self, model_args, *, history, outliers, missing, initial, plid, ml, events,
+                 psi, init, refine, Q, data):
+        super().__init__(*model_args[:3], **model_args[3])
+        self._data_est = data  # (u (N, m), y (N,), start): the estimation record
+        self.theta_history = history.theta
+        self.weights = history.weight
+        self.outliers = outliers
+        self.missing = missing
+        self.start = initial
+        self.filter = plid
+        self.ml = ml
+        self.converged = True if ml is None else bool(ml.converged)
+        self.divergence_events = events
+        self.psi, self.init, self.refine = psi, init, refine
+        self.Q = Q
+        if ml is None:
+            self.llf, self._df_model = math.nan, self.structure.n_theta
+            self.nobs = int(np.sum(~(outliers | missing)))
+        else:
+            self.llf, self._df_model, self.nobs = float(ml.llf), int(ml.n_params), int(ml.nobs)
+
+    @property
+    def df_model(self) -> int:
+        """``k`` of :attr:`aic` / :attr:`bic` (see the class docstring)."""
+        return self._df_model
+
+    loglike = deprecated_alias("llf", "loglike", "Identification")
+    initial = deprecated_alias("start", "initial", "Identification")
+
+    _summary_title = "robustid identification"
+    #: The ``initial`` entry of the JSON a result was read from (written back by to_dict).
+    _saved_start = None
+
+    def _summary_parts(self) -> tuple[list, list, list[str]]:
+        left, right, notes = super()._summary_parts()
+        form = "none"
+        if self.ml is not None:
+            form = self.ml.noise
+            if form == "state":
+                form = "output error" if not np.any(np.atleast_1d(self.ml.Q)) else "state noise"
+        left += [("Psi / init:", f"{self.psi} / {self.init}"), ("Noise model:", form)]
+        right += [("Flagged / missing:", f"{int(self.outliers.sum())} / {self._n_missing}"),
+                  ("Converged:", self.converged)]
+        if self.refine is None:
+            notes.insert(0, "No refinement (refine=None): no log-likelihood, AIC or BIC")
+        elif not self.converged:
+            notes.insert(0, "The refinement did NOT converge: the robust PLID's estimate "
+                            "is kept")
+        return left, right, notes
+
+    @property
+    def _n_missing(self) -> int:
+        return int(self.missing.sum()) if self.missing is not None else self._missing_count
+
+    @property
+    def _cov_type(self) -> str:
+        return "PLID P R" if self.refine is None else "oim"
+
+    def _noise_label(self) -> str:
+        if self.refine is None:
+            return "Measurement-noise variance R of the robust PLID"
+        return super()._noise_label()
+
+    def to_dict(self) -> dict:
+        """:meth:`Model.to_dict <robustid.model.results.Model.to_dict>` plus the record
+        (:meth:`from_dict` restores an :class:`Identification` from it).
+
+        Examples
+        --------
+        >>> import json
+        >>> from robustid.data.simulation import simulate, thesis_plant
+        >>> data = simulate(thesis_plant(), 500, random_state=0)
+        >>> d = identify(data.u, data.z, 3, random_state=0).to_dict()
+        >>> {"num", "den", "dt", "offset", "cov"} <= set(d), len(d["den"][0]), d["dt"]
+        (True, 4, 1.0)
+        >>> _ = json.dumps(d)
+        """
+        d = super().to_dict()
+        ini = self.start
+        fitted = self.refine is not None
+        d.update(
+            {
+                "Q": None if self.Q is None else float(np.mean(self.Q)),
+                "psi": self.psi,
+                "init": self.init,
+                "refine": self.refine,
+                "converged": self.converged,
+                "loglike": self.llf if fitted else None,
+                "aic": self.aic if fitted else None,
+                "bic": self.bic if fitted else None,
+                "df_model": self.df_model,
+                "n_samples": int(self.outliers.size),
+                "n_used": self.nobs,
+                "n_missing": self._n_missing,
+                "n_outliers": int(self.outliers.sum()),
+                "outlier_indices": np.flatnonzero(self.outliers).tolist(),
+                "missing_indices": None if self.missing is None
+                else np.flatnonzero(self.missing).tolist(),
+                "initial": self._saved_start
+                if ini is None
+                else {"method": ini.method, "theta": ini.theta.tolist(), "R": float(ini.R)},
+            }
+        )
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Identification:
+        """An :class:`Identification` from :meth:`to_dict` (also of 0.1 files).
+
+        The model is read as :meth:`Model.from_dict <robustid.model.results.Model.from_dict>`
+        does (every entry checked); the statistics (``llf``, ``aic``, ``bic``, ``nobs``,
+        ``df_model``), the flags and the settings come back too. What the JSON does not
+        hold is None: ``theta_history``, ``weights``, ``filter``, ``start``, ``ml``
+        (and ``missing`` for a 0.1 file, which kept only their count); :meth:`plot` and
+        :meth:`plot_convergence` then raise a ValueError. A JSON of a plain model (no
+        record) is refused: read it with ``Model.from_dict``.
+
+        Examples
+        --------
+        >>> from robustid.data.simulation import simulate, thesis_plant
+        >>> data = simulate(thesis_plant(), 500, random_state=0)
+        >>> result = identify(data.u, data.z, 3, random_state=0)
+        >>> back = Identification.from_dict(result.to_dict())
+        >>> bool(back.llf == result.llf), back.nobs == result.nobs, str(back.summary()) != ""
+        (True, True, True)
+        """
+        model = Model.from_dict(d)
+        needed = [k for k in ("n_samples", "outlier_indices", "refine", "psi", "init")
+                  if k not in d]
+        if needed:
+            raise ValueError(
+                f"the model JSON lacks the key {needed[0]!r} of an identify result: read a "
+                "plain model with Model.from_dict"
+            )
+        try:
+            n = check_order(d["n_samples"], "n_samples")
+            outliers = cls._mask_of(d["outlier_indices"], n, "outlier_indices")
+            missing = (None if d.get("missing_indices") is None
+                       else cls._mask_of(d["missing_indices"], n, "missing_indices"))
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"the model JSON does not describe an identify result: {e}") from None
+        self = cls.__new__(cls)
+        self.__dict__.update(model.__dict__)
+        self._data_est = None
+        self.theta_history = self.weights = self.filter = self.start = self.ml = None
+        self.outliers, self.missing = outliers, missing
+        self._missing_count = int(d.get("n_missing", 0))
+        self._saved_start = d.get("initial")
+        self.converged = bool(d.get("converged", True))
+        self.divergence_events = {}
+        self.psi, self.init, self.refine = d["psi"], d["init"], d["refine"]
+        self.Q = d.get("Q")
+        llf = d.get("loglike")
+        self.llf = math.nan if llf is None else float(llf)
+        self.nobs = int(d.get("n_used", int(np.sum(~outliers))))
+        df_model = d.get("df_model")
+        if df_model is None:  # 0.1 files: k from their AIC, -2 llf + 2 k
+            aic = d.get("aic")
+            df_model = (self.structure.n_theta if aic is None or llf is None
+                        else round(0.5 * float(aic) + float(llf)))
+        self._df_model = int(df_model)
+        return self
+
+    @staticmethod
+    def _mask_of(indices, n: int, name: str) -> np.ndarray:
+        """The ``(n,)`` boolean mask of a JSON's list of sample ``indices`` (checked)."""
+        idx = np.asarray(indices)
+        if idx.ndim != 1 or (idx.size and (idx.dtype.kind not in "iu" or idx.min() < 0
+                                           or idx.max() >= n)):
+            raise ValueError(
+                f"{name} must be a list of sample indices in [0, {n}), got {indices!r}"
+            )
+        mask = np.zeros(n, bool)
+        mask[idx.astype(int)] = True
+        return mask
+
+    def _record(self, what: str):
+        """The estimation record, or a ValueError for a result read from its JSON."""
+        if self._data_est is None:
+            raise ValueError(
+                f"{what} needs the estimation record, which a result read with from_dict "
+                "does not hold: re-run identify"
+            )
+        return self._data_est
+
+    def _fit_weights(self) -> np.ndarray:
+        """Weight ``(N,)`` of each sample in the final fit: 0 where flagged, NaN where
+        missing or unused (the first ``max(nk) − 1`` samples of the refinement), else the
+        Huber weight ``min(1, c / |ν_k / √S_k|)`` of the refinement's normalised
+        innovations (``refine=None``: the weights of the final least-squares pass)."""
+        if self.ml is None:
+            w = self.weights.copy()
+        else:
+            r = np.abs(self.ml.innovations) / np.sqrt(self.ml.innovation_variance)
+            c = self.ml.huber
+            w = np.where(np.isfinite(r), 1.0, np.nan)
+            if c is not None:
+                w = np.minimum(w, c / np.maximum(r, 1e-300))
+        w[self.outliers] = 0.0
+        w[self.missing] = np.nan
+        return w
+
+    def _time(self):
+        """The estimation record's time axis and its label
+        (:func:`robustid.data._record.time_axis`)."""
+        from ..data._record import time_axis
+
+        start = self._record("the figure")[2]
+        return time_axis(start, self.outliers.size, self.dt, self.time_unit == "s")
+
+    def _weights_panel(self, ax, weights, xlabel: str) -> None:
+        """``weights`` (N,) on the record's time axis, the flagged samples marked at 0."""
+        t = self._time()[0]
+        bad = np.flatnonzero(self.outliers)
+        ax.plot(t, weights, lw=0.6, color="0.3", label="weight")
+        ax.plot(t[bad], np.zeros(bad.size), "|", color="C3", ms=8, label="flagged")
+        ax.set_ylim(-0.1, 1.1)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("weight")
+
+    def plot(self, *, fig=None):
+        """Figure of the final model on its estimation data.
+
+        Three panels on the record's time axis: the measured output with the samples
+        flagged as outliers (those beyond the axis drawn at its edge) and the model's
+        free-run simulation with its fit (:meth:`~robustid.model.results.Model.compare` on the
+        samples used); the inputs; the weight of each sample in the final fit (0 where
+        flagged; else the Huber weight of the refinement's normalised innovations, or,
+        with ``refine=None``, the final pass's weight). The counts in the last panel's
+        title are those of :meth:`summary`. The robust pass's parameter convergence is
+        :meth:`plot_convergence`.
+
+        Parameters
+        ----------
+        fig : matplotlib.figure.Figure, optional
+            Draw into it (three axes); default a new pyplot-managed figure
+            (``plt.show()`` shows it).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn on.
+        """
+        u, y, _ = self._record("plot()")
+        fig = new_figure(fig, (9, 7))
+        ax_y, ax_u, ax_w = fig.subplots(3, 1, sharex=True, height_ratios=(3, 1.5, 1.2))
+        t, xlabel = self._time()
+        used = ~(self.outliers | self.missing)
+        # the fit on the estimation record, at the operating point estimated from it
+        res = Model.compare(self, u[:, 0] if self.dim_u == 1 else u, np.where(used, y, np.nan),
+                            offset="model")
+        ax_y.plot(t, np.where(self.outliers, np.nan, y), color="0.45", lw=0.9,
+                  label=f"measured {self.y_name}")
+        ax_y.plot(t, res.y_hat, color="C0", lw=1.2, label=f"simulated: fit {res.fit:.1f} %")
+        shown = np.concatenate([y[used], res.y_hat[np.isfinite(res.y_hat)]])
+        lo, hi = np.min(shown), np.max(shown)
+        pad = 0.05 * (hi - lo) if hi > lo else 1.0
+        lo, hi = lo - pad, hi + pad
+        bad = np.flatnonzero(self.outliers)
+        ax_y.plot(t[bad], np.clip(y[bad], lo, hi), "x", color="C3", ms=5,
+                  label=f"flagged ({bad.size})")
+        ax_y.set_ylim(lo, hi)
+        ax_y.set_ylabel(self.y_name)
+        ax_y.set_title(f"final model on the estimation data: order {self.order}, delay "
+                       f"{list(self.delay)}, offset {self.structure.offset}")
+        for j, name in enumerate(self.u_names):
+            ax_u.plot(t, u[:, j], lw=1.0, drawstyle="steps-post", label=name)
+        ax_u.set_ylabel("input")
+        self._weights_panel(ax_w, self._fit_weights(), xlabel)
+        how = "least-squares pass" if self.ml is None else "maximum likelihood"
+        ax_w.set_title(f"{how}: {self.nobs} samples used, {bad.size} flagged (weight 0), "
+                       f"{int(self.missing.sum())} missing", fontsize="medium")
+        for ax in (ax_y, ax_u, ax_w):
+            ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        return fig
+
+    def plot_convergence(self, truth=None, *, fig=None):
+        """Figure of the recursive pass: its parameters sample by sample (true values
+        dashed), its weights, and the samples flagged in the end.
+
+        The pass is the robust pass (:class:`~robustid.RobustPLID`, ``psi``), or with
+        ``refine=None`` the final least-squares pass (:attr:`theta_history`,
+        :attr:`weights`). :meth:`plot` shows the final model.
+
+        Parameters
+        ----------
+        truth : array_like (n_theta,) or control.TransferFunction, optional
+            True parameters (public order).
+        fig : matplotlib.figure.Figure, optional
+            The figure to draw the parameters and the weights into (default: a new
+            pyplot-managed one).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            ``fig``, or the new figure.
+        """
+        t, xlabel = self._time()
+        fig = new_figure(fig, (9, 6))
+        ax_theta, ax_w = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+        names = self.structure.names()
+        true = None
+        if truth is not None:
+            true = (
+                np.concatenate(esr.ab_from_tf(truth, self.order))
+                if hasattr(truth, "den")
+                else np.asarray(truth, float)
+            )
+        for j, name in enumerate(names):
+            (line,) = ax_theta.plot(t, self.theta_history[:, j], lw=1, label=name)
+            if true is not None and j < true.size:
+                ax_theta.axhline(true[j], color=line.get_color(), ls="--", lw=0.8)
+        ax_theta.set_ylabel("parameter")
+        which = "least-squares pass (refine=None)" if self.ml is None else "robust pass"
+        ax_theta.set_title(
+            f"{which}: parameters" + (" (dashed: true)" if true is not None else "")
+        )
+        self._weights_panel(ax_w, self.weights, xlabel)
+        for ax in (ax_theta, ax_w):
+            ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                      ncol=1 + len(names) // 13)
+        return fig
+
+
+def _check_options(init, psi, refine, dt, R, Q):
+    if isinstance(init, str) and init.lower() == "none":
+        init = None
+    if init is not None and init not in METHODS:
+        raise ValueError(f"init must be None or one of {METHODS}, got {init!r}")
+    if refine not in REFINE:
+        raise ValueError(f"refine must be 'ml' or None, got {refine!r}")
+    as_norm(psi)
+    if dt is not None:
+        check_positive(dt, "dt")
+    if R is not None:
+        check_positive(R, "R")
+    if Q is not None:
+        check_nonnegative(Q, "Q")
+    if init is None and R is None:
+        raise ValueError("R must be given when init is None (it is estimated by the start)")
+    return init
+
+
+@one_blas_thread
+def identify(
+    data=None,
+    y=None,
+    order=None,
+    *,
+    u=None,
+    delay=1,
+    offset: bool = True,
+    psi="hampel",
+    init: str | None = "lts",
+    refine: str | None = "ml",
+    focus: str = "auto",
+    window: int | None = None,
+    R: float | None = None,
+    Q: float | None = None,
+    dt: float | None = None,
+    random_state=None,
+    instruments: int | None = None,
+    criterion: str = "bic",
+    model: str = "tf",
+    **plid_options,
+) -> Identification:
+    r"""Identify a plant robustly: robust start, robust PLID, maximum likelihood.
+
+    See the module docstring for the stages (:ref:`theory-identify`; T 125–142).
+
+    Parameters
+    ----------
+    data : array_like (N,) / (N, m), or pandas.DataFrame
+        The input ``u`` (then ``y`` is the output; a DataFrame of input columns too), or a
+        DataFrame whose columns ``u`` (a name or a list of names) and ``y`` (a name) are
+        used.
+    y : array_like (N,) or (N, 1), or str
+        The measured output (NaN marks a missing sample), or its column name.
+    order : int or "auto"
+        Model order ``n >= 1``; ``"auto"`` chooses it (orders 1–8) with
+        :func:`~robustid.select_structure` (``criterion``) for the given or estimated
+        delay.
+    u : str, list of str or array_like, optional
+        Input column(s) with a DataFrame, or the input itself (``identify(u=…, y=…)``).
+    delay : int, sequence of int or "auto"
+        Input delay ``nk >= 0`` per input (MATLAB's ``nk``; 1: the input acts after one
+        sample, 0: in the same sample, a direct feedthrough ``b0``); ``"auto"`` chooses it
+        first: with one input the delay 0–10 that
+        :func:`~robustid.select_structure` ranks best (``criterion``) for ``order`` (for
+        order 2 when the order is chosen too, then the order for that delay), with several
+        inputs :func:`~robustid.estimate_delay` (robust ARX fits, input by input).
+    offset : bool
+        Estimate the operating point (``A(q) y = Σ B_j(q) u_j + c``); False for data
+        already in deviation form.
+    psi : None, str or RobustNorm
+        The ψ of the robust pass (:class:`~robustid.RobustPLID`); None: least squares.
+    init : {"lts", "lms", "mm", "huber"} or None
+        Regression of the start; None starts from ``s(0) = 0``, ``P(0) = 10³`` (then
+        ``R`` must be given).
+    refine : {"ml", None}
+        The last stage: maximum likelihood (default) or the least-squares PLID pass.
+    focus : {"auto", "prediction", "simulation"}
+        What the refinement is for (MATLAB's ``Focus``) when the noise is not given:
+        ``"prediction"`` keeps the noise model chosen by BIC (state noise ``Q ∝ R`` or a
+        free innovations gain ``K``: the efficient estimate when the model structure is
+        right); ``"simulation"`` fits the output-error model (``K = 0``: the best free-run
+        simulation, what a controller designer compares); ``"auto"`` keeps the noise
+        model unless its free-run simulation error on the estimation data is more than
+        ``FOCUS_RATIO`` (1.25) times that of the output-error model — the sign of a
+        model too simple for the plant, whose noise model then absorbs misfit.
+    window : int, optional
+        Samples of the offline start (default: all).
+    R, Q : float, optional
+        Measurement- and state-noise variances. Give both when they are known (the
+        refinement then fits the parameters of the Kalman filter with this noise);
+        by default the refinement estimates the noise (innovations form) and the robust
+        pass uses ``R`` of the start and ``Q = R``.
+    dt : float, optional
+        Sample time in seconds. Default: from the index of pandas data (a
+        ``DatetimeIndex`` / ``TimedeltaIndex``, or floats or integers in seconds), else 1
+        (the model counts samples: :attr:`~robustid.model.results.Model.time_unit`
+        ``"sample"``); with an integer index, ``dt`` is the time of one sample number
+        (row ``k`` at ``k dt``). A ``RangeIndex`` (pandas' default) carries no time.
+    random_state : None, int, SeedSequence or numpy.random.Generator
+        Seed of the LTS / LMS search.
+    instruments : int, optional
+        Lagged inputs of the 2SLS step of :func:`~robustid.robust.offline.initial_guess`.
+    criterion : {"bic", "aic", "validation"}
+        Of the structure selection with ``order="auto"`` / ``delay="auto"``.
+    model : {"tf", "ss", "auto"}
+        The model family: ``"tf"`` (default) the transfer function of this page, one
+        output; ``"ss"`` the state-space family with several outputs,
+        :func:`~robustid.identify_ss` (``order``, ``delay``, ``offset``, ``dt``, ``focus``
+        are passed on; it returns a :class:`~robustid.subspace.StateSpaceModel`);
+        ``"auto"`` the family of the better hold-out fit on the estimation data
+        (:mod:`robustid.subspace._family`; several outputs: ``"ss"``).
+    **plid_options
+        Passed to the :class:`~robustid.RobustPLID` passes (``stochastic``,
+        ``open_loop_correction``, ``fading``, ``Q_theta``, ``R_u``; ``x0`` and ``P0``
+        replace the start of the robust pass).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ValueError
+        Mismatched lengths (both shapes named), too few samples for the structure, an
+        input without a finite sample or a constant one, all-NaN data, a bad
+        ``order``/``delay``/``refine``, ``init=None`` without ``R``.
+
+    Warns
+    -----
+    ExcitationWarning
+        The input is not persistently exciting of order ``2n`` (a periodic input with
+        few lines, a staircase): the model is fitted, the rank found and the order it
+        supports are named, and the unidentified directions get NaN standard errors.
+    UserWarning
+        The data hold a time that gives no sample time (an index of strings, say, or a
+        column of datetimes that is not the index: ``dt = 1`` is assumed), or a time index
+        whose step disagrees with the given ``dt`` (``dt`` is used).
+    OutlierWarning
+        More than 20 % of the samples flagged (likely a wrong offset setting, order,
+        delay or column).
+    robustid.ConvergenceWarning
+        The refinement did not converge (the robust PLID's estimate is kept).
+
+    See Also
+    --------
+    select_structure : Choose the order and the delay (``order="auto"``, ``delay="auto"``).
+    Model.compare : Validation fit on new data.
+    refine : The maximum-likelihood stage on its own.
+    robustid.identify_many : Many records, in parallel.
+
+    References
+    ----------
+    .. [1] *Statistically Robust Pseudo Linear Identification*, master's thesis (the method this
+       package implements; its equation numbers are the (T n) tags of :doc:`/theory`).
+    .. [2] L. Ljung, *System Identification: Theory for the User*, 2nd ed., Prentice Hall, 1999.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid.data.simulation import simulate, thesis_plant
+    >>> data = simulate(thesis_plant(), 2000, epsilon=0.1, magnitude=1000.0, random_state=0)
+    >>> result = identify(data.u, data.z, 3, random_state=0)   # 10 % outliers
+    >>> bool(np.allclose(result.a, [-1.8, 1.3, -0.4], atol=0.05))
+    True
+    >>> bool(0.09 < result.outliers.mean() < 0.12)             # flagged: the outliers
+    True
+    """
+    if model != "tf" or np.ndim(y) == 2 and np.shape(y)[1] > 1:  # the state-space family
+        from ..subspace._family import dispatch
+
+        return dispatch(model, data, y, order, u=u, delay=delay, offset=offset, dt=dt,
+                        focus=focus, random_state=random_state, psi=psi, init=init,
+                        refine=refine, criterion=criterion, **plid_options)
+    init = _check_options(init, psi, refine, dt, R, Q)
+    if focus not in FOCUS:
+        raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
+    if data is not None and hasattr(data, "columns") and (u is not None or isinstance(y, str)):
+        rec = as_record(data, u, y, dt)
+    else:  # arrays, Series, or the inputs as a DataFrame: identify(df[["u1", "u2"]], df.y)
+        rec = as_record(None, data if u is None else u, y, dt)
+    if rec.note is not None:
+        fallback = "; dt = 1 (one sample) is assumed" if rec.dt is None else ""
+        warnings.warn(rec.note + fallback, UserWarning, stacklevel=3)  # the caller's line
+    dt = 1.0 if rec.dt is None else rec.dt
+    if order is None:
+        raise TypeError("identify() needs the model order (an int or 'auto')")
+    if order != "auto":
+        order = check_order(order)
+    if isinstance(delay, str) and delay == "auto":
+        delay = _auto_delay(rec, order, offset, criterion, random_state)
+    if order == "auto":
+        from .selection import select_structure
+
+        order = select_structure(
+            rec.u, rec.y, orders=range(1, 9), delays=[delay], criterion=criterion,
+            offset=offset, random_state=random_state,
+        ).order
+    n = order
+    structure = esr.Structure(n, 1 if rec.u.ndim == 1 else rec.u.shape[1], delay, offset)
+    uu = structure.inputs(rec.u)
+    yy = rec.y
+    missing = ~(np.isfinite(yy) & np.all(np.isfinite(uu), axis=1))
+    if missing.all():
+        raise ValueError("every sample is missing (NaN in y or in an input)")
+    if np.ptp(yy[~missing]) == 0.0:
+        raise ValueError("y is constant (a dead sensor, or the wrong column?): it carries "
+                         "nothing to identify")
+    z = np.where(missing, np.nan, yy)
+    # a thin input is fitted, with one warning (identify, its BLAS-thread wrapper: caller)
+    check_excitation(uu, n, offset=offset, stacklevel=4)
+    u_held = hold_inputs(uu)
+    u_arg = u_held[:, 0] if structure.dim_u == 1 else u_held
+    x0 = plid_options.pop("x0", None)
+    P0 = plid_options.pop("P0", None)
+    # the gross screen depends on z only: shared by the start and the model screens
+    gross = gross_screen(z, min(51, max(3, z.size // 5)))
+    if init is None:
+        guess = None
+        theta0 = np.zeros(structure.n_theta)
+        P_theta = THESIS_P0 * np.eye(structure.n_theta)
+        screened = np.zeros(z.size, bool)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExcitationWarning)  # warned above
+            guess = initial_guess(
+                uu[:, 0] if structure.dim_u == 1 else uu, z, n, init,
+                delay=structure.delay, offset=offset, window=window,
+                random_state=random_state, instruments=instruments, Q=Q, dt=dt,
+                gross=None if window else gross,
+            )
+        theta0 = guess.x0[n:]
+        P_theta = guess.P0[n:, n:]
+        R = guess.R if R is None else R
+        screened = np.zeros(z.size, bool)
+        screened[: guess.outliers.size] = guess.outliers
+    known_noise = R is not None and Q is not None
+    R = check_positive(R, "R")
+    Q_pass = R if Q is None else Q
+    z1 = np.where(screened, np.nan, z)
+    first = int(np.flatnonzero(np.isfinite(z1))[0]) if np.isfinite(z1).any() else 0
+    x_state = _rest_state(structure, theta0, u_held[first], z1[first] if first < z.size else 0.0)
+    # the plant states' prior spread: of the sample-to-sample change, or (no two
+    # consecutive samples present) of the output itself
+    spread = mad_scale(np.diff(z1))
+    spread = spread if math.isfinite(spread) else mad_scale(z1, empty=0.0)
+    scale_y = spread**2 + R
+    options = dict(dim_u=structure.dim_u, delay=structure.delay, offset=offset, dt=dt)
+
+    def start(theta, Pt):
+        P = np.zeros((structure.dim_x, structure.dim_x))
+        P[:n, :n] = scale_y * np.eye(n)
+        P[n:, n:] = 0.5 * (Pt + Pt.T)
+        return np.concatenate([x_state, theta]), P
+
+    s1, P1 = start(theta0, P_theta)
+    robust = RobustPLID(
+        n, psi=psi, R=R, Q=Q_pass, x0=s1 if x0 is None else x0, P0=P1 if P0 is None else P0,
+        **options, **plid_options,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DivergenceWarning)  # recorded in divergence_events
+        h1 = robust.run(z1, u_arg)
+    events = {"robust": list(robust.divergence_events)}
+    usable = np.isfinite(z1)
+    suspect = screened | (usable & _flag(np.where(usable, h1.innovation, np.nan)))
+    if guess is not None and not guess.screened:  # step responses withdrawn from its flags
+        gross[: guess.start] = guess.gross_outliers
+
+    def screen(theta, prior):
+        return model_screen(structure, theta, u_held, z, prior=prior, gross=gross) & ~missing
+
+    flagged = screen(robust.theta, suspect)
+    ml = None
+    plid = robust
+    history = h1
+    if refine == "ml":
+        noise = (R, Q) if known_noise else None
+        ml, form = _refine(structure, uu, u_held, z, robust.theta, flagged, noise, focus,
+                           alternative=None if guess is None else guess.theta)
+        # the flags re-judged against the refined model, and the refinement repeated once
+        new = screen(ml.params, flagged)
+        if not np.array_equal(new, flagged):
+            flagged = new
+            ml, _ = _refine(structure, uu, u_held, z, ml.params, flagged, noise, focus, form)
+        theta, cov, R_out = ml.params, ml.cov_params(mask=False), ml.R
+        K = ml.K if ml.K is not None else _kalman_gain(structure, theta, ml.Q, ml.R)
+    else:
+        P_final = CLOSE_P0 * np.eye(structure.n_theta) if init is None else P_theta
+        s2, P2 = start(robust.x[n:, 0], P_final)
+        final = RobustPLID(
+            n, psi=HardRejection(FINAL_REJECTION), R=R, Q=Q_pass, x0=s2, P0=P2,
+            **options, **plid_options,
+        )
+        z2 = np.where(flagged, np.nan, z)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DivergenceWarning)
+            history = final.run(z2, u_arg)
+        events["final"] = list(final.divergence_events)
+        flagged = screen(final.theta, flagged)
+        plid = final
+        theta, cov, K, R_out = final.theta, final.theta_cov, None, R
+    _warn_flagged(flagged, missing, offset)
+    psi_name = psi if psi is None or isinstance(psi, str) else repr(psi)
+    u0 = np.nanmean(uu[~missing], axis=0) if (~missing).any() else np.zeros(structure.dim_u)
+    model_args = (
+        structure, theta, rec.dt,
+        dict(K=K, cov=cov, R=R_out, u_names=rec.u_names, y_name=rec.y_name, u0=u0,
+             unidentified=None if ml is None else ml.unidentified),
+    )
+    return Identification(
+        model_args, history=history, outliers=flagged, missing=missing, initial=guess,
+        plid=plid, ml=ml, events=events, psi=psi_name, init=init, refine=refine,
+        Q=None if not known_noise else Q, data=(uu, yy, rec.start),
+    )
+
+
+def _auto_delay(rec, order, offset: bool, criterion: str, random_state):
+    """``delay="auto"``: one input — the delay ``0 … AUTO_MAX_DELAY`` that
+    :func:`~robustid.select_structure` ranks best for ``order`` (2 when the order is
+    chosen too: the delay first, then the order for it); several inputs —
+    :func:`~robustid.estimate_delay`, input by input."""
+    n = 2 if order == "auto" else order
+    seed = 0 if random_state is None else random_state
+    if rec.u.ndim == 1 or rec.u.shape[1] == 1:
+        from .selection import select_structure
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExcitationWarning)  # identify warns once
+            delay = select_structure(
+                rec.u, rec.y, orders=[n], delays=range(AUTO_MAX_DELAY + 1),
+                criterion=criterion, offset=offset, random_state=seed,
+            ).delay
+        if delay == AUTO_MAX_DELAY:
+            warnings.warn(
+                f"delay='auto' chose {delay}, the longest delay it tries: the dead time "
+                "may be longer; give delay= or rank longer delays with select_structure",
+                UserWarning,
+                stacklevel=4,  # _auto_delay, identify, its BLAS-thread wrapper: the caller
+            )
+        return delay
+    from ..validation import estimate_delay
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # fallbacks of the trial fits
+        return estimate_delay(rec.u, rec.y, order=n, offset=offset, random_state=seed)
+
+
+def _warn_flagged(flagged, missing, offset: bool) -> None:
+    present = int(np.sum(~missing))
+    share = flagged.sum() / max(present, 1)
+    if share > FLAGGED_WARNING:
+        causes = "the order or the delay, or the wrong columns (u and y swapped?)"
+        if not offset:
+            causes = "a missing operating point (offset=False on raw data?), " + causes
+        warnings.warn(
+            f"{100 * share:.0f} % of the samples were flagged as outliers. Unless the "
+            f"record is that contaminated, likely causes: {causes}.",
+            OutlierWarning,
+            stacklevel=4,  # _warn_flagged, identify, its BLAS-thread wrapper: the caller
+        )

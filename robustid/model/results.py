@@ -1,0 +1,767 @@
+r"""Identified models: what a system-identification user reads off them.
+
+:class:`Model` is a parameter vector of an :class:`~robustid.model.esr.Structure`
+(:ref:`theory-real-plant`) with its sample time, its predictor gain ``K`` and, where known, the
+covariance of the parameters: validation on new data (:meth:`~Model.simulate`,
+:meth:`~Model.predict`, :meth:`~Model.compare`, :meth:`~Model.residuals`,
+:mod:`robustid.validation`), statistics (:meth:`~Model.cov_params`, :attr:`~Model.bse`,
+:meth:`~Model.conf_int`, :meth:`~Model.summary`), the frequency response with a confidence band
+(:meth:`~Model.frequency_response`, :meth:`~Model.plot_bode`) and a JSON round trip
+(:meth:`~Model.to_dict`, :meth:`Model.from_dict`). :class:`~robustid.Identification`, the
+result of :func:`~robustid.identify`, is a :class:`Model` with the record of how it was found.
+
+The statistics have statsmodels' names and conventions:
+``params``, ``param_names``, ``bse``, ``cov_params()``, ``conf_int()``, ``llf``, ``nobs``,
+``df_model``, ``aic``, ``bic`` and a ``summary()`` that returns a statsmodels
+:class:`~statsmodels.iolib.summary.Summary`.
+
+The predictor: with ``K = None`` the model predicts like the ARX (equation-error) model
+it is, ``x[k+1] = J x[k] + θa y[k] + Σ_j θb_j ũ_j[k] + θc e_1``; with a gain ``K`` (the
+maximum-likelihood refinement's innovations form) ``x[k+1] = A x + B ũ + θc e_1 +
+K (y[k] - x_n[k])``. The free-run simulation ignores ``K``.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+from .._checks import as_real_array, as_signal, as_square, as_vector, check_order, check_positive
+from .._statistics import ParameterStatistics, check_alpha, deprecated_alias, summary
+from . import esr
+from ._identifiability import RESPONSE_SHARE, masked_covariance, unidentified_share
+
+__all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
+
+#: ``format`` key of :meth:`Model.to_dict`; :meth:`Model.from_dict` accepts only this one.
+MODEL_FORMAT = "robustid.model/1"
+#: The magnitude axis of :meth:`Model.plot_bode` shows at most this much (dB) of the band
+#: beyond the curves: a band that wide (near a zero of ``G``) says only that the magnitude
+#: there is unknown, and would squeeze the curves into a sliver of the axis.
+BAND_MARGIN_DB = 40.0
+
+
+class FrequencyResponse:
+    """Frequency response of each input channel with its confidence band.
+
+    Attributes
+    ----------
+    omega : ndarray (W,)
+        Frequencies in rad/s (rad/sample when the sample time is unknown), up to the
+        Nyquist frequency ``π / dt``.
+    response : ndarray (m, W), complex
+        ``G_j(e^{iω dt})``.
+    magnitude, phase : ndarray (m, W)
+        ``|G_j|`` and its unwrapped phase in radians.
+    magnitude_bounds, phase_bounds : ndarray (2, m, W) or None
+        Lower and upper ``(1 - alpha)`` bounds (delta method; of ``log |G|`` for the
+        magnitude, so the band stays above 0), None without a covariance.
+    alpha : float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid import esr
+    >>> m = Model(esr.Structure(1), [-0.5, 1.0], cov=np.diag([1e-4, 1e-4]))
+    >>> fr = m.frequency_response(omega=[0.0, np.pi])
+    >>> fr.magnitude.round(3).tolist(), fr.magnitude_bounds.shape
+    ([[2.0, 0.667]], (2, 1, 2))
+    """
+
+    def __init__(self, omega, response, mag_bounds, phase_bounds, alpha):
+        self.omega = omega
+        self.response = response
+        self.magnitude = np.abs(response)
+        self.phase = np.unwrap(np.angle(response), axis=-1)
+        self.magnitude_bounds = mag_bounds
+        self.phase_bounds = phase_bounds
+        self.alpha = alpha
+
+
+def new_figure(fig, size: tuple[float, float]):
+    """``fig``, or a new pyplot-managed figure of ``size`` inches (constrained layout)."""
+    if fig is not None:
+        return fig
+    import matplotlib.pyplot as plt
+
+    return plt.figure(figsize=size, layout="constrained")
+
+
+def _same_numbers(given, expected) -> bool:
+    """Whether the (possibly ragged) nested lists of numbers agree to rounding."""
+    if isinstance(expected, list):
+        return (isinstance(given, list) and len(given) == len(expected)
+                and all(_same_numbers(g, e) for g, e in zip(given, expected, strict=True)))
+    try:
+        return bool(np.isclose(float(given), float(expected), rtol=1e-9, atol=1e-12))
+    except (TypeError, ValueError):
+        return False
+
+
+def _as_variance(value, name: str) -> float:
+    """A variance >= 0, or NaN (not estimated)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    if float(value) < 0.0 or float(value) == math.inf:
+        raise ValueError(f"{name} must be a finite number >= 0 (or NaN), got {value!r}")
+    return float(value)
+
+
+def _as_basis(value, n_theta: int) -> np.ndarray | None:
+    """The ``(n_theta, d)`` basis of unidentified directions (None: none)."""
+    if value is None:
+        return None
+    basis = np.array(as_real_array(value, "unidentified"), dtype=float)
+    if basis.size == 0:
+        return None
+    if basis.ndim != 2 or basis.shape[0] != n_theta or not np.all(np.isfinite(basis)):
+        raise ValueError(
+            f"unidentified must be a finite ({n_theta}, d) basis, got shape {basis.shape}"
+        )
+    return basis if basis.shape[1] else None
+
+
+class Model(ParameterStatistics):
+    """A model of the general structure (:ref:`theory-real-plant`) with its statistics.
+
+    Parameters
+    ----------
+    structure : esr.Structure
+    theta : array_like (n_theta,)
+        Parameters in public order ``[a1 … an, b_1 …, …, b_m …, (c)]`` (:attr:`params`).
+    dt : float, optional
+        Sample time in seconds; None (default): unknown, the model counts samples
+        (``dt = 1``, :attr:`time_unit` ``"sample"``).
+    K : array_like (n,), optional
+        Innovations-form predictor gain (None: the equation-error predictor).
+    cov : array_like (n_theta, n_theta), optional
+        Covariance of ``theta`` (with ``unidentified``: the pseudo-inverse of the
+        information on the identified directions).
+    unidentified : array_like (n_theta, d), optional
+        Orthonormal basis of the directions of ``theta`` that the data leave unidentified
+        (a thin input, :attr:`robustid.MLResult.unidentified`): the parameters they move
+        get NaN standard errors, the frequency response a NaN band where it depends on
+        them.
+    R : float, optional
+        Variance of the one-step prediction errors (innovations).
+    u_names : sequence of str, optional
+        Names of the inputs (``tf.input_labels``, the plots' labels).
+    y_name : str
+        Name of the output (``tf.output_labels``).
+    u0 : array_like (m,), optional
+        Input of the operating point (default: zeros).
+
+    Attributes
+    ----------
+    params : ndarray (n_theta,)
+        The parameters (``theta``; the 0.1 spelling ``Model.theta`` is a deprecated alias).
+    param_names : list of str
+        Their names, in the same order.
+    structure : esr.Structure
+        The model structure (order, delays, offset) the parameters belong to.
+    a, b, offset : ndarray (n,), ndarray, float
+        :attr:`params` split. ``b`` has the shape convention of every robustid result
+        (:class:`~robustid.MLResult`, :class:`~robustid.robust.offline.InitialGuess`, the
+        online estimators): ``(n,)`` for one input, ``(m, n)`` (a row per input) for
+        several.
+    bse, cov_params(), conf_int(), zvalues, pvalues
+        Wald statistics of :attr:`params` (statsmodels' names).
+    llf, nobs, df_model, aic, bic
+        The fit's log-likelihood, samples, free parameters ``k`` and the criteria
+        ``−2 llf + 2 k``, ``−2 llf + k log nobs`` (NaN for a model without a fit).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid import esr
+    >>> m = Model(esr.Structure(1, offset=True), [-0.5, 2.0, 1.0], dt=0.1)
+    >>> m.a, m.b, m.offset, m.y0
+    (array([-0.5]), array([2.]), 1.0, 2.0)
+    >>> m.simulate(np.ones(5)).round(3).tolist()
+    [0.0, 3.0, 4.5, 5.25, 5.625]
+    """
+
+    def __init__(self, structure, theta, dt=None, *, K=None, cov=None, R=None, Q=None,
+                 u_names=None, y_name="y", u0=None, unidentified=None):
+        if not isinstance(structure, esr.Structure):
+            raise TypeError(f"structure must be an esr.Structure, got {type(structure).__name__}")
+        self.structure = structure
+        self.params = as_vector(theta, structure.n_theta, "theta")
+        #: ``"s"`` when :attr:`dt` is a sample time in seconds, ``"sample"`` when it was
+        #: not known (``dt = 1``: frequencies in rad/sample, times in samples).
+        self.time_unit = "sample" if dt is None else "s"
+        self.dt = 1.0 if dt is None else check_positive(dt, "dt")
+        self.K = None if K is None else as_vector(K, structure.order, "K")
+        self.cov = None if cov is None else as_square(cov, structure.n_theta, "cov")
+        self.unidentified = _as_basis(unidentified, structure.n_theta)
+        self.R = None if R is None else _as_variance(R, "R")
+        self.Q = Q
+        m = structure.dim_u
+        if isinstance(u_names, str):
+            u_names = (u_names,)
+        self.u_names = tuple(u_names) if u_names is not None else (
+            ("u",) if m == 1 else tuple(f"u{j + 1}" for j in range(m))
+        )
+        if len(self.u_names) != m:
+            raise ValueError(f"u_names must name the {m} inputs, got {list(self.u_names)}")
+        if not isinstance(y_name, str):
+            raise TypeError(f"y_name must be a str (the output's name), got {y_name!r}")
+        self.y_name = y_name
+        self.u0 = np.zeros(m) if u0 is None else as_vector(u0, m, "u0")
+
+    # ----------------------------------------------------------------- parameters
+    @property
+    def order(self) -> int:
+        return self.structure.order
+
+    @property
+    def dim_u(self) -> int:
+        return self.structure.dim_u
+
+    @property
+    def delay(self) -> tuple[int, ...]:
+        return self.structure.delay
+
+    def _split(self):
+        return self.structure.split(self.structure.from_public(self.params))
+
+    @property
+    def a(self) -> np.ndarray:
+        """Denominator ``a1 … an`` (``den = [1, a]``)."""
+        return self._split()[0]
+
+    @property
+    def b(self) -> np.ndarray:
+        """Numerators: ``(n,)`` for one input, ``(m, n)`` for several."""
+        b = self._split()[1]
+        return b[0] if self.dim_u == 1 else b
+
+    @property
+    def b0(self) -> np.ndarray:
+        """Direct feedthrough ``b0_j`` of each input, ``(m,)`` (0 where ``nk_j >= 1``)."""
+        return self.structure.b0(self._theta_esr())
+
+    @property
+    def offset(self) -> float:
+        """The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` (0 without offset)."""
+        return float(self._split()[2])
+
+    @property
+    def y0(self) -> float:
+        """Output of the operating point: ``A(1) y0 = Σ_j B_j(1) u0_j + c`` (``B_j(1)``
+        with its ``b0_j``)."""
+        a, b, c = self._split()
+        A1 = 1.0 + float(np.sum(a))
+        gains = b.sum(axis=1) + self.b0
+        return (float(gains @ self.u0) + c) / A1 if A1 != 0.0 else math.nan
+
+    @property
+    def tf(self):
+        """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0, proper
+        for a direct feedthrough), its ``input_labels`` / ``output_labels`` the names of
+        the inputs and the output."""
+        a, b, _ = self._split()
+        tf = self.structure.tf(a, b, self.dt, b0=self.b0)
+        tf.input_labels, tf.output_labels = list(self.u_names), [self.y_name]
+        return tf
+
+    # --------------------------------------------------------------- validation
+    def _theta_esr(self):
+        return self.structure.from_public(self.params)
+
+    def simulate(self, u, *, x0=None) -> np.ndarray:
+        """Free-run output for the input ``u`` ``(N,)`` / ``(N, m)``, operating point included.
+
+        ``x0`` (n,) is the initial plant state (zeros by default; see
+        :func:`robustid.validation.estimate_initial_state`).
+        """
+        from .. import validation
+
+        return validation.simulate(self.structure, self.params, u, x0=x0)
+
+    def _data(self, u, y, hold: bool = True, *, start: bool = False):
+        """``(u, y)`` of the validation methods as :func:`~robustid.identify` reads them:
+        pandas time indexes on their regular grid (gaps: missing samples; an irregular
+        index is an error; a sample time other than the model's is warned about), missing
+        inputs held at their last value (``hold``); with ``start`` also the time of the
+        first sample (:attr:`robustid.data._record.Record.start`)."""
+        import warnings
+
+        from ..data._record import as_record, hold_inputs
+
+        rec = as_record(None, u, y)
+        if rec.dt is not None and not math.isclose(rec.dt, self.dt, rel_tol=1e-6):
+            warnings.warn(
+                f"the data are sampled every {rec.dt:g} s, the model every {self.dt:g} s",
+                UserWarning,
+                stacklevel=3,  # _data, the method: its caller
+            )
+        v = rec.u.reshape(rec.y.size, -1)
+        v = hold_inputs(v) if hold else v
+        arrays = (v[:, 0] if v.shape[1] == 1 else v), rec.y
+        return (*arrays, rec.start) if start else arrays
+
+    def predict(
+        self, u, y, *, horizon: int | None = 1, x0="estimate", offset: str = "estimate"
+    ) -> np.ndarray:
+        """``horizon``-step-ahead prediction of ``y`` (NaN samples of ``y`` are missing).
+
+        ``x0``: the initial state, least squares by default (like :meth:`compare`), None
+        for zeros, or an array ``(n,)``. ``offset``: the operating point, as in
+        :meth:`compare` (by default the record's own, fitted with ``x0``).
+        """
+        from .. import validation
+
+        u, y = self._data(u, y)
+        return validation.predict(
+            self.structure, self.params, u, y, horizon=horizon, K=self.K, x0=x0, offset=offset
+        )
+
+    def compare(self, u, y, *, horizon: int | None = None, offset: str = "estimate",
+                plot: bool = False, ax=None):
+        """MATLAB's ``compare``: NRMSE fit % on ``(u, y)``, initial state by least squares.
+
+        Returns the :func:`robustid.validation.compare` result (``.fit``, ``.y_hat``,
+        ``.offset``, ``.plot()``); ``plot=True`` (or an ``ax``) draws it. pandas data with
+        a time index are put on their regular grid. Where the input is missing (a gap) the
+        data are separate experiments, as MATLAB's merged ``iddata``: each stretch of known
+        input gets its own initial state (and operating point), and the fit is taken over
+        all of them (``x0`` and ``offset`` of the result are the first stretch's).
+
+        ``offset`` says where the operating point of ``(u, y)`` comes from:
+
+        * ``"estimate"`` (default): raw data of their own experiment. The constant ``c`` of
+          ``A(q) y = Σ B_j(q) u_j + c`` is fitted to ``(u, y)`` by least squares with the
+          initial state, in place of the model's: it takes up the level of the output
+          and, through the DC gain, that of the inputs, as detrending each experiment
+          does in MATLAB. Use it for a validation record whose levels differ from the
+          estimation data's (a model is judged on its dynamics, not on a level that drifted).
+        * ``"model"``: the model's own operating point (its estimated ``c``), for data at
+          the levels it was estimated at (the same experiment, a hold-out part of it),
+          when the level is part of what is judged.
+        * ``"none"``: no operating point (``c = 0``), for data already in deviations
+          (mean or trend removed, :func:`robustid.detrend`) and models identified on such.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from robustid import esr, validation
+        >>> s = esr.Structure(2, delay=2, offset=True)
+        >>> m = Model(s, [-1.5, 0.7, 1.0, 0.5, 0.3])
+        >>> u = np.random.default_rng(0).normal(size=200)
+        >>> y = validation.simulate(s, m.params, u + 2.0) + 5.0   # other levels of u and y
+        >>> res = m.compare(u, y)
+        >>> round(res.fit, 6), round(res.offset, 6)                # c + A(1) 5 + B(1) 2
+        (100.0, 4.3)
+        >>> m.compare(u, y, offset="model").fit < 0
+        True
+        """
+        from .. import validation
+        from ..validation._compare import _compare, check_scorable, fewest_scored
+        from ..validation._model import _check_offset, _Model
+
+        offset = _check_offset(offset)
+        u, y, start = self._data(u, y, hold=False, start=True)
+        known = np.all(np.isfinite(u.reshape(y.size, -1)), axis=1)
+        if known.all():
+            res = validation.compare(
+                self.structure, self.params, u, y, horizon=horizon, K=self.K, offset=offset,
+                dt=self.dt,
+            )
+            return self._show(res, start, plot, ax)
+        edges = np.flatnonzero(np.diff(np.r_[0, known.astype(np.int8), 0]))
+        shortest = fewest_scored(self.order, max(self.delay))  # more data than state
+        stretches = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True)
+                     if b - a > shortest]
+        if not stretches:
+            raise ValueError(f"no stretch of more than {shortest} samples with the input known")
+        y_hat = np.full(y.size, np.nan)
+        parts = []
+        for a, b in stretches:
+            if np.sum(np.isfinite(y[a:b])) <= shortest:  # its own x0 would fit it alone
+                continue
+            part = _compare(_Model(self.structure, self.params, u[a:b]),
+                            np.where(np.isfinite(y[a:b]), y[a:b], np.nan), horizon, self.K,
+                            "estimate", self.dt, offset)
+            y_hat[a:b] = part.y_hat
+            parts.append(part)
+        scored = np.where(np.isfinite(y_hat), y, np.nan)
+        check_scorable(self.structure, scored)  # also when every stretch was too short
+        res = validation.CompareResult(
+            validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
+            parts[0].horizon, self.structure, self.params, self.dt, parts[0].offset,
+        )
+        return self._show(res, start, plot, ax)
+
+    def _show(self, res, start, plot: bool, ax):
+        """A compare result on the record's time axis with the output's name, drawn if
+        asked (``plot`` or an ``ax``)."""
+        from ..data._record import time_axis
+
+        res.time, res.time_label = time_axis(start, res.y.size, self.dt, self.time_unit == "s")
+        res.y_name = self.y_name
+        if plot or ax is not None:
+            res.plot(ax)
+        return res
+
+    def residuals(self, u, y, *, outliers=None, max_lag: int = 25, alpha: float = 0.01,
+                  offset: str = "estimate"):
+        """Residual analysis (MATLAB's ``resid``) of the one-step innovations on ``(u, y)``.
+
+        ``offset``: the operating point, as in :meth:`compare` (by default the record's
+        own, fitted with the initial state).
+        """
+        from .. import validation
+
+        u, y = self._data(u, y)
+        res = validation.residuals(
+            self.structure, self.params, u, y, K=self.K, outliers=outliers, max_lag=max_lag,
+            alpha=alpha, offset=offset,
+        )
+        res.u_names = self.u_names
+        return res
+
+    # --------------------------------------------------------------- statistics
+    #: The model's fit statistics: a model built by hand or read with :meth:`from_dict` has
+    #: no likelihood (``llf`` NaN, ``nobs`` 0); :class:`~robustid.Identification` has the
+    #: refinement's.
+    llf = math.nan
+    nobs = 0
+
+    @property
+    def param_names(self) -> list[str]:
+        """Names of :attr:`params`: ``a1 … an``, ``b1 …`` per input (``b1_2`` … for input
+        2 of several), ``c`` (:meth:`robustid.model.esr.Structure.names`)."""
+        return self.structure.names()
+
+    @property
+    def df_model(self) -> int:
+        """``k`` of :attr:`aic` / :attr:`bic`: the free parameters of the likelihood
+        (here :attr:`params`; :class:`~robustid.Identification` adds the noise model's)."""
+        return self.structure.n_theta
+
+    theta = deprecated_alias("params", "theta", "Model")
+
+    def cov_params(self, mask: bool = True) -> np.ndarray:
+        """Covariance of :attr:`params` (observed information of the refinement); with
+        ``mask``, NaN in the rows and columns of the parameters that the
+        :attr:`unidentified` directions move.
+
+        Raises
+        ------
+        ValueError
+            When the model carries no covariance (e.g. ``refine=None``).
+        """
+        if self.cov is None:
+            raise ValueError(
+                "this model has no parameter covariance (identify with refine='ml')"
+            )
+        return masked_covariance(self.cov, self.unidentified) if mask else self.cov
+
+    def frequency_response(self, omega=None, *, alpha: float = 0.05) -> FrequencyResponse:
+        r"""``G_j(e^{iω dt})`` with a ``(1 - alpha)`` band by the delta method.
+
+        .. math::
+
+            G_j(z) = \frac{B_j(z)}{A(z) z^{nk_j - 1}}, \qquad
+            \frac{\partial \log G}{\partial \theta} = \frac{\partial G / \partial \theta}{G}
+            = \frac{\partial \log |G|}{\partial \theta}
+            + i \, \frac{\partial \arg G}{\partial \theta}
+
+        The band of the magnitude is the delta-method band of ``log |G|``,
+        ``|G| exp(± z_{1-α/2} sd)`` with ``sd² = g^T Σ g``, ``g = ∂ log|G| / ∂θ``: it is
+        symmetric in dB and never reaches ``|G| = 0`` (a band of ``|G|`` itself would cross
+        zero wherever the standard error exceeds the magnitude); the band of the phase
+        is that of ``arg G``.
+
+        Parameters
+        ----------
+        omega : array_like, optional
+            Frequencies in rad/s (rad/sample when :attr:`time_unit` is ``"sample"``);
+            default 200 log-spaced over the three decades below the Nyquist frequency
+            ``π / dt``.
+        alpha : float
+            Band level (no band without a covariance).
+        """
+        n, m = self.order, self.dim_u
+        alpha = check_alpha(alpha)
+        nyq = math.pi / self.dt
+        if omega is None:
+            omega = np.logspace(math.log10(nyq) - 3.0, math.log10(nyq), 200)
+        omega = as_signal(omega, "omega", allow_nan=False)
+        if omega.size == 0 or np.any(omega < 0.0) or np.any(omega > nyq * (1.0 + 1e-12)):
+            raise ValueError(
+                f"omega must hold frequencies in [0, π / dt] = [0, {nyq:.6g}] "
+                f"{self._frequency_unit}"
+            )
+        z = np.exp(1j * omega * self.dt)
+        a, b, _ = self._split()
+        b0 = self.b0
+        feed = {j: n * (1 + m) + i for i, j in enumerate(self.structure.feedthrough)}
+        powers = z[None, :] ** -np.arange(1, n + 1)[:, None]  # z^{-i}, i = 1…n
+        A = 1.0 + a @ powers
+        G = np.empty((m, omega.size), complex)
+        jac = np.zeros((m, self.structure.n_theta, omega.size), complex)
+        for j in range(m):
+            lag = z ** -self.structure.lags[j]
+            Bj = b0[j] + b[j] @ powers
+            G[j] = Bj * lag / A
+            jac[j, :n] = -G[j] * powers / A
+            jac[j, n * (1 + j) : n * (2 + j)] = powers * lag / A
+            if j in feed:
+                jac[j, feed[j]] = lag / A
+        if self.cov is None:
+            return FrequencyResponse(omega, G, None, None, alpha)
+        from scipy.stats import norm
+
+        zq = norm.ppf(1.0 - alpha / 2.0)
+        dlog = jac / np.where(G != 0, G, 1.0)[:, None, :]  # ∂ log G / ∂θ
+
+        def half_width(g):
+            w = zq * np.sqrt(np.einsum("jpw,pq,jqw->jw", g, self.cov, g).clip(0.0))
+            # no band where the response depends on directions the data do not identify
+            w[unidentified_share(np.moveaxis(g, 1, -1), self.unidentified) > RESPONSE_SHARE] = (
+                np.nan
+            )
+            return w
+
+        mag, phase = np.abs(G), np.unwrap(np.angle(G), axis=-1)
+        w_mag, w_ph = half_width(np.real(dlog)), half_width(np.imag(dlog))
+        mb = np.stack([mag * np.exp(-w_mag), mag * np.exp(w_mag)])
+        pb = np.stack([phase - w_ph, phase + w_ph])
+        return FrequencyResponse(omega, G, mb, pb, alpha)
+
+    @property
+    def _frequency_unit(self) -> str:
+        return "rad/s" if self.time_unit == "s" else "rad/sample"
+
+    def plot_bode(self, omega=None, *, alpha: float = 0.05, fig=None):
+        """Bode plot (magnitude in dB, phase in degrees) with the confidence band.
+
+        One curve per input (``input → output`` by their names), the band of
+        :meth:`frequency_response` shaded (the magnitude axis shows at most
+        :data:`BAND_MARGIN_DB` of it beyond the curves), the Nyquist frequency ``π / dt``
+        dotted; frequencies in rad/s, or rad/sample when the sample time is unknown
+        (:attr:`time_unit`).
+
+        Parameters
+        ----------
+        omega, alpha
+            As in :meth:`frequency_response`.
+        fig : matplotlib.figure.Figure, optional
+            Draw into it (two axes); default a new pyplot-managed figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn on.
+        """
+        fr = self.frequency_response(omega, alpha=alpha)
+        fig = new_figure(fig, (8, 5))
+        ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+        with np.errstate(divide="ignore"):  # |G| = 0 at a frequency: -inf dB, not drawn
+            db = 20 * np.log10(fr.magnitude)
+            db_band = None if fr.magnitude_bounds is None else 20 * np.log10(
+                fr.magnitude_bounds)
+        for j in range(self.dim_u):
+            label = f"{self.u_names[j]} → {self.y_name}"
+            (line,) = ax_m.semilogx(fr.omega, db[j], label=label)
+            ax_p.semilogx(fr.omega, np.degrees(fr.phase[j]), color=line.get_color())
+            if db_band is not None:
+                ax_m.fill_between(fr.omega, *db_band[:, j], color=line.get_color(),
+                                  alpha=0.25, lw=0)
+                ax_p.fill_between(fr.omega, *np.degrees(fr.phase_bounds[:, j]),
+                                  color=line.get_color(), alpha=0.25, lw=0)
+        ok = None if db_band is None else np.isfinite(db) & np.isfinite(db_band).all(axis=0)
+        if ok is not None and ok.any():
+            low = max(db_band[0][ok].min(), db[ok].min() - BAND_MARGIN_DB)
+            high = min(db_band[1][ok].max(), db[ok].max() + BAND_MARGIN_DB)
+            pad = 0.05 * (high - low) if high > low else 1.0
+            ax_m.set_ylim(low - pad, high + pad)
+        nyq = math.pi / self.dt
+        unit = self._frequency_unit
+        for ax in (ax_m, ax_p):
+            ax.axvline(nyq, color="0.4", ls=":", lw=1.2,
+                       label=f"Nyquist π/dt = {nyq:.4g} {unit}" if ax is ax_m else None)
+        ax_m.set_ylabel("magnitude (dB)")
+        ax_p.set_ylabel("phase (deg)")
+        ax_p.set_xlabel(f"frequency ({unit})")
+        band = "" if fr.magnitude_bounds is None else f", {100 * (1 - alpha):g} % band"
+        ax_m.set_title("frequency response" + band)
+        ax_m.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        return fig
+
+    # ------------------------------------------------------------------ records
+    def to_dict(self) -> dict:
+        """Everything that rebuilds the model, JSON-serialisable (:meth:`from_dict`)."""
+        a, b, c = self._split()
+        tf = self.tf
+        return {
+            "format": MODEL_FORMAT,
+            "order": self.order,
+            "dim_u": self.dim_u,
+            "delay": list(self.delay),
+            "offset": bool(self.structure.offset),
+            "dt": self.dt,
+            "time_unit": self.time_unit,
+            "theta": self.params.tolist(),
+            "names": self.structure.names(),
+            "num": [np.asarray(tf.num[0][j], float).tolist() for j in range(self.dim_u)],
+            "den": [np.asarray(tf.den[0][j], float).tolist() for j in range(self.dim_u)],
+            "a": a.tolist(),
+            "b": b.tolist(),
+            "b0": self.b0.tolist(),
+            "c": float(c),
+            "y0": self.y0,
+            "u0": self.u0.tolist(),
+            "K": None if self.K is None else self.K.tolist(),
+            "R": self.R,
+            "cov": None if self.cov is None else self.cov.tolist(),
+            "unidentified": None if self.unidentified is None else self.unidentified.tolist(),
+            "u_names": list(self.u_names),
+            "y_name": self.y_name,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Model:
+        """Rebuild a model from :meth:`to_dict` (a model JSON of another format is refused).
+
+        Returns a :class:`Model`, also for the JSON of an identify result (without its
+        statistics; :meth:`robustid.Identification.from_dict` restores those). Every entry
+        is checked, and the derived ones (``a``, ``b``, ``b0``, ``c``, ``num``, ``den``) must
+        agree with ``theta``. Files written by 0.1 (every delay >= 1, no ``b0``) read
+        unchanged (the format is still ``robustid.model/1``; keys added since are optional).
+
+        Examples
+        --------
+        >>> from robustid import esr
+        >>> m = Model(esr.Structure(2, delay=3), [-1.2, 0.5, 1.0, 0.4], dt=0.08)
+        >>> Model.from_dict(m.to_dict()).tf.den[0][0].tolist()
+        [1.0, -1.2, 0.5, 0.0, 0.0]
+        """
+        if not isinstance(d, dict):
+            raise TypeError(f"expected a dict (a model JSON), got {type(d).__name__}")
+        if d.get("format") != MODEL_FORMAT:
+            raise ValueError(
+                f"not a robustid model of format {MODEL_FORMAT!r} (got format "
+                f"{d.get('format')!r}); re-identify the model with this version"
+            )
+        missing = [k for k in ("order", "dim_u", "delay", "offset", "theta", "dt") if k not in d]
+        if missing:
+            raise ValueError(f"the model JSON lacks the key {missing[0]!r}")
+        if not isinstance(d["offset"], bool):
+            raise ValueError(
+                f"the model JSON's 'offset' must be true or false, got {d['offset']!r}"
+            )
+        unit = d.get("time_unit", "s")  # files written before it had dt in seconds
+        if unit not in ("s", "sample"):
+            raise ValueError(f"the model JSON's 'time_unit' must be 's' or 'sample', got {unit!r}")
+        try:
+            structure = esr.Structure(
+                check_order(d["order"]), check_order(d["dim_u"], "dim_u"), d["delay"],
+                d["offset"],
+            )
+            model = Model(
+                structure, d["theta"], d["dt"], K=d.get("K"), cov=d.get("cov"), R=d.get("R"),
+                u_names=d.get("u_names"), y_name=d.get("y_name", "y"), u0=d.get("u0"),
+                unidentified=d.get("unidentified"),
+            )
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"the model JSON does not describe a model: {e}") from None
+        if unit == "sample":
+            if model.dt != 1.0:
+                raise ValueError(
+                    f"the model JSON's 'time_unit' 'sample' needs dt 1, got {d['dt']!r}"
+                )
+            model.time_unit = unit
+        model._check_derived(d)
+        return model
+
+    def _check_derived(self, d: dict) -> None:
+        """The derived entries of a model JSON (``a``, ``b``, ``c``, ``num``, ``den``) must
+        agree with its ``theta`` (which alone rebuilds the model): one edited by hand
+        would otherwise be ignored without a word."""
+        mine = self.to_dict()
+        for key in ("a", "b", "b0", "c", "num", "den"):
+            if key not in d:
+                continue
+            ok = _same_numbers(d[key], mine[key])
+            if not ok:
+                raise ValueError(
+                    f"the model JSON's {key!r} disagrees with its 'theta' (edited by hand?): "
+                    "'theta' is what rebuilds the model"
+                )
+
+    def summary(self, alpha: float = 0.05):
+        """The statsmodels-style summary: the model and its fit, then per parameter the
+        coefficient, std err, z, P>|z| and the ``1 − alpha`` Wald interval.
+
+        Returns
+        -------
+        statsmodels.iolib.summary.Summary
+            Prints as text (``print(model.summary())``, ``as_text()``), renders in a
+            notebook, ``as_html()``, ``as_latex()``; ``tables`` holds its
+            :class:`~statsmodels.iolib.table.SimpleTable` s.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from robustid import esr
+        >>> m = Model(esr.Structure(1), [-0.5, 2.0], cov=np.diag([1e-4, 4e-4]))
+        >>> print(m.summary().tables[1])
+        ==============================================================================
+                         coef    std err          z      P>|z|      [0.025      0.975]
+        ------------------------------------------------------------------------------
+        a1            -0.5000      0.010    -50.000      0.000      -0.520      -0.480
+        b1             2.0000      0.020    100.000      0.000       1.961       2.039
+        ==============================================================================
+        """
+        left, right, notes = self._summary_parts()
+        return summary(
+            self._summary_title, left, right, result=self, names=self.param_names,
+            y_name=self.y_name, alpha=alpha, notes=notes,
+        )
+
+    _summary_title = "robustid model"
+    #: What :attr:`cov` is: the inverse of the observed information (statsmodels' "oim").
+    _cov_type = "oim"
+
+    def _summary_parts(self) -> tuple[list, list, list[str]]:
+        """The summary's left and right header columns of ``(label, value)`` and its notes."""
+        left = [
+            ("Dep. Variable:", self.y_name),
+            ("Inputs:", ", ".join(self.u_names)),
+            ("Order:", self.order),
+            ("Delay (nk):", list(self.delay)),
+            ("Offset:", self.structure.offset),
+            ("Sample time:", f"{self.dt:g} {self.time_unit}"),
+        ]
+        right = [
+            ("Log-Likelihood:", self.llf),
+            ("AIC:", self.aic),
+            ("BIC:", self.bic),
+            ("No. Observations:", self.nobs),
+            ("Df Model:", self.df_model),
+            ("Covariance Type:", "none" if self.cov is None else self._cov_type),
+        ]
+        notes = []
+        if self.unidentified is not None:
+            notes.append(f"{self.unidentified.shape[1]} directions of params are not "
+                         "identified by the input (thin excitation): NaN std err")
+        if self.K is not None:
+            notes.append("Predictor gain K: " + ", ".join(f"{k:.4g}" for k in self.K))
+        if self.R is not None:
+            notes.append(f"{self._noise_label()}: {self.R:.4g}")
+        return left, right, notes
+
+    def _noise_label(self) -> str:
+        return "Innovation variance R"
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(order={self.order}, dim_u={self.dim_u}, "
+            f"delay={list(self.delay)}, offset={self.structure.offset}, "
+            f"params={np.round(self.params, 4).tolist()})"
+        )

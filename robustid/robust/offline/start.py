@@ -1,0 +1,814 @@
+r"""The robust initial guess of the robust PLID (:ref:`theory-start`, :ref:`theory-real-plant`, T
+4.3, T 139–142).
+
+:func:`initial_guess` fits the ARX model of a plant with ``m`` inputs, input delays
+``nk_j`` and optionally an offset ``c`` (:ref:`theory-real-plant`),
+
+.. math::
+
+    y[k+1] = -\sum_i a_i y[k+1-i] + \sum_j \sum_i b_{j,i} \tilde u_j[k+1-i] + c + e[k+1],
+    \qquad \tilde u_j[k] = u_j[k - nk_j + 1],
+
+on a first window of the data, judging outliers by what the model predicts, not by the
+level of ``y`` (a step response is dynamics, not an outlier):
+
+1. **gross pre-screen** (:func:`~robustid.robust.offline.arx.gross_screen`): only samples absurd
+   for the whole record (beyond ``4`` times the larger of the local and the record's
+   robust spread) are left out of the fitting rows (:func:`arx_regressors`). Where too
+   few usable rows remain it is relaxed (threshold doubled, then off) with a warning;
+2. **robust regression** of those rows (LTS by default, :func:`fit_robust`). A method
+   that fails falls back along ``lts → mm → huber → least squares`` with a warning, and
+   :attr:`InitialGuess.method` says what was used;
+3. **2SLS** on the rows the regression kept: the ARX equation error
+
+   .. math:: e[k+1] = v[k+1] + \sum_i a_i v[k+1-i] + \sum_i w_{n-i}[k-i]
+
+   is coloured, so least squares and LTS are biased (on the thesis plant about
+   ``10^-0.6`` away from the truth) while two-stage least squares with the lagged
+   delayed inputs :math:`\tilde u_j[k] \dots \tilde u_j[k-L+1]` of every input (and the
+   constant with an offset) as instruments is consistent in open loop; iterated three
+   times on the rows whose 2SLS residual is within ``IV_CUTOFF = 3.5`` robust standard
+   deviations;
+4. **model-based cleaner** (:func:`._kernels.sequential_clean`): walk forward, predict
+   ``y[k+1]`` from the *cleaned* past, flag it when
+   :math:`|y[k+1] - \hat y[k+1]| > 3.5\,σ_e \sqrt{1 + α^T C α}` (``C`` the error
+   covariance of earlier replaced values, so the threshold grows like the multi-step
+   prediction error inside a run of flags) and replace a flagged value by its
+   prediction, so that one outlier spoils one row, not ``n + 1``;
+5. **refit and re-clean once**: 2SLS (or the robust regression when ``instruments=0``)
+   on the rows of the unflagged samples of the cleaned signal, then the cleaner again.
+   Its flags are :attr:`InitialGuess.outliers`;
+6. the observable-canonical state after the window from its last ``n`` cleaned samples
+   (:meth:`robustid.model.esr.Structure.reconstruct_state`).
+
+Noise levels: ``σ_e`` (:attr:`InitialGuess.residual_scale`) is the robust (MAD) scale of
+the cleaner's one-step prediction errors over all accepted samples (not the best half of
+the rows). Under the filter's model (measurement noise ``R``, state noise ``Q I``) the
+one-step ARX error has variance :math:`R (1 + \lVert a\rVert^2) + n Q`, so ``R`` is chosen
+to make that equal to ``σ_e²``: :math:`\hat R = (σ_e^2 - nQ) / (1 + \lVert a\rVert^2)` when
+``Q`` is known, :math:`\hat R = σ_e^2 / (1 + \lVert a\rVert^2 + n)` under the default
+``Q = R``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from statsmodels.tools.sm_exceptions import SingularMatrixWarning
+
+from ..._checks import as_signal, check_nonnegative, check_order
+from ..._linalg import GRAM_RCOND
+from ...model import esr
+from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA
+from ._results import RANK_DEFICIENT
+from .arx import _rolling_median_mad, arx_regressors, as_inputs, check_excitation, gross_screen
+from .lts import SubsetError
+from .mm import METHODS, fit_robust
+from .screen import CLEAN_CUTOFF as CLEAN_CUTOFF
+from .screen import _clean, _robust_scale, _scale_floor, model_screen
+
+__all__ = ["InitialGuess", "initial_guess", "minimum_samples", "model_screen"]
+
+#: Lower bound on the parameter variances of ``P0`` (the regression covariance ignores the
+#: colour of the equation error and would make the PLID over-confident in its start).
+P0_FLOOR = 0.01
+#: Rows whose 2SLS residual exceeds this many robust standard deviations are left out.
+IV_CUTOFF = CLEAN_SIGMAS
+_IV_ITERATIONS = 3
+#: Singular values below this share of the largest count as 0 in the 2SLS by least squares.
+SVD_RCOND = 1e-8
+#: Thresholds of the gross pre-screen, tried in turn while too few usable rows remain.
+GROSS_THRESHOLDS = (GROSS_SIGMAS, 8.0)
+#: Order in which the regressions are tried after the requested one fails.
+FALLBACKS = ("lts", "mm", "huber")
+#: ``confidence`` of the LTS search (:meth:`robustid.robust.offline.LTS.fit`): its elemental
+#: starts stop, at most 500, once one of them is free of outliers with this probability.
+START_CONFIDENCE = 0.999
+
+
+class InitialGuess:
+    """The start of a :class:`~robustid.RobustPLID` from an offline fit (:ref:`theory-start`,
+    :ref:`theory-real-plant`).
+
+    Attributes
+    ----------
+    structure : robustid.model.esr.Structure
+        Order, inputs, delays and offset of the model.
+    x0 : ndarray, shape (structure.dim_x,)
+        Extended state ``[x; θa; θb_1; …; θb_m; (θc)]`` for the filter's first sample
+        after the window (index :attr:`start`).
+    P0 : ndarray, shape (dim_x, dim_x)
+        Its covariance, symmetric: ``max(σ_e², 0.01) I`` on the state block, the 2SLS
+        (or regression) covariance plus ``0.01 I`` on the parameter block, in ESR order.
+    R, Q : float
+        Measurement-noise variance and the state-noise variance it assumes (``Q`` as
+        given, else ``Q = R``), split from ``σ_e²`` (module docstring).
+    residual_scale : float
+        ``σ_e``: robust (MAD) scale of the one-step prediction errors of the accepted
+        samples.
+    theta : ndarray, shape (structure.n_theta,)
+        Parameters in public (transfer-function) order
+        ``[a1 … an, b_1 …, …, b_m …, (b0_j …), (c)]``
+        (:meth:`robustid.model.esr.Structure.public`; the ESR order is ``x0[n:]``).
+    a : ndarray, shape (n,)
+    b : ndarray, shape (n,) for one input, (m, n) for several
+    b0 : ndarray, shape (m,)
+        Direct feedthrough ``b0_j`` (0 for the inputs with ``nk_j >= 1``).
+    c : float
+        Offset (0 without one).
+    tf : control.TransferFunction
+        ``B_j(z) / (A(z) z^(nk_j - 1))`` (1×m for several inputs), sample time ``dt``.
+    outliers : ndarray of bool, shape (window,)
+        Samples of the window judged outliers by the model-based cleaner.
+    gross_outliers : ndarray of bool, shape (window,)
+        Samples flagged by the gross pre-screen (left out of the first fit only), without
+        the step responses withdrawn from them (:attr:`screened`).
+    screened : bool
+        False when some of the pre-screen's flags were withdrawn as step responses (runs at
+        an input step within the record's levels: the transient of a step test, mostly at
+        one level); :attr:`gross_outliers` then holds the remaining ones, and the later
+        screens judge the withdrawn samples by the model only.
+    result : RobustRegressionResults or None
+        The robust ARX regression of step 2 (None if every method failed and least
+        squares was used).
+    rows : ndarray of int
+        The ``k`` of the ARX rows (target ``y[k+1]``) of the final fit.
+    method : str
+        What was used: the regression, ``"+iv"`` when the 2SLS step ran, and in
+        parentheses why a fallback was taken, e.g. ``"lts+iv"`` or
+        ``"huber+iv (lts found no nonsingular subset; mm failed: …)"``.
+    start : int
+        Index of the sample that :attr:`x0` belongs to (the window length).
+    screen_window : int
+        Window of the gross pre-screen.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid.robust.offline import initial_guess
+    >>> from robustid.data.simulation import simulate, thesis_plant
+    >>> data = simulate(thesis_plant(), 1000, epsilon=0.2, magnitude=1000.0, random_state=2)
+    >>> guess = initial_guess(data.u, data.z, 3, random_state=0)
+    >>> bool(np.allclose(guess.a, [-1.8, 1.3, -0.4], atol=0.15)), guess.x0.shape
+    (True, (9,))
+    >>> guess.method, bool(guess.outliers[data.outliers].all())
+    ('lts+iv', True)
+    """
+
+    def __init__(
+        self,
+        *,
+        structure: esr.Structure,
+        theta_esr,
+        P_theta,
+        state,
+        sigma_e,
+        R,
+        Q,
+        outliers,
+        gross,
+        result,
+        rows,
+        method,
+        dt,
+        screen,
+        screened=True,
+    ):
+        s = self.structure = structure
+        n = s.order
+        a, b, c = s.split(theta_esr)
+        self.a = a
+        self.b = b[0] if s.dim_u == 1 else b
+        self.b0 = s.b0(theta_esr)
+        self.c = float(c)
+        self.theta = s.public(theta_esr)
+        self.tf = s.tf(a, b, dt=dt, b0=self.b0)
+        self.x0 = np.concatenate([state, theta_esr])
+        P0 = np.zeros((s.dim_x, s.dim_x))
+        P0[:n, :n] = max(sigma_e**2, P0_FLOOR) * np.eye(n)
+        P0[n:, n:] = P_theta + P0_FLOOR * np.eye(s.n_theta)
+        self.P0 = 0.5 * (P0 + P0.T)
+        self.residual_scale = float(sigma_e)
+        self.R, self.Q = float(R), float(Q)
+        self.outliers = outliers
+        self.gross_outliers = gross
+        self.result = result
+        self.rows = rows
+        self.method = method
+        self.start = outliers.size
+        self.screen_window = screen
+        self.screened = bool(screened)
+
+    def __repr__(self) -> str:
+        b = np.round(self.b, 4).tolist()
+        c = f", c={self.c:.4g}" if self.structure.offset else ""
+        return (
+            f"InitialGuess(method={self.method!r}, a={np.round(self.a, 4).tolist()}, "
+            f"b={b}{c}, R={self.R:.4g})"
+        )
+
+
+def minimum_samples(
+    order: int, instruments: int, dim_u: int = 1, offset: bool = False, delay=1
+) -> int:
+    """Fewest samples :func:`initial_guess` accepts: ``max(n, L) + max(nk) - 1 + 2p + 1``.
+
+    Rows ``k`` need ``y[k-n+1 … k+1]`` and the delayed inputs ``ũ[k-L+1 … k]`` (which
+    exist from sample ``max(nk) - 1`` on), and the robust regression more than ``2p``
+    rows, ``p = n (1 + m) + m0 + offset`` (``m0``: inputs with ``nk_j = 0``, whose
+    regressors are those of ``nk_j = 1``). For one input, delay 1 and no offset:
+    ``max(n, L) + 4n + 1``.
+
+    Examples
+    --------
+    >>> minimum_samples(3, 12), minimum_samples(2, 8, dim_u=2, offset=True, delay=3)
+    (25, 25)
+    """
+    st = esr.Structure(order, dim_u=dim_u, delay=delay, offset=bool(offset))
+    return max(st.order, int(instruments)) + max(st.lags) + 2 * st.n_theta + 1
+
+
+def _esr_index(structure: esr.Structure) -> np.ndarray:
+    """Index map from ARX order ``[-a1 … -an, b_1 …, …, b_m …, (b0_j …), (c)]`` to ESR order."""
+    n, m = structure.order, structure.dim_u
+    rev = np.arange(n)[::-1]
+    idx = [rev + j * n for j in range(1 + m)]
+    idx.append(np.arange(n * (1 + m), structure.n_theta))  # b0 (and c): in place
+    return np.concatenate(idx)
+
+
+def _instruments(ut: np.ndarray, rows: np.ndarray, lags: int, first: int, offset: bool,
+                 feed=()):
+    """Instruments ``ũ_j[k] … ũ_j[k-L+1]`` of every input, ``u_j[k+1]`` of the inputs
+    ``feed`` with direct feedthrough (their regressor is ``u_j`` itself) and 1, NaN before
+    ``first``."""
+    back = rows[:, None] - np.arange(lags)
+    Z = np.concatenate([ut[np.maximum(back, 0), j] for j in range(ut.shape[1])]
+                       + [ut[rows + 1, j][:, None] for j in feed], axis=1)
+    Z[back.min(axis=1) < first] = np.nan
+    if offset:
+        Z = np.column_stack([Z, np.ones(rows.size)])
+    return Z
+
+
+def _two_stage(Z, phi, target, thin: int = 0):
+    """2SLS of ``target`` on ``phi`` with instruments ``Z``; None if unusable.
+
+    With ``A = (ZᵀZ)⁻¹ Zᵀφ`` (first stage, ``φ̂ = Z A``) the second stage needs only
+    ``p × p`` and ``q × q`` matrices: ``φ̂ᵀφ̂ = (Zᵀφ)ᵀ A`` and ``φ̂ᵀy = Aᵀ Zᵀy``. These
+    normal equations are solved when both Gram matrices are well conditioned
+    (:func:`_solve_gram`), else the SVD-based least squares of :func:`_two_stage_lstsq`.
+    Returns ``(params, cov, resid, ok)``, ``ok`` the rows with complete instruments.
+    """
+    ok = np.all(np.isfinite(Z), axis=1)
+    Z, phi, target = Z[ok], phi[ok], target[ok]
+    if Z.shape[0] <= 2 * phi.shape[1]:
+        return None
+    z_phi = Z.T @ phi
+    first = _solve_gram(Z.T @ Z, z_phi)
+    gram = None if first is None else z_phi.T @ first
+    gram_inv = None if gram is None else _solve_gram(gram, np.eye(gram.shape[0]))
+    if gram_inv is None:
+        step = _two_stage_lstsq(Z, phi, target, thin)
+        return None if step is None else (*step, ok)
+    params = gram_inv @ (first.T @ (Z.T @ target))
+    resid = target - phi @ params
+    cov = np.mean(resid**2) * gram_inv
+    return params, 0.5 * (cov + cov.T), resid, ok
+
+
+def _solve_gram(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+    """``gram⁻¹ rhs`` for a Gram matrix of condition below ``1 / GRAM_RCOND``, else None."""
+    ev = np.linalg.eigvalsh(gram)
+    if not ev[0] > GRAM_RCOND * ev[-1]:
+        return None
+    return np.linalg.solve(gram, rhs)
+
+
+def _two_stage_lstsq(Z, phi, target, thin: int = 0):
+    """2SLS by SVD-based least squares (ill-conditioned instruments or regressors).
+
+    Rank-revealing: the first stage projects ``φ`` on the column space of ``Z`` whatever
+    its rank (a thin input's lagged instruments are rank deficient). A projection of rank
+    ``p - thin`` (an order the input does not excite, ``thin`` directions unidentified)
+    gives the minimum-norm solution on unit-scaled columns, which fixes the identified
+    combinations of ``θ`` and leaves the others at 0 (:ref:`theory-ml-covariance`); a
+    lower rank (rows kept that miss the input's excitation, e.g. a step's transient
+    trimmed) gives None.
+    """
+    if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(phi)) and np.all(np.isfinite(target))):
+        return None  # e.g. a cleaned signal that an unstable model blew up
+    try:
+        if not np.linalg.matrix_rank(Z):
+            return None
+        phi_hat = Z @ np.linalg.lstsq(Z, phi, rcond=SVD_RCOND)[0]
+        if np.linalg.matrix_rank(phi_hat) < phi.shape[1] - thin:
+            return None
+        scale = np.max(np.abs(phi), axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        params = np.linalg.lstsq(phi_hat / scale, target, rcond=SVD_RCOND)[0] / scale
+        resid = target - phi @ params
+        cov = np.mean(resid**2) * np.linalg.pinv(phi_hat.T @ phi_hat)
+    except np.linalg.LinAlgError:
+        return None
+    if not (np.all(np.isfinite(params)) and np.all(np.isfinite(cov))):
+        return None
+    return params, 0.5 * (cov + cov.T), resid
+
+
+def _iv_fit(Z, phi, target, keep, thin: int = 0):
+    """2SLS on the rows ``keep``, re-selected on the 2SLS residuals; None if unusable.
+
+    The rows are re-selected on the 2SLS residuals, which are (nearly) the equation error
+    itself and independent of the instruments; selecting on the biased regression's
+    residuals would correlate the kept rows' error with the inputs.
+    """
+    fitted = None
+    for _ in range(_IV_ITERATIONS):
+        step = _two_stage(Z[keep], phi[keep], target[keep], thin)
+        if step is None:
+            break
+        fitted = step
+        r = target - phi @ step[0]
+        new = np.abs(r - np.median(r)) <= IV_CUTOFF * _robust_scale(step[2])
+        if np.array_equal(new, keep):  # the same rows again: the same fit
+            break
+        keep = new
+    return None if fitted is None else fitted[:3]
+
+
+def _reason(method: str, err: Exception) -> str:
+    if isinstance(err, SubsetError):
+        return f"{method} found no nonsingular subset"
+    msg = str(err).split("\n")[0]
+    return f"{method} failed: {msg[:80]}"
+
+
+def _leading_directions(phi: np.ndarray, rank: int) -> np.ndarray:
+    """``(p, rank)`` map ``B`` onto the ``rank`` leading right singular directions of the
+    unit-scaled columns of ``phi``: ``phi @ B`` is well conditioned, and a fit ``β`` of it
+    is the truncated-SVD (minimum-norm) fit ``θ = B β`` of ``phi``."""
+    scale = np.max(np.abs(phi), axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    vt = np.linalg.svd(phi / scale, full_matrices=False)[2]
+    return vt[:rank].T / scale[:, None]
+
+
+def _regression(target, phi, method, random_state, fit_options, thin: int = 0):
+    """The robust regression with fallbacks: ``(params, cov, inliers, result, used, why)``.
+
+    ``method`` first, then the others of :data:`FALLBACKS`, then least squares (minimum
+    norm, for a singular design); ``why`` lists the failures. With ``thin`` directions
+    unidentified (a thin input, :func:`~robustid.robust.offline.arx.unidentified_count`) the
+    regression is made on the leading directions of the rows (:func:`_leading_directions`):
+    the noise makes the rows nonsingular, but the elemental fits of LTS along the
+    unidentified directions are arbitrary (coefficients of 10⁷ were seen); ``result`` is
+    then that of the reduced regression.
+    """
+    if thin:
+        basis = _leading_directions(phi, phi.shape[1] - thin)
+        params, cov, keep, result, used, why = _regression(
+            target, phi @ basis, method, random_state, fit_options
+        )
+        return basis @ params, basis @ cov @ basis.T, keep, result, used, why
+    why: list[str] = []
+    for m in (method, *(f for f in FALLBACKS if f != method)):
+        try:
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                # collinear rows kept (a staircase input) are the 2SLS step's concern
+                warnings.filterwarnings("ignore", message=f".*{RANK_DEFICIENT}")
+                warnings.simplefilter("ignore", SingularMatrixWarning)  # statsmodels' RLM
+                opts = fit_options if m == method else {}
+                if m == "lts":
+                    opts = {"confidence": START_CONFIDENCE, **opts}
+                res = fit_robust(target, phi, m, random_state=random_state, **opts)
+        except (ValueError, np.linalg.LinAlgError) as err:
+            why.append(_reason(m, err))
+            continue
+        cov = res.cov_params()
+        if np.all(np.isfinite(res.params)) and np.all(np.isfinite(cov)):
+            return res.params, cov, ~res.outliers, res, m, why
+        why.append(f"{m} gave a non-finite fit")
+    params, *_ = np.linalg.lstsq(phi, target, rcond=None)
+    resid = target - phi @ params
+    dof = max(target.size - phi.shape[1], 1)
+    cov = float(resid @ resid) / dof * np.linalg.pinv(phi.T @ phi)
+    return params, cov, np.ones(target.size, dtype=bool), None, "ls", why
+
+
+def _usable(phi: np.ndarray, p: int) -> bool:
+    """More than ``2p`` rows of full column rank (columns scaled to a unit maximum)."""
+    if phi.shape[0] <= 2 * p:
+        return False
+    scale = np.max(np.abs(phi), axis=0)
+    return int(np.linalg.matrix_rank(phi / np.where(scale > 0, scale, 1.0))) == p
+
+
+def _step_responses(flags: np.ndarray, u: np.ndarray, y: np.ndarray, n: int, nk) -> np.ndarray:
+    """The samples of ``flags`` that answer an input step, not outliers.
+
+    The runs of flags (gaps of at most ``n`` samples merged) that meet
+    ``[c, c + nk_j + n]`` for a change ``c`` of an input ``j`` (``|Δu_j| > 5 × 1.4826
+    median |Δu_j|``: every change of a clean step or staircase input, the steps of a noisy
+    one; never a white input's) are candidates; of these, the samples within the range of
+    the record's levels widened by its width on either side (an overshoot as large as the
+    step) are responses. The levels are the centred rolling median (51 samples) of the
+    record without the other flags, so that neither a burst nor a local majority of
+    outliers moves them. A burst away from the input's steps, or a value beyond that
+    range, is not a response.
+    """
+    N = flags.size
+    near = np.zeros(N, dtype=bool)
+    for j in range(u.shape[1]):
+        du = np.abs(np.diff(u[:, j]))
+        du = np.where(np.isfinite(du), du, 0.0)
+        tol = 5.0 * MAD_TO_SIGMA * float(np.median(du)) if du.size else 0.0
+        for c in np.flatnonzero(du > tol) + 1:
+            near[c : c + int(nk[j]) + n + 1] = True
+    candidates = np.zeros(N, dtype=bool)
+    idx = np.flatnonzero(flags)
+    if idx.size == 0 or not near.any():
+        return candidates
+    for run in np.split(idx, np.flatnonzero(np.diff(idx) > n + 1) + 1):
+        span = slice(run[0], run[-1] + 1)
+        if near[span].any():
+            candidates[span] = flags[span]
+    others = np.where(flags & ~candidates, np.nan, y)
+    levels = _rolling_median_mad(others, min(51, max(3, N // 5)))[0]
+    levels = levels[np.isfinite(levels)]
+    if levels.size == 0:
+        return np.zeros(N, dtype=bool)
+    lo, hi = float(levels.min()), float(levels.max())
+    with np.errstate(invalid="ignore"):
+        return candidates & (y >= 2.0 * lo - hi) & (y <= 2.0 * hi - lo)
+
+
+def _interpolated(y: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """``y`` with the flagged samples linearly interpolated between unflagged neighbours."""
+    good = ~flags & np.isfinite(y)
+    out = y.copy()
+    if good.sum() >= 2:
+        t = np.arange(y.size)
+        out[flags] = np.interp(t[flags], t[good], y[good])
+    return out
+
+
+def _screened_rows(u, y, n, nk, offset, flags_for):
+    """ARX rows without the gross outliers, relaxing the screen while too few remain.
+
+    For each threshold of :data:`GROSS_THRESHOLDS` (``flags_for(threshold)`` gives the
+    screen's flags): first the rows that touch no flagged sample; if they are too few
+    or rank deficient (heavy contamination of a staircase input, where the rows around
+    the few input steps carry all the information), the rows whose *target* is
+    unflagged, with the flagged samples interpolated in the regressors; then every row,
+    with the flagged samples interpolated (targets too). Then no screen. First of all, at
+    the first threshold, the step responses among the flags (:func:`_step_responses`) are
+    withdrawn: the pre-screen judges a sample by its neighbours' level, so in a record
+    mostly at one level (a step test, whose MAD is the noise's) it flags the transient
+    after an input step, the record's only excitation, which interpolation would erase;
+    the model judges those samples later. Returns ``phi, target, rows, flags, threshold,
+    mode``.
+    """
+    p = esr.Structure(n, dim_u=u.shape[1], delay=nk, offset=bool(offset)).n_theta
+    last = "no complete row"
+    for threshold in GROSS_THRESHOLDS:
+        flags = flags_for(threshold)
+        for mode in ("responses", "strict", "regressors", "all"):
+            if mode == "responses":  # the first threshold only
+                if threshold != GROSS_THRESHOLDS[0]:
+                    continue
+                responses = _step_responses(flags, u, y, n, nk)
+                if not responses.any():
+                    continue
+                kept = flags & ~responses
+            try:
+                if mode == "responses":
+                    phi, target, rows = arx_regressors(
+                        u, y, n, delay=nk, intercept=offset, mask=kept
+                    )
+                    if _usable(phi, p):
+                        return phi, target, rows, kept, threshold, mode
+                    continue
+                if mode == "strict":
+                    phi, target, rows = arx_regressors(
+                        u, y, n, delay=nk, intercept=offset, mask=flags
+                    )
+                else:
+                    phi, target, rows = arx_regressors(
+                        u, _interpolated(y, flags), n, delay=nk, intercept=offset
+                    )
+                    if mode == "regressors":
+                        ok = ~flags[rows + 1]
+                        phi, target, rows = phi[ok], target[ok], rows[ok]
+            except ValueError as err:
+                last = str(err)
+                continue
+            if _usable(phi, p):
+                return phi, target, rows, flags, threshold, mode
+            last = f"{rows.size} rows of rank {np.linalg.matrix_rank(phi)} for p = {p}"
+    flags = np.zeros(y.size, dtype=bool)
+    try:
+        phi, target, rows = arx_regressors(u, y, n, delay=nk, intercept=offset)
+    except ValueError as err:
+        raise ValueError(
+            f"no usable ARX rows: {err} (the offline start needs runs of n + 1 present "
+            "samples; identify(..., init=None, R=...) runs the online filter without it)"
+        ) from None
+    if rows.size <= p:
+        raise ValueError(f"no usable ARX rows: {last}")
+    return phi, target, rows, flags, None, "strict"
+
+
+def initial_guess(
+    u,
+    y,
+    order: int,
+    method: str = "lts",
+    *,
+    delay=1,
+    offset: bool = False,
+    window: int | None = None,
+    random_state=None,
+    instruments: int | None = None,
+    Q: float | None = None,
+    screen_window: int = 51,
+    dt: float = 1.0,
+    gross=None,
+    **fit_options,
+) -> InitialGuess:
+    r"""Robust start ``(x0, P0, R)`` of the robust PLID from a first window (:ref:`theory-start`,
+    :ref:`theory-real-plant`).
+
+    Gross pre-screen, robust ARX regression (``method``, with fallbacks), 2SLS,
+    model-based cleaning, refit and re-clean, state reconstruction: see the module
+    docstring for the steps and equations.
+
+    Parameters
+    ----------
+    u : array_like, shape (N,) or (N, m)
+        Inputs (``m`` inferred from the shape); NaN marks a missing sample.
+    y : array_like, shape (N,)
+        Measured output; NaN marks a missing sample.
+    order : int
+        Model order ``n >= 1``.
+    method : {"lts", "lms", "mm", "huber"}
+        Robust regression of the first fit (:func:`fit_robust`).
+    delay : int or sequence of m ints
+        Input delays ``nk_j >= 0`` (samples before input ``j`` acts; 0: direct
+        feedthrough, the column ``u_j[k+1]`` in the ARX row).
+    offset : bool
+        Estimate the constant ``c`` (an intercept column): use it for raw records with an
+        operating point; the fit of ``(u + u0, y + y0)`` then equals that of ``(u, y)``
+        in ``a`` and ``b``.
+    window : int, optional
+        Use the first ``window`` samples (default: all).
+    random_state : None, int, SeedSequence or numpy.random.Generator
+        Seed of the randomised LTS / LMS search.
+    instruments : int, optional
+        Number ``L >= 2n`` of lagged inputs per input for the 2SLS steps; default
+        ``4n``; 0 skips them (the robust regression is refitted instead).
+    Q : float, optional
+        Known state-noise variance (per state) for the estimate of ``R``; default
+        ``Q = R``.
+    screen_window : int
+        Local window of the gross pre-screen.
+    dt : float
+        Sample time of :attr:`InitialGuess.tf`.
+    gross : array_like of bool, shape (window,), optional
+        The gross pre-screen at its first threshold, ``gross_screen(y[:window],
+        min(screen_window, max(3, window // 5)))``, when already computed
+        (:func:`~robustid.identify` shares it with its model screens).
+    **fit_options
+        Passed to :func:`fit_robust` for ``method`` (e.g. ``n_starts``).
+
+    Returns
+    -------
+    InitialGuess
+
+    Raises
+    ------
+    ValueError
+        Only for data that cannot identify the model: mismatched lengths, fewer than
+        :func:`minimum_samples` samples (``"order n needs at least … samples"``), all-NaN
+        data, an input without a finite sample or a constant one; and for bad arguments
+        (``method``, ``instruments``, ``delay``).
+
+    Warns
+    -----
+    ExcitationWarning
+        The input is not persistently exciting of order ``2n``
+        (:func:`~robustid.robust.offline.arx.check_excitation`): the fit is made (the 2SLS step
+        minimum-norm), some directions of ``θ`` are not identified.
+    UserWarning
+        When a fallback was taken: the pre-screen relaxed, a regression method replaced
+        by the next one, or the 2SLS step skipped.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid.data.simulation import simulate, thesis_plant
+    >>> data = simulate(thesis_plant(), 1000, epsilon=0.15, random_state=0)
+    >>> guess = initial_guess(data.u, data.z, 3, random_state=0)
+    >>> bool(np.allclose(guess.a, [-1.8, 1.3, -0.4], atol=0.15))
+    True
+
+    An operating point and a delay (:ref:`theory-real-plant`):
+
+    >>> g = initial_guess(data.u + 5.0, data.z + 10.0, 3, offset=True, random_state=0)
+    >>> bool(np.allclose(g.a, guess.a, atol=0.02)), g.structure
+    (True, Structure(order=3, dim_u=1, delay=[1], offset=True))
+    """
+    n = check_order(order)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if instruments is None:
+        lags = 4 * n
+    elif instruments == 0 and not isinstance(instruments, bool):
+        lags = 0
+    elif check_order(instruments, "instruments") < 2 * n:
+        raise ValueError(f"instruments must be 0 or >= 2 * order = {2 * n}, got {instruments}")
+    else:
+        lags = int(instruments)
+    u = as_inputs(u)
+    y = as_signal(y, "y")
+    if u.shape[0] != y.size:
+        raise ValueError(f"u and y must have the same length, got {u.shape[0]} and {y.size}")
+    structure = esr.Structure(n, dim_u=u.shape[1], delay=delay, offset=offset)
+    nk = structure.delay
+    size = y.size if window is None else check_order(window, "window")
+    if size > y.size:
+        raise ValueError(f"window must be <= the {y.size} samples, got {size}")
+    need = minimum_samples(n, lags, structure.dim_u, structure.offset, nk)
+    if size < need:
+        raise ValueError(
+            f"order {n} needs at least {need} samples ({structure.n_theta} parameters"
+            + (f", {lags} instruments" if lags else "")
+            + (f"), got {size}" if window is None else f"), got window={size}")
+        )
+    u, y = u[:size], y[:size]
+    if np.all(np.isnan(u)):
+        raise ValueError("u is all NaN")
+    if np.all(np.isnan(y)):
+        raise ValueError("y is all NaN")
+    thin = check_excitation(u, n, offset=structure.offset, stacklevel=3)
+    screen_window = min(screen_window, max(3, size // 5))
+    shared = None if gross is None else np.asarray(gross)
+    if shared is not None and (shared.shape != (size,) or shared.dtype != bool):
+        raise ValueError(
+            f"gross must be a boolean mask of shape ({size},), got {shared.dtype} {shared.shape}"
+        )
+
+    def gross_flags(threshold: float) -> np.ndarray:
+        if shared is not None and threshold == GROSS_THRESHOLDS[0]:
+            return shared.copy()
+        return gross_screen(y, screen_window, threshold)
+
+    # 1. gross pre-screen, relaxed while too few usable rows remain
+    why: list[str] = []
+    phi, target, rows, gross, threshold, mode = _screened_rows(
+        u, y, n, nk, structure.offset, gross_flags
+    )
+    if threshold != GROSS_THRESHOLDS[0] or mode not in ("strict", "responses"):
+        what = "fitting all rows" if threshold is None else f"screen at {threshold} sd"
+        if mode == "regressors":
+            what += ", flagged samples interpolated in the regressors"
+        elif mode == "all":
+            what += ", flagged samples interpolated"
+        why.append(f"too few clean rows: {what}")
+        warnings.warn(
+            f"initial_guess: too few usable ARX rows free of gross outliers; {what}",
+            UserWarning,
+            stacklevel=2,
+        )
+    # 2. robust regression with fallbacks
+    params, cov, keep, result, used, failed = _regression(
+        target, phi, method, random_state, fit_options, thin
+    )
+    if failed:
+        why += failed
+        warnings.warn(
+            f"initial_guess: {'; '.join(failed)}; used {used}", UserWarning, stacklevel=2
+        )
+    # 3. candidates: the robust fit refined by 2SLS on the rows it kept, and 2SLS (least
+    # squares without instruments) on all screened rows, trimmed iteratively
+    ut = structure.regressors(u)
+    first_input = max(structure.lags)
+    first = n - 1 + first_input
+    feed = structure.feedthrough
+    floor = _scale_floor(y)
+    Z = _instruments(ut, rows, lags, first_input, structure.offset, feed) if lags else None
+    cand1, iv = (params, cov), False
+    if Z is not None:
+        fitted = _iv_fit(Z, phi, target, keep, thin)
+        if fitted is not None:
+            cand1, iv = fitted[:2], True
+    name = used
+    fitted = _iv_fit(phi if Z is None else Z, phi, target, np.ones(rows.size, dtype=bool),
+                     thin)
+    if fitted is not None:
+        # keep the one whose cleaner accepts clearly more samples at a common threshold
+        # (a consensus criterion): on a staircase input the robust fit can take the few
+        # rows after the input steps, which carry the dynamics, for outliers
+        scales = [_robust_scale(target - phi @ c[0]) for c in (cand1, fitted)]
+        ref = max(min(scales), floor)
+        counts = [
+            int(_clean(structure, c[0], y, ut, gross, first, ref)[0].sum())
+            for c in (cand1, fitted)
+        ]
+        if counts[0] - counts[1] > max(3, 0.01 * size):
+            why.append(
+                f"{used + '+iv' if iv else used} fit flagged {counts[0]} samples, "
+                f"{'2SLS' if Z is not None else 'least squares'} on the screened rows "
+                f"{counts[1]}"
+            )
+            cand1, iv, name = fitted[:2], Z is not None, "ls"
+            result = None
+    params, cov = cand1
+    sigma = max(_robust_scale(target - phi @ params), floor)
+    # 4.-5. model-based cleaning, refit on the cleaned rows, clean again
+    flags, y_clean, err = _clean(structure, params, y, ut, gross, first, sigma)
+    sigma = max(_robust_scale(err[~flags]), floor)
+    phi2, target2, rows2 = arx_regressors(u, y_clean, n, delay=nk, intercept=structure.offset)
+    keep2 = ~flags[rows2 + 1] & np.isfinite(y[rows2 + 1])
+    refit = None
+    if lags:
+        Z2 = _instruments(ut, rows2, lags, first_input, structure.offset, feed)
+        refit = _iv_fit(Z2, phi2, target2, keep2, thin)
+        if refit is None:  # rank deficient without the flagged targets: the cleaned signal
+            keep2 = np.ones(rows2.size, dtype=bool)
+            refit = _iv_fit(Z2, phi2, target2, keep2, thin)
+            if refit is not None:
+                why.append("2SLS on the cleaned signal")
+        iv = refit is not None
+        if not iv:
+            why.append("2SLS skipped (instruments unusable)")
+            warnings.warn(
+                "initial_guess: the 2SLS step was skipped: its instruments or regressors "
+                "are rank deficient on the rows kept",
+                UserWarning,
+                stacklevel=2,
+            )
+    elif name != "ls" and keep2.sum() > 2 * structure.n_theta:
+        p2, c2, k2, res2, _, why2 = _regression(
+            target2[keep2], phi2[keep2], used, random_state,
+            fit_options if used == method else {}, thin,
+        )
+        if not why2:
+            refit = p2, c2, None
+            keep2[keep2] = k2
+            result = res2 if res2 is not None else result
+    elif name == "ls":
+        refit = _iv_fit(phi2, phi2, target2, keep2, thin)
+    if refit is not None:
+        params, cov = refit[0], refit[1]
+        flags, y_clean, err = _clean(structure, params, y, ut, gross, first, sigma)
+        rows_used = rows2[keep2]
+    else:
+        rows_used = rows[keep]
+    sigma_e = max(_robust_scale(err[~flags]), floor)
+    label = ("iv" if name == "ls" and iv else name) + ("+iv" if iv and name != "ls" else "")
+    if why:
+        label += f" ({'; '.join(why)})"
+    idx = _esr_index(structure)
+    theta_esr = params[idx]
+    a = -params[:n]
+    denom = 1.0 + float(a @ a)
+    if Q is None:
+        R = sigma_e**2 / (denom + n)
+        Q = R
+    else:
+        Q = check_nonnegative(Q, "Q")
+        R = (sigma_e**2 - n * Q) / denom
+    R = max(R, 1e-6 * sigma_e**2, np.finfo(float).tiny)
+    u_past = np.column_stack([_last_filled(ut[:, j], n) for j in range(structure.dim_u)])
+    y_past = _last_filled(np.where(np.isfinite(y_clean), y_clean, np.where(flags, np.nan, y)), n)
+    state = structure.reconstruct_state(theta_esr, u_past, y_past)
+    cov = 0.5 * (cov + cov.T)
+    return InitialGuess(
+        structure=structure,
+        theta_esr=theta_esr,
+        P_theta=cov[np.ix_(idx, idx)],
+        state=state,
+        sigma_e=sigma_e,
+        R=R,
+        Q=Q,
+        outliers=flags,
+        gross=gross,
+        result=result,
+        rows=rows_used,
+        method=label,
+        dt=dt,
+        screen=screen_window,
+        screened=mode != "responses",
+    )
+
+
+def _last_filled(v: np.ndarray, n: int) -> np.ndarray:
+    """The last ``n`` samples with missing ones filled by the previous finite value."""
+    finite = np.flatnonzero(np.isfinite(v))
+    if finite.size == 0:
+        return np.zeros(n)
+    pos = np.searchsorted(finite, np.arange(v.size - n, v.size), side="right") - 1
+    return v[finite[np.maximum(pos, 0)]]
+
