@@ -46,7 +46,7 @@ def _public() -> list[tuple[str, object]]:
                 found.setdefault(f"{obj.__name__}.{sub}", getattr(obj, sub))
         else:
             found[f"robustid.{name}"] = obj
-    for module in ("offline", "baselines", "study"):
+    for module in ("robust.offline", "baselines", "study"):
         mod = importlib.import_module(f"robustid.{module}")
         for sub in getattr(mod, "__all__", []):
             obj = getattr(mod, sub)
@@ -72,7 +72,7 @@ def test_public_name_has_example(name, obj):
 
 def test_public_submodules_in_api_reference():
     modules = [getattr(robustid, n) for n in robustid.__all__]
-    modules += [importlib.import_module(f"robustid.{m}") for m in ("offline", "baselines", "study")]
+    modules += [importlib.import_module(f"robustid.{m}") for m in ("robust.offline", "baselines", "study")]
     for mod in modules:
         if isinstance(mod, types.ModuleType):
             assert f".. automodule:: {mod.__name__}" in API
