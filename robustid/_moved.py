@@ -30,7 +30,7 @@ __all__ = ["MOVED", "install", "old_name"]
 #: old public module path -> its module today
 MOVED = {
     "robustid.esr": "robustid.model.esr",
-    "robustid.results": "robustid.model.results",
+    "robustid.results": "robustid.identification.results",
     "robustid.psi": "robustid.robust.psi",
     "robustid.offline": "robustid.robust.offline",
     "robustid.plid": "robustid.online.plid",

@@ -270,7 +270,7 @@ def _identify(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from .model.results import Model
+    from .identification.results import Model
 
     try:
         with open(args.model) as fh:

@@ -72,7 +72,8 @@ def test_public_name_has_example(name, obj):
 
 def test_public_submodules_in_api_reference():
     modules = [getattr(robustid, n) for n in robustid.__all__]
-    modules += [importlib.import_module(f"robustid.{m}") for m in ("robust.offline", "baselines", "study")]
+    modules += [importlib.import_module(f"robustid.{m}")
+                for m in ("robust.offline", "baselines", "study")]
     for mod in modules:
         if isinstance(mod, types.ModuleType):
             assert f".. automodule:: {mod.__name__}" in API

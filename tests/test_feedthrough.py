@@ -114,7 +114,7 @@ def test_identify_miso_with_feedthrough_offset_and_spikes(seed):
 
 
 def test_model_json_keeps_b0_and_reads_files_without_it(tmp_path):
-    from robustid.model.results import Model
+    from robustid.identification.results import Model
 
     m = Model(STRUCT, THETA, 0.5)
     d = m.to_dict()
@@ -134,7 +134,7 @@ def test_model_json_keeps_b0_and_reads_files_without_it(tmp_path):
 
 
 def test_frequency_response_of_a_feedthrough_is_the_proper_tf():
-    from robustid.model.results import Model
+    from robustid.identification.results import Model
 
     m = Model(STRUCT, THETA, 1.0)
     w = np.linspace(0.01, np.pi, 50)

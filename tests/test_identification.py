@@ -25,7 +25,7 @@ from robustid import (
 )
 from robustid.cli import main
 from robustid.data.simulation import simulate, thesis_plant
-from robustid.model.results import Model
+from robustid.identification.results import Model
 
 matplotlib.use("Agg")
 

@@ -19,7 +19,7 @@ from statsmodels.tools import eval_measures
 
 from robustid import Identification, MLResult, esr, identify, refine
 from robustid.data.simulation import simulate, thesis_plant
-from robustid.model.results import Model
+from robustid.identification.results import Model
 from robustid.subspace import StateSpaceModel
 
 

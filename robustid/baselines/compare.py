@@ -275,7 +275,7 @@ def compare(*args, **kwargs):
     """Deprecated name of :func:`compare_estimators` (removed after 0.1).
 
     ``robustid.compare`` ran the baselines side by side, while
-    :meth:`Model.compare <robustid.model.results.Model.compare>` is MATLAB's ``compare`` of a
+    :meth:`Model.compare <robustid.Model.compare>` is MATLAB's ``compare`` of a
     model with data: one name meant two jobs. This alias warns (``FutureWarning``) and calls
     :func:`compare_estimators` with the same arguments.
 

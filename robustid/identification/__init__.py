@@ -42,7 +42,6 @@ from ..data._record import as_record, hold_inputs
 from ..exceptions import RobustIDWarning
 from ..likelihood._riccati import kalman_gain as _kalman_gain
 from ..model import esr
-from ..model.results import Model, new_figure
 from ..online.divergence import DivergenceWarning
 from ..online.plid import RobustPLID
 from ..robust._scale import GROSS_SIGMAS, mad_scale
@@ -55,6 +54,7 @@ from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
 from ._stages import _flag, _refine, _rest_state
+from .results import Model, new_figure
 
 __all__ = ["Identification", "OutlierWarning", "identify"]
 
@@ -89,7 +89,7 @@ class Identification(Model):
     """Result of :func:`identify`: the model, its fit statistics and the record of how it
     was found.
 
-    A :class:`~robustid.model.results.Model` (``tf``, ``params``, ``param_names``, ``a``, ``b``,
+    A :class:`~robustid.Model` (``tf``, ``params``, ``param_names``, ``a``, ``b``,
     ``offset``, ``y0``, ``simulate``, ``predict``, ``compare``, ``residuals``,
     ``cov_params``, ``bse``, ``conf_int``, ``frequency_response``, ``plot_bode``,
     ``summary``, ``to_dict``) plus the statistics of the fit and its stages.
@@ -235,7 +235,7 @@ class Identification(Model):
         return super()._noise_label()
 
     def to_dict(self) -> dict:
-        """:meth:`Model.to_dict <robustid.model.results.Model.to_dict>` plus the record
+        """:meth:`Model.to_dict <robustid.Model.to_dict>` plus the record
         (:meth:`from_dict` restores an :class:`Identification` from it).
 
         Examples
@@ -280,7 +280,7 @@ class Identification(Model):
     def from_dict(cls, d: dict) -> Identification:
         """An :class:`Identification` from :meth:`to_dict` (also of 0.1 files).
 
-        The model is read as :meth:`Model.from_dict <robustid.model.results.Model.from_dict>`
+        The model is read as :meth:`Model.from_dict <robustid.Model.from_dict>`
         does (every entry checked); the statistics (``llf``, ``aic``, ``bic``, ``nobs``,
         ``df_model``), the flags and the settings come back too. What the JSON does not
         hold is None: ``theta_history``, ``weights``, ``filter``, ``start``, ``ml``
@@ -396,7 +396,7 @@ class Identification(Model):
 
         Three panels on the record's time axis: the measured output with the samples
         flagged as outliers (those beyond the axis drawn at its edge) and the model's
-        free-run simulation with its fit (:meth:`~robustid.model.results.Model.compare` on the
+        free-run simulation with its fit (:meth:`~robustid.Model.compare` on the
         samples used); the inputs; the weight of each sample in the final fit (0 where
         flagged; else the Huber weight of the refinement's normalised innovations, or,
         with ``refine=None``, the final pass's weight). The counts in the last panel's
@@ -591,7 +591,7 @@ def identify(
     dt : float, optional
         Sample time in seconds. Default: from the index of pandas data (a
         ``DatetimeIndex`` / ``TimedeltaIndex``, or floats or integers in seconds), else 1
-        (the model counts samples: :attr:`~robustid.model.results.Model.time_unit`
+        (the model counts samples: :attr:`~robustid.identification.results.Model.time_unit`
         ``"sample"``); with an integer index, ``dt`` is the time of one sample number
         (row ``k`` at ``k dt``). A ``RangeIndex`` (pandas' default) carries no time.
     random_state : None, int, SeedSequence or numpy.random.Generator

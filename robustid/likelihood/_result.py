@@ -149,7 +149,7 @@ class MLResult(ParameterStatistics):
     @property
     def b(self) -> np.ndarray:
         """Numerators: ``(n,)`` for one input, ``(m, n)`` for several (as :attr:`Model.b
-        <robustid.model.results.Model.b>`)."""
+        <robustid.identification.results.Model.b>`)."""
         b = self._split()[1]
         return b[0] if self.structure.dim_u == 1 else b
 

@@ -245,7 +245,7 @@ class CompareResult:
     dt : float
     time : ndarray (N,), pandas.DatetimeIndex or None
         Time of each sample, the x axis of :meth:`plot` (None: ``k dt``);
-        :meth:`Model.compare <robustid.model.results.Model.compare>` sets the record's.
+        :meth:`Model.compare <robustid.identification.results.Model.compare>` sets the record's.
     time_label, y_name : str
         The axis labels of :meth:`plot`.
 

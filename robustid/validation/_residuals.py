@@ -110,7 +110,7 @@ class ResidualAnalysis:
     alpha, max_lag : float, int
     u_names : tuple of str or None
         Names of the inputs in :meth:`plot` (None: numbered);
-        :meth:`Model.residuals <robustid.model.results.Model.residuals>` sets the model's.
+        :meth:`Model.residuals <robustid.identification.results.Model.residuals>` sets the model's.
 
     Examples
     --------

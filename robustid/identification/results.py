@@ -30,8 +30,8 @@ import numpy as np
 
 from .._checks import as_real_array, as_signal, as_square, as_vector, check_order, check_positive
 from .._statistics import ParameterStatistics, check_alpha, deprecated_alias, summary
-from . import esr
-from ._identifiability import RESPONSE_SHARE, masked_covariance, unidentified_share
+from ..model import esr
+from ..model._identifiability import RESPONSE_SHARE, masked_covariance, unidentified_share
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
 
