@@ -446,7 +446,7 @@ def load_daisy(
             if not download:
                 raise FileNotFoundError(
                     f"DaISy record {name!r} is not in the cache {path.parent}: "
-                    f"robustid.data.datasets.fetch_daisy({name!r}) downloads it from {meta.url} "
+                    f"robustid.fetch_daisy({name!r}) downloads it from {meta.url} "
                     "(or load_daisy(..., download=True), or pass the path of a local copy)"
                 )
             path = fetch_daisy(name, data_home=data_home)
