@@ -19,11 +19,11 @@ def warm_up() -> None:
     """Run the calls a first session makes: ``identify`` of a record with outliers
     (the robust start, the robust PLID pass, the screens, the likelihood refinement), the
     model's validation and ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
-    :data:`robustid._plid_kernel.FAST_SIZES`). ``setup.py`` calls it; it takes about half
+    :data:`robustid.online._plid_kernel.FAST_SIZES`). ``setup.py`` calls it; it takes about half
     a minute when nothing is cached yet."""
+    from .data.simulation import simulate, thesis_plant
     from .identification import identify
-    from .plid import RobustPLID
-    from .simulation import simulate, thesis_plant
+    from .online.plid import RobustPLID
 
     data = simulate(thesis_plant(), 600, epsilon=0.05, magnitude=1000.0, random_state=0)
     with warnings.catch_warnings():

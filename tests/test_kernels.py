@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 from statsmodels.robust.norms import HuberT, TukeyBiweight
 
 from robustid import RobustPLID, esr, identify
-from robustid.psi import as_kernel_spec
-from robustid.simulation import simulate
+from robustid.data.simulation import simulate
+from robustid.robust.psi import as_kernel_spec
 
 pytestmark = pytest.mark.slow  # compiles the numba kernels
 
@@ -440,7 +440,7 @@ def test_feedthrough_filter_recovers_b0_and_needs_the_current_input():
 def test_every_structure_runs_through_one_compiled_kernel():
     """The order, the inputs, the delays and the offset are data: a new structure, and
     each of batch_filter / run / run(history=False), reuse the one compiled kernel."""
-    from robustid._plid_kernel import plid_kernel
+    from robustid.online._plid_kernel import plid_kernel
 
     rng = np.random.default_rng(0)
     z, u = rng.standard_normal(40), rng.standard_normal((40, 3))
@@ -467,8 +467,8 @@ def test_every_structure_runs_through_one_compiled_kernel():
 def test_fast_path_gives_the_same_bits_as_the_generic_kernel(monkeypatch, opts):
     """batch_filter of order 3 with one input runs the fast path of fixed sizes; it is
     the generic kernel with constant sizes, so every record is bit for bit the same."""
-    import robustid.plid as plid
-    from robustid._plid_kernel import FAST_SIZES, kernel_for, plid_kernel
+    import robustid.online.plid as plid
+    from robustid.online._plid_kernel import FAST_SIZES, kernel_for, plid_kernel
 
     assert (3, 1, 9) in FAST_SIZES and kernel_for(3, 1, 9) is not plid_kernel
     assert kernel_for(4, 1, 12) is plid_kernel

@@ -1,5 +1,5 @@
-"""identify as explicit stages (robustid.pipeline): the stages, the pluggable refinement,
-the events that replace warnings as control flow, and one structure choice shared by
+"""identify as explicit stages (robustid.identification.pipeline): the stages, the pluggable
+refinement, the events that replace warnings as control flow, and one structure choice shared by
 select_structure and identify(order="auto", delay="auto")."""
 
 from __future__ import annotations
@@ -12,14 +12,14 @@ from _daisy import daisy
 
 import robustid
 from robustid import esr, identify, select_structure
-from robustid.pipeline import (
+from robustid.data.simulation import simulate, thesis_plant
+from robustid.identification.pipeline import (
     MaximumLikelihood,
     Options,
     Problem,
     Refined,
     run,
 )
-from robustid.simulation import simulate, thesis_plant
 
 #: Samples of each record in the agreement test (short: the test ranks 80 candidates twice).
 SHORT = 300
@@ -99,7 +99,7 @@ def test_the_dryer_delay_is_its_dead_time():
     best = sel.table.iloc[0]
     assert (int(best["order"]), int(best["delay"])) == (3, 2)
     gap = sel.table.set_index(["order", "delay"])["bic"]
-    assert 2.0 < gap[(3, 3)] - gap[(3, 2)] < robustid.selection.IC_TIE
+    assert 2.0 < gap[(3, 3)] - gap[(3, 2)] < robustid.identification.selection.IC_TIE
     assert (sel.order, sel.delay) == (3, 3)
 
 
@@ -126,7 +126,7 @@ def test_the_start_reports_its_fallbacks_as_data():
     """A fallback of the offline start is data of the start (method, iv, the reasons, an
     event), and one warning at the surface, at the caller's line: with 30 % spikes an
     order-6 start finds too few ARX rows free of gross outliers."""
-    from robustid.pipeline import GrossScreen, OfflineStart
+    from robustid.identification.pipeline import GrossScreen, OfflineStart
 
     data = simulate(thesis_plant(), 300, epsilon=0.3, magnitude=1000.0, random_state=0)
     problem = Problem.of(esr.Structure(6, offset=False), data.u, data.z)
