@@ -247,7 +247,8 @@ def _shell_commands() -> list[tuple[str, str]]:
 def test_every_block_is_python_or_shell():
     found = {f"{p.name}:{b.line}": b.language for p in DOC_PAGES for b in blocks(p)}
     assert set(found.values()) <= PYTHON | _docs_shell.SHELL, found
-    assert "real_data.rst:124" in found  # its benchmark commands, a bash block
+    # the Real data page's benchmark commands are a bash block
+    assert any(k.startswith("real_data.rst:") and v == "bash" for k, v in found.items())
 
 
 def test_every_shell_command_runs_or_is_listed():

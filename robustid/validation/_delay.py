@@ -68,7 +68,15 @@ def _screened_rows(y: np.ndarray, rows: np.ndarray, n: int, need: int):
 
 
 class DelayScan(NamedTuple):
-    """Result of :func:`scan_delays`: the chosen delay and the loss of every delay tried."""
+    """Result of :func:`scan_delays`: the chosen delay and the loss of every delay tried.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> scan = DelayScan(2, np.array([3.0, 1.5, 0.2, 0.9]))
+    >>> scan.delay, int(np.argmin(scan.loss))
+    (2, 2)
+    """
 
     #: int, or a tuple of m ints with several inputs
     delay: int | tuple[int, ...]
