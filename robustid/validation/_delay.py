@@ -78,11 +78,11 @@ class DelayScan(NamedTuple):
     (2, 2)
     """
 
-    #: int, or a tuple of m ints with several inputs
+    #: The chosen delay: an int, or a tuple of m ints with several inputs.
     delay: int | tuple[int, ...]
-    #: ndarray ``(max_delay + 1,)``, or ``(m, max_delay + 1)`` with several inputs: the
-    #: robust residual scale of the ARX fit, entry ``d`` for delay ``d`` (each row with the
-    #: other inputs at their chosen delays); NaN where the fit failed
+    #: The robust residual scale of the ARX fit per delay, entry ``d`` for delay ``d``:
+    #: ``(max_delay + 1,)``, or ``(m, max_delay + 1)`` with several inputs (each row with
+    #: the other inputs at their chosen delays); NaN where the fit failed.
     loss: np.ndarray
 
 

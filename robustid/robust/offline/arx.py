@@ -98,7 +98,7 @@ def arx_regressors(
     Returns
     -------
     phi : ndarray, shape (rows, n (1 + m) + m0 + intercept)
-        (``m0``: the inputs with ``nk_j = 0``)
+        The regressors (``m0``: the inputs with ``nk_j = 0``).
     target : ndarray, shape (rows,)
     index : ndarray of int, shape (rows,)
         The ``k`` of each row.
