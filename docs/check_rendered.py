@@ -55,6 +55,7 @@ KEY_PAGES = [
     "user_guide.html",
     "thesis.html",
     "real_data.html",
+    "developer.html",
     "auto_examples/plot_plid_vs_robust.html",
     "auto_examples/plot_fading_memory.html",
     "**/robustid.identify.html",
