@@ -31,7 +31,7 @@ from collections import defaultdict
 import numpy as np
 from _timing import describe_setup, filterpy_pass, fresh_process_runs, median_times
 
-import robustid.identification as identification
+import robustid.identification.pipeline as pipeline
 import robustid.likelihood as likelihood
 from robustid import RLS, identify, identify_many
 from robustid._parallel import default_workers
@@ -58,13 +58,15 @@ def median_cpu_wall(fns: dict, repeats: int) -> tuple[dict, dict]:
         {name: statistics.median(t) for name, t in wall.items()},
     )
 EPSILON, MAGNITUDE = 0.15, 1000.0
-#: The stages of identify: (label, module or class, attribute) of the function timed.
+#: The stages of identify (robustid.identification.pipeline): (label, module or class,
+#: attribute) of the function timed. A stage called inside another (the refinement's
+#: re-screen) counts for the outer one; indented rows are parts of the row above.
 STAGES = (
-    ("start (initial_guess)", identification, "initial_guess"),
-    ("robust pass (RobustPLID.run)", identification.RobustPLID, "run"),
-    ("screens (gross + model)", identification, "gross_screen"),
-    ("screens (gross + model)", identification, "model_screen"),
-    ("refinement (_refine)", identification, "_refine"),
+    ("screen (GrossScreen)", pipeline.GrossScreen, "__call__"),
+    ("start (OfflineStart)", pipeline.OfflineStart, "__call__"),
+    ("robust pass (RobustPass)", pipeline.RobustPass, "__call__"),
+    ("flags (ModelScreen)", pipeline.ModelScreen, "__call__"),
+    ("refinement (MaximumLikelihood)", pipeline.MaximumLikelihood, "__call__"),
     ("  of which likelihood fits", likelihood, "refine"),
 )
 
@@ -77,8 +79,10 @@ def stage_timers():
     saved = []
 
     def timed(label, function):
+        top = not label.startswith(" ")
+
         def wrapper(*args, **kwargs):
-            if label in active:
+            if label in active or top and any(not a.startswith(" ") for a in active):
                 return function(*args, **kwargs)
             active.add(label)
             t0 = time.process_time()
