@@ -36,7 +36,6 @@ import robustid.likelihood as likelihood
 from robustid import RLS, identify, identify_many
 from robustid._parallel import default_workers
 from robustid.data.simulation import simulate, thesis_plant
-from robustid.online import OnlineIdentifier
 
 N = 2000
 
@@ -191,13 +190,13 @@ def compile_times() -> None:
 def rls(repeats: int) -> None:
     """(d) RLS.batch_filter: compiled loop against the Python reference loop."""
     data = simulate(thesis_plant(), N, epsilon=EPSILON, magnitude=MAGNITUDE, random_state=1)
-    for psi in (None, "hampel"):
-        RLS(3, psi=psi).batch_filter(data.z, data.u)  # compile / load
+    for psi in (None, "hampel_tanh"):
+        RLS(3, psi=psi).batch_filter(data.z, us=data.u)  # compile / load
         t = median_times(
             {
-                "compiled": lambda psi=psi: RLS(3, psi=psi).batch_filter(data.z, data.u),
-                "python": lambda psi=psi: OnlineIdentifier.batch_filter(
-                    RLS(3, psi=psi), data.z, data.u
+                "compiled": lambda psi=psi: RLS(3, psi=psi).batch_filter(data.z, us=data.u),
+                "python": lambda psi=psi: RLS(3, psi=psi)._batch_loop(
+                    data.z, data.u.reshape(-1, 1), True, None
                 ),
             },
             max(3, repeats // 3),

@@ -138,7 +138,7 @@ def compile_times() -> None:
         "t0 = time.perf_counter()\n"
         "from robustid import RobustPLID\n"
         "t1 = time.perf_counter()\n"
-        "RobustPLID(3, psi='hampel').batch_filter(np.ones(5), np.ones(5))\n"
+        "RobustPLID(3, psi='hampel_tanh').batch_filter(np.ones(5), us=np.ones(5))\n"
         "t2 = time.perf_counter()\n"
         "print(f'{t1 - t0:.2f} {t2 - t1:.2f}')\n"
     )
@@ -155,7 +155,7 @@ def memory(quick: bool) -> None:
     rng = np.random.default_rng(0)
     for n_samples in (10**5, 10**5 if quick else 10**6):
         zs, us = rng.standard_normal(n_samples), rng.standard_normal(n_samples)
-        f = RobustPLID(3, psi="hampel", R=0.02, Q=0.02)
+        f = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02)
         f.run(zs[:10], us[:10], history=False)
         tracemalloc.start()
         t0 = time.perf_counter()
@@ -190,8 +190,8 @@ def main() -> None:
     print(describe_setup())
     print(f"N = {N}, medians of {reps}, {'wall' if args.wall else 'process-CPU'} time")
 
-    f = RobustPLID(3, psi="hampel", **opts)  # built once: construction is not per sample
-    f.batch_filter(zs[:5], us[:5])  # compile / load from the cache
+    f = RobustPLID(3, psi="hampel_tanh", **opts)  # built once: construction is not per sample
+    f.batch_filter(zs[:5], us=us[:5])  # compile / load from the cache
     p = as_kernel_spec(f.norm)[1]
     Q = 0.02 * np.eye(3)
 
@@ -204,7 +204,7 @@ def main() -> None:
     t = timed(
         {
             "filterpy": lambda: filterpy_pass(zs),
-            "batch_filter": lambda: f.batch_filter(zs, us),
+            "batch_filter": lambda: f.batch_filter(zs, us=us),
             "run()": lambda: f.run(zs, us),
             "run(history=False)": lambda: f.run(zs, us, history=False),
             "dense": dense,
@@ -233,12 +233,12 @@ def main() -> None:
 
     section("(d) run(history=False) and batch_filter by order")
     for order in range(1, 7):
-        g = RobustPLID(order, psi="hampel", **opts)
+        g = RobustPLID(order, psi="hampel_tanh", **opts)
         g.run(zs[:5], us[:5])
         t = timed(
             {
                 "run": lambda g=g: g.run(zs, us, history=False),
-                "bf": lambda g=g: g.batch_filter(zs, us),
+                "bf": lambda g=g: g.batch_filter(zs, us=us),
                 "touch": lambda g=g: touch_outputs(g.dim_x),
             },
             reps,
@@ -257,12 +257,12 @@ def main() -> None:
 
     section("(g) MISO: order 3, dim_u 2, delays (1, 3), offset (dim_x 13)")
     us2 = np.c_[us, np.sin(0.1 * np.arange(N))]
-    g = RobustPLID(3, dim_u=2, delay=(1, 3), offset=True, psi="hampel", **opts)
+    g = RobustPLID(3, dim_u=2, delay=(1, 3), offset=True, psi="hampel_tanh", **opts)
     g.run(zs[:5], us2[:5])
     t = timed(
         {
             "run": lambda: g.run(zs, us2, history=False),
-            "bf": lambda: g.batch_filter(zs, us2),
+            "bf": lambda: g.batch_filter(zs, us=us2),
         },
         reps,
     )

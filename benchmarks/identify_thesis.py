@@ -52,7 +52,7 @@ def errors(eps: float, seed: int, samples: int) -> dict[str, float]:
     est = {
         "non-robust PLID": _plid(data.z, data.u, P0=1e3),
         "thesis robust PLID": _plid(
-            data.z, data.u, psi="hampel", P0=1e3, open_loop_correction=False
+            data.z, data.u, psi="hampel_tanh", P0=1e3, open_loop_correction=False
         ),
         "identify, known noise": identify(data.u, data.z, 3, random_state=seed, **NOISE).tf,
         "identify, unknown noise": identify(data.u, data.z, 3, random_state=seed).tf,

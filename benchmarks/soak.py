@@ -42,9 +42,9 @@ def contaminated(n_samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.
 def soak(n_samples: int = 1_000_000, chunk: int = 100_000, seed: int = 0) -> dict:
     """Run the soak test and return its figures."""
     z, u, theta = contaminated(n_samples, seed)
-    f = RobustPLID(3, psi="hampel", R=0.02, Q=0.02)
+    f = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02)
     f.run(z[:10], u[:10], history=False)  # compile / load the kernel before measuring
-    f = RobustPLID(3, psi="hampel", R=0.02, Q=0.02)
+    f = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02)
     finite = True
     tracemalloc.start()
     t0 = time.perf_counter()

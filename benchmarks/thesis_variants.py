@@ -32,7 +32,8 @@ def main() -> None:
     ]
     estimators = [
         Estimator(
-            "Hampel, max_rejections=50", options={**THESIS, "psi": "hampel", "max_rejections": 50}
+            "Hampel, max_rejections=50",
+            options={**THESIS, "psi": "hampel_tanh", "max_rejections": 50},
         ),
         Estimator(
             "hard rejection, open-loop corr.",

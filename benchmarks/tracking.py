@@ -204,7 +204,7 @@ def main(argv=None) -> None:
         "filterpy KalmanFilter": ("filterpy", None),
         "RobustKalmanFilter default (hampel)": ("default", None),
         "RobustKalmanFilter huber": ("huber", None),
-        "RobustKalmanFilter hampel (guard)": ("hampel", None),
+        "RobustKalmanFilter hampel (guard)": ("hampel_tanh", None),
         "RobustKalmanFilter imq (WoLF-IMQ)": ("imq", None),
         f"WoLF-IMQ, c = {c_same:.2f} (same c)": ("wolf", c_same),
         f"WoLF-IMQ, c = {c_tuned:.2f} (tuned)": ("wolf", c_tuned),

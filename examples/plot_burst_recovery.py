@@ -29,7 +29,7 @@ options = dict(R=0.02, Q=0.02, P0=1e3)
 makers = {
     "non-robust PLID": lambda: PLID(3, **options),
     "Huber (b = 1.4)": lambda: RobustPLID(3, psi="huber", **options),
-    "Hampel tanh (r = 4, k = 5)": lambda: RobustPLID(3, psi="hampel", **options),
+    "Hampel tanh (r = 4, k = 5)": lambda: RobustPLID(3, psi="hampel_tanh", **options),
 }
 errors = {name: [] for name in makers}
 weights = {}

@@ -49,7 +49,7 @@ settings = {
     "random walk Q_theta = 1e-4": {"Q_theta": 1e-4},
 }
 for label, options in settings.items():
-    plid = RobustPLID(3, psi="hampel", R=0.02, Q=0.02, **options)
+    plid = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02, **options)
     history = plid.run(z, u)
     err = np.concatenate(
         [

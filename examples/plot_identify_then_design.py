@@ -33,7 +33,7 @@ data = simulate(plant, 2000, epsilon=0.10, magnitude=1000.0, random_state=0)
 options = dict(R=0.02, Q=0.02, P0=1e3)
 estimates = {}
 for name, plid in {
-    "robust PLID (Hampel)": RobustPLID(3, psi="hampel", **options),
+    "robust PLID (Hampel)": RobustPLID(3, psi="hampel_tanh", **options),
     "non-robust PLID": PLID(3, **options),
 }.items():
     plid.run(data.z, data.u, history=False)

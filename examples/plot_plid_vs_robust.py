@@ -23,7 +23,7 @@ options = dict(R=0.02, Q=0.02, P0=1e3)
 identifiers = {
     "non-robust PLID": PLID(3, **options),
     "Huber (b = 1.4)": RobustPLID(3, psi="huber", **options),
-    "Hampel tanh (r = 4, k = 5)": RobustPLID(3, psi="hampel", **options),
+    "Hampel tanh (r = 4, k = 5)": RobustPLID(3, psi="hampel_tanh", **options),
     "hard rejection (b = 1.4)": RobustPLID(3, psi="reject", **options),
 }
 histories = {name: plid.run(data.z, data.u) for name, plid in identifiers.items()}

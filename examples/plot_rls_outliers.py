@@ -28,7 +28,7 @@ def estimators():
         # scale: std of the ARX equation error, √(0.02 (1 + 0.8²) + 0.02) ≈ 0.22
         "robust RLS (Huber)": RLS(1, psi="huber", scale=0.22),
         "PLID": PLID(1, R=0.02, Q=0.02),
-        "robust PLID (Hampel)": RobustPLID(1, psi="hampel", R=0.02, Q=0.02),
+        "robust PLID (Hampel)": RobustPLID(1, psi="hampel_tanh", R=0.02, Q=0.02),
     }
 
 

@@ -71,8 +71,8 @@ filters = {
     "filterpy KalmanFilter": make(KalmanFilter),
     "Huber": make(RobustKalmanFilter, psi="huber"),
     "WoLF-IMQ": make(RobustKalmanFilter, psi="imq"),
-    "Hampel, guard": make(RobustKalmanFilter, psi="hampel"),
-    "Hampel, no guard": make(RobustKalmanFilter, psi="hampel", max_rejections=None),
+    "Hampel, guard": make(RobustKalmanFilter, psi="hampel_tanh"),
+    "Hampel, no guard": make(RobustKalmanFilter, psi="hampel_tanh", max_rejections=None),
 }
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always", DivergenceWarning)

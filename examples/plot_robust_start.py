@@ -40,12 +40,12 @@ labels = (
 errors = {label: [] for label in labels}
 for seed in seeds:
     data = simulate(thesis_plant(), n_samples, epsilon=0.40, magnitude=1000.0, random_state=seed)
-    default = RobustPLID(order, psi="hampel", R=0.02, Q=0.02, P0=1e3)
+    default = RobustPLID(order, psi="hampel_tanh", R=0.02, Q=0.02, P0=1e3)
     history = default.run(data.z, data.u)
     errors[labels[0]].append(metrics.parameter_error(history.theta, data.theta))
 
     guess = initial_guess(data.u[:window], data.z[:window], order, random_state=seed)
-    started = RobustPLID(order, psi="hampel", R=guess.R, Q=0.02, x0=guess.x0, P0=guess.P0)
+    started = RobustPLID(order, psi="hampel_tanh", R=guess.R, Q=0.02, x0=guess.x0, P0=guess.P0)
     history = started.run(data.z[window:], data.u[window:])
     start_error = metrics.parameter_error(np.concatenate([guess.a, guess.b]), data.tf)
     errors[labels[1]].append(

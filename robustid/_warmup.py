@@ -30,4 +30,4 @@ def warm_up() -> None:
         warnings.simplefilter("ignore")
         model = identify(data.u, data.z, 3, random_state=0)
         model.compare(data.u, data.y)
-        RobustPLID(3, psi="hampel").batch_filter(data.z, data.u)
+        RobustPLID(3, psi="hampel_tanh").batch_filter(data.z, us=data.u)

@@ -43,6 +43,8 @@ __all__ = ["main"]
 #: ``--offset`` of ``validate`` (``--validate-offset`` of ``identify``): as ``offset=`` of
 #: :meth:`robustid.Model.compare` (the list is here: numpy is not imported for --help).
 OFFSETS = ("estimate", "model", "none")
+#: ``--psi`` of ``identify``: :func:`robustid.robust.psi.psi_names` (a test checks it).
+PSI_NAMES = ("hampel_tanh", "huber", "identity", "imq", "ls", "none", "reject")
 
 
 def _format_tf(tf) -> str:
@@ -104,7 +106,7 @@ def _demo(args: argparse.Namespace) -> int:
     options = dict(R=0.02, Q=0.02, P0=1e3)
     estimators = {
         "non-robust PLID": PLID(3, **options),
-        "robust PLID (Hampel)": RobustPLID(3, psi="hampel", **options),
+        "robust PLID (Hampel)": RobustPLID(3, psi="hampel_tanh", **options),
     }
     print(
         f"Thesis plant, {args.samples} samples, {100 * args.epsilon:g} % one-sided outliers "
@@ -115,7 +117,7 @@ def _demo(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         with warnings.catch_warnings(), _progress(name):
             warnings.simplefilter("ignore", DivergenceWarning)
-            estimator.batch_filter(data.z, data.u)
+            estimator.batch_filter(data.z, us=data.u)
         elapsed = time.perf_counter() - start
         err = metrics.parameter_error(estimator.theta, data.theta)
         _print_estimate(name, estimator.tf, err, elapsed)
@@ -225,6 +227,16 @@ def _int_or_auto(name: str):
         return values[0] if len(values) == 1 else values
 
     return parse
+
+
+def _psi(value: str) -> str:
+    """``--psi``: the name it stands for (a former alias warns), checked by ``choices``."""
+    from .robust.psi import psi_name
+
+    try:
+        return psi_name(value)
+    except ValueError:
+        return value  # argparse names the choices
 
 
 def _identify(args: argparse.Namespace) -> int:
@@ -379,7 +391,10 @@ def _parser() -> argparse.ArgumentParser:
         "--offset", action=argparse.BooleanOptionalAction, default=True,
         help="estimate the operating point (default: yes)",
     )
-    ident.add_argument("--psi", default="hampel", help="psi of the robust pass (hampel)")
+    ident.add_argument(
+        "--psi", default="hampel_tanh", type=_psi, choices=PSI_NAMES,
+        help="psi of the robust pass (hampel_tanh; ls, identity, none: least squares)",
+    )
     ident.add_argument(
         "--init", default="lts", choices=["lts", "lms", "mm", "huber", "none"], help="start (lts)"
     )

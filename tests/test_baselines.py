@@ -45,7 +45,7 @@ def intro_data(seed, n=1000, epsilon=0.0):
 
 
 def run(est, data, z=None):
-    est.batch_filter(data.z if z is None else z, data.u)
+    est.batch_filter(data.z if z is None else z, us=data.u)
     return parameter_error(est.theta, data.theta)
 
 
@@ -64,7 +64,7 @@ def test_rls_converges_with_gaussian_noise_and_breaks_with_outliers(seed):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("psi", ["huber", "hampel"])
+@pytest.mark.parametrize("psi", ["huber", "hampel_tanh"])
 def test_robust_rls_survives_20_percent_outliers(seed, psi):
     data = intro_data(seed, epsilon=0.2)
     rls = RLS(1, psi=psi, scale=SIGMA)
@@ -83,7 +83,7 @@ def test_rls_is_regularised_least_squares_and_close_to_statsmodels_ols(order):
     z[[40, 41, 150]] = np.nan  # missing samples: every row touching them is skipped
     phi, target, _ = _rows(data, order, z)
     rls = RLS(order, P0=1e3)
-    rls.batch_filter(z, data.u)
+    rls.batch_filter(z, us=data.u)
     exact = np.linalg.solve(phi.T @ phi + np.eye(2 * order) / 1e3, phi.T @ target)
     np.testing.assert_allclose(rls.x[:, 0], exact, rtol=1e-8, atol=1e-10)
     ols = sm.OLS(target, phi).fit().params
@@ -97,7 +97,7 @@ def test_rls_forgetting_is_exponentially_weighted_least_squares():
     phi, target, _ = _rows(data, 1)
     lam, P0 = 0.97, 10.0
     rls = RLS(1, forgetting=lam, P0=P0)
-    rls.batch_filter(data.z, data.u)
+    rls.batch_filter(data.z, us=data.u)
     w = lam ** np.arange(target.size)[::-1]
     info = (phi.T * w) @ phi + lam**target.size / P0 * np.eye(2)
     np.testing.assert_allclose(rls.x[:, 0], np.linalg.solve(info, (phi.T * w) @ target), rtol=1e-8)
@@ -110,15 +110,15 @@ def test_kalman_parameter_estimator_equals_rls(order):
     z = data.z.copy()
     z[[30, 100, 101]] = np.nan
     rls, kpe = RLS(order, P0=50.0), KalmanParameterEstimator(order, Q_theta=0.0, R=1.0, P0=50.0)
-    out_rls, out_kpe = rls.batch_filter(z, data.u), kpe.batch_filter(z, data.u)
+    out_rls, out_kpe = rls.batch_filter(z, us=data.u), kpe.batch_filter(z, us=data.u)
     for a, b in zip(out_rls, out_kpe, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-8)
     assert kpe.n_missing == 3 and kpe.n_rows == rls.n_rows
     # R scales P only: KPE(R, P0) has RLS(P0 / R)'s estimate and R times its P
     kpe_r = KalmanParameterEstimator(order, R=0.02, P0=1.0)
-    kpe_r.batch_filter(z, data.u)
+    kpe_r.batch_filter(z, us=data.u)
     rls_r = RLS(order, P0=50.0)
-    rls_r.batch_filter(z, data.u)
+    rls_r.batch_filter(z, us=data.u)
     np.testing.assert_allclose(kpe_r.x, rls_r.x, rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(kpe_r.P, 0.02 * rls_r.P, rtol=1e-6, atol=1e-12)
 
@@ -136,7 +136,7 @@ def test_kalman_parameter_estimator_tracks_a_drifting_parameter():
         KalmanParameterEstimator(1, R=0.0025, Q_theta=1e-5),
     )
     for est in (frozen, drifting):
-        est.batch_filter(y, u)
+        est.batch_filter(y, us=u)
     assert abs(drifting.a[0] + 0.4) < 0.05 < abs(frozen.a[0] + 0.4)
 
 
@@ -152,7 +152,7 @@ def test_missing_samples_are_skipped():
     data = intro_data(5, 300)
     z = data.z.copy()
     z[::7] = np.nan
-    for est in (RLS(1), RLS(1, psi="hampel", scale=SIGMA), KalmanParameterEstimator(1)):
+    for est in (RLS(1), RLS(1, psi="hampel_tanh", scale=SIGMA), KalmanParameterEstimator(1)):
         assert run(est, data, z) < -1.2
         assert est.n_missing == np.isnan(z).sum()
     est = RLS(1)
@@ -180,7 +180,7 @@ def test_missing_samples_are_skipped():
         (lambda: KalmanParameterEstimator(1, Q_theta=-1.0), "Q_theta", ValueError),
         (lambda: RLS(1).update("a"), "z", TypeError),
         (lambda: RLS(1).predict(np.nan), "u", ValueError),
-        (lambda: RLS(1).batch_filter([1.0, 2.0], [1.0]), "same length", ValueError),
+        (lambda: RLS(1).batch_filter([1.0, 2.0], us=[1.0]), "same length", ValueError),
     ],
 )
 def test_bad_arguments_are_named(factory, name, error):
@@ -230,8 +230,8 @@ def test_compare_runs_the_compiled_path_with_the_loop_s_results():
     def line_up():
         return {
             "RLS": RLS(1),
-            "robust RLS": RLS(1, psi="hampel", scale=0.2),
-            "robust PLID": RobustPLID(1, psi="hampel", R=0.02, Q=0.02),
+            "robust RLS": RLS(1, psi="hampel_tanh", scale=0.2),
+            "robust PLID": RobustPLID(1, psi="hampel_tanh", R=0.02, Q=0.02),
         }
 
     result = compare_estimators(data.u, data.z, 1, estimators=line_up(), truth=intro_plant())
@@ -282,7 +282,7 @@ def test_arx_baselines_identify_a_miso_plant_with_delays(make):
     u[:3] = 0.0
     y = sum(control.forced_response(G[0, j], U=u[:, j]).y[0] for j in range(2))
     f = make(2, dim_u=2, delay=(1, 3))
-    f.batch_filter(y, u)
+    f.batch_filter(y, us=u)
     np.testing.assert_allclose(f.theta, np.r_[a, b.ravel()], atol=1e-4)
     assert f.b.shape == (2, 2) and f.theta_cov.shape == (6, 6)
     np.testing.assert_allclose(np.ravel(f.tf.dcgain()), b.sum(1) / (1 + a.sum()), rtol=1e-3)
@@ -302,7 +302,7 @@ def test_arx_baselines_identify_a_direct_feedthrough_with_mixed_delays(make):
     u[:3] = 0.0
     y = sum(control.forced_response(G[0, j], U=u[:, j]).y[0] for j in range(2))
     f = make(2, dim_u=2, delay=(0, 2))
-    f.batch_filter(y, u)
+    f.batch_filter(y, us=u)
     np.testing.assert_allclose(f.theta, np.r_[a, b.ravel(), b0[0]], atol=1e-4)
     np.testing.assert_allclose(f.b0, b0, atol=1e-4)
     assert f.theta_cov.shape == (7, 7)
@@ -311,6 +311,6 @@ def test_arx_baselines_identify_a_direct_feedthrough_with_mixed_delays(make):
     robust = {"psi": "huber"} if make is RLS else {}  # RLS: the compiled path
     ref = python_loop(make(2, dim_u=2, delay=(0, 2), **robust), y, u)
     g = make(2, dim_u=2, delay=(0, 2), **robust)
-    np.testing.assert_allclose(g.batch_filter(y, u)[0], ref.means, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(g.batch_filter(y, us=u)[0], ref.means, rtol=1e-9, atol=1e-9)
     with pytest.raises(ValueError, match="u"):
         g.update(1.0)

@@ -19,7 +19,7 @@ Z[[30, 250]] = np.nan
 
 ESTIMATORS = {
     "robust_plid_python": lambda: RobustPLID(3, psi=sm_norms.TukeyBiweight(), R=0.02, Q=0.02),
-    "robust_plid_kernel": lambda: RobustPLID(3, psi="hampel", R=0.02, Q=0.02, fading=0.999),
+    "robust_plid_kernel": lambda: RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02, fading=0.999),
     "plid": lambda: PLID(3, R=0.02, Q=0.02, R_u=0.01, max_rejections=None),
     "rls": lambda: RLS(3, psi="huber", forgetting=0.99, scale=0.2),
     "kpe": lambda: KalmanParameterEstimator(3, Q_theta=1e-6, R=0.1),
@@ -34,7 +34,7 @@ def _json_round_trip(f):
 def _run(f, zs, us):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        f.batch_filter(zs, us)
+        f.batch_filter(zs, us=us)
 
 
 def _state(f):
@@ -146,7 +146,7 @@ def test_checkpoint_is_plain_json_with_class_and_version():
 
 GENERAL = {
     "plid_miso_kernel": lambda: RobustPLID(
-        2, dim_u=2, delay=(1, 3), offset=True, psi="hampel", R=0.02, Q=0.02
+        2, dim_u=2, delay=(1, 3), offset=True, psi="hampel_tanh", R=0.02, Q=0.02
     ),
     "plid_miso_python": lambda: RobustPLID(
         2, dim_u=2, delay=(1, 3), offset=True, psi=sm_norms.TukeyBiweight(), R=0.02
@@ -172,8 +172,25 @@ def test_general_model_checkpoint_carries_config_and_input_buffer(name):
             np.testing.assert_array_equal(_state(g)[key], value, err_msg=key)
 
 
+def test_checkpoint_of_a_filter_built_with_the_hampel_alias_loads_as_hampel_tanh():
+    with pytest.warns(FutureWarning, match="hampel_tanh"):
+        f = RobustPLID(3, psi="hampel", R=0.02, Q=0.02)
+    _run(f, Z[:200], U[:200])
+    text = json.dumps(f.to_dict())
+    assert '"hampel"' not in text  # the norm is stored by class and tuning, not by name
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FutureWarning)
+        g = RobustPLID.from_dict(json.loads(text))
+    assert type(g.norm) is HampelTanh and repr(g.norm) == repr(f.norm)
+    ref = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02)
+    _run(ref, Z[:200], U[:200])
+    for h in (g, ref):
+        _run(h, Z[200:], U[200:])
+    np.testing.assert_array_equal(g.x, ref.x)
+
+
 def test_checkpoint_without_the_general_model_entries_still_loads():
-    f = RobustPLID(3, psi="hampel", R=0.02, Q=0.02)
+    f = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02)
     _run(f, Z[:200], U[:200])
     d = json.loads(json.dumps(f.to_dict()))
     for key in ("dim_u", "delay", "offset"):

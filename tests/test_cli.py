@@ -106,6 +106,16 @@ def test_offset_choices_of_the_cli_are_the_models():
     assert sorted(OFFSETS) == sorted(MODEL_OFFSETS)
 
 
+def test_psi_choices_of_the_cli_are_the_registry_names(capsys):
+    from robustid.cli import PSI_NAMES
+    from robustid.robust.psi import psi_names
+
+    assert list(PSI_NAMES) == psi_names()
+    with pytest.raises(SystemExit):
+        main(["identify", "x.csv", "--order", "2", "--psi", "tukey"])
+    assert "'hampel_tanh', 'huber'" in capsys.readouterr().err
+
+
 def test_validate_warns_on_a_negative_fit(tmp_path, capsys):
     model, val = _model_json(tmp_path), _record_csv(tmp_path, sign=-1.0)
     assert main(["validate", str(model), str(val)]) == 0

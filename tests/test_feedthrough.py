@@ -174,11 +174,11 @@ def test_checkpoint_between_update_and_predict_keeps_H_k():
 
     u, _, z = feed_record(5, 60)
     f = RobustPLID(2, dim_u=2, delay=(0, 2), offset=True, psi="huber")
-    f.batch_filter(z[:20], u[:20])
+    f.batch_filter(z[:20], us=u[:20])
     f.update(z[20], u[20])
     g = RobustPLID.from_dict(json.loads(json.dumps(f.to_dict())))
     np.testing.assert_array_equal(g.H, f.H)
     for h in (f, g):
         h.predict(u[20])
-        h.batch_filter(z[21:], u[21:])
+        h.batch_filter(z[21:], us=u[21:])
     np.testing.assert_array_equal(g.x, f.x)

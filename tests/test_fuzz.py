@@ -89,7 +89,7 @@ def test_constructors_reject_garbage_cleanly(cls, data, value):
 
 
 ONLINE = [
-    lambda: RobustPLID(2, psi="hampel", R=0.1),
+    lambda: RobustPLID(2, psi="hampel_tanh", R=0.1),
     lambda: RobustPLID(2, psi="huber", R=0.1, stochastic=False),
     lambda: PLID(1),
     lambda: RLS(2, psi="huber"),
@@ -111,7 +111,7 @@ def test_update_predict_take_garbage_and_keep_a_finite_state(make, steps):
 @given(make=st.sampled_from(ONLINE), zs=garbage, us=garbage, history=st.booleans())
 def test_sequence_methods_take_garbage(make, zs, us, history):
     f = make()
-    _call(f.batch_filter, zs, us)
+    _call(f.batch_filter, zs, us=us)
     _finite_state(f)
     if isinstance(f, RobustPLID):
         _call(f.run, zs, us, history=history)

@@ -890,7 +890,7 @@ def test_online_theta_cov_agrees_with_the_refinement_in_magnitude():
     result = identify(d.u, d.z, 3, offset=False, R=0.02, Q=0.02, random_state=0)
     from robustid import RobustPLID
 
-    plid = RobustPLID(3, psi="hampel", R=0.02, Q=0.02, P0=10.0, x0=np.r_[np.zeros(3),
+    plid = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02, P0=10.0, x0=np.r_[np.zeros(3),
                       result.filter.x[3:, 0]])
     plid.run(d.z, d.u, history=False)
     ratio = np.sqrt(np.diag(plid.theta_cov)) / result.bse

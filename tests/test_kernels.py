@@ -83,7 +83,7 @@ def _assert_matches_reference(got, make, zs, us):
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     order=st.integers(1, 4),
-    psi=st.sampled_from([None, "huber", "hampel", "reject", "imq"]),
+    psi=st.sampled_from([None, "huber", "hampel_tanh", "reject", "imq"]),
     stochastic=st.booleans(),
     correction=st.booleans(),
     extras=st.booleans(),
@@ -97,7 +97,7 @@ def test_kernel_reproduces_reference_path(order, psi, stochastic, correction, ex
         opts["Q_theta"] = 1e-5 * _correlated(2 * order)
     zs, us = _data(order, 120, seed, outliers=psi is not None)
     f = RobustPLID(order, R=0.05, P0=10.0, **opts)
-    got = f.batch_filter(zs, us)
+    got = f.batch_filter(zs, us=us)
     _assert_matches_reference(
         got, lambda c, r: RobustPLID(order, R=0.05 * r, P0=10.0 * c, **opts), zs, us
     )
@@ -106,9 +106,9 @@ def test_kernel_reproduces_reference_path(order, psi, stochastic, correction, ex
 
 @pytest.mark.parametrize("order", [1, 2, 3, 4, 6])  # one kernel per order
 def test_kernel_matches_reference_to_1e12_on_well_conditioned_records(order):
-    f, g = _pair(order, psi="hampel", R_u=0.01, fading=0.999)
+    f, g = _pair(order, psi="hampel_tanh", R_u=0.01, fading=0.999)
     zs, us = _data(order, 150, order)
-    got = f.batch_filter(zs, us)
+    got = f.batch_filter(zs, us=us)
     expected, _ = _reference(g, zs, us)
     for a, b in zip(got, expected, strict=True):
         _close(a, b)
@@ -119,8 +119,8 @@ def test_kernel_matches_reference_to_1e12_on_well_conditioned_records(order):
 def test_ill_conditioned_case_differs_no_more_than_rounding_does(seed):
     plant = esr.tf_from_ab(np.poly([0.9, 0.6, 0.5])[1:], [1.0, 0.75, 0.5])
     d = simulate(plant, 120, epsilon=0.1, magnitude=200.0, random_state=seed)
-    opts = {"psi": "hampel", "stochastic": False, "Q": 0.02}
-    got = RobustPLID(3, P0=100.0, R=0.05, **opts).batch_filter(d.z, d.u)
+    opts = {"psi": "hampel_tanh", "stochastic": False, "Q": 0.02}
+    got = RobustPLID(3, P0=100.0, R=0.05, **opts).batch_filter(d.z, us=d.u)
     _assert_matches_reference(
         got, lambda c, r: RobustPLID(3, P0=100.0 * c, R=0.05 * r, **opts), d.z, d.u
     )
@@ -128,11 +128,11 @@ def test_ill_conditioned_case_differs_no_more_than_rounding_does(seed):
 
 @pytest.mark.parametrize("order", [1, 4])
 def test_state_after_kernel_continues_like_the_python_loop(order):
-    f, g = _pair(order, psi="hampel", fading=0.99)
+    f, g = _pair(order, psi="hampel_tanh", fading=0.99)
     zs, us = _data(order, 150, order)
     f.update(1.0)  # a pending update is overwritten by the first sample, in both paths
     g.update(1.0)
-    f.batch_filter(zs[:100], us[:100])
+    f.batch_filter(zs[:100], us=us[:100])
     _reference(g, zs[:100], us[:100])
     _same_state(f, g)
     for z, u in zip(zs[100:], us[100:], strict=True):
@@ -153,7 +153,7 @@ def test_kernel_reproduces_reference_path_with_imq(order):
     zs, us = _data(order, 120, 11 + order)
     f = RobustPLID(order, psi="imq", R=0.05, Q=0.02, P0=10.0)
     assert as_kernel_spec(f.norm)[0] == 4
-    got = f.batch_filter(zs, us)
+    got = f.batch_filter(zs, us=us)
     _assert_matches_reference(
         got, lambda c, r: RobustPLID(order, psi="imq", R=0.05 * r, Q=0.02, P0=10.0 * c), zs, us
     )
@@ -166,7 +166,7 @@ def test_a_non_symmetric_P_set_by_hand_is_symmetrised_as_in_the_reference():
     P[7, 2] -= 0.5
     f.P, g.P = P.copy(), P.copy()
     zs, us = _data(3, 100, 2)
-    got = f.batch_filter(zs, us)
+    got = f.batch_filter(zs, us=us)
     expected, _ = _reference(g, zs, us)
     for a, b in zip(got, expected, strict=True):
         _close(a, b)
@@ -202,7 +202,7 @@ def test_divergence_guard_resets_counts_and_warns_once_per_call():
     zs[[20, 40]] = 1e300  # least squares takes them in full: the state overflows
     f, g = _pair(2, psi=None)
     with pytest.warns(RuntimeWarning, match="diverged 2 time") as record:
-        f.batch_filter(zs, us)
+        f.batch_filter(zs, us=us)
     assert len(record) == 1
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -218,30 +218,30 @@ def test_only_built_in_psi_and_no_saver_use_the_kernel(monkeypatch):
         RobustPLID, "_run_compiled", lambda *a, **k: calls.append(1) or real(*a, **k)
     )
     zs, us = _data(1, 30, 5)
-    RobustPLID(1, psi=HuberT(t=1.345)).batch_filter(zs, us)
-    RobustPLID(1, psi="hampel").run(zs, us)
+    RobustPLID(1, psi=HuberT(t=1.345)).batch_filter(zs, us=us)
+    RobustPLID(1, psi="hampel_tanh").run(zs, us)
     assert len(calls) == 2
-    RobustPLID(1, psi=TukeyBiweight()).batch_filter(zs, us)
+    RobustPLID(1, psi=TukeyBiweight()).batch_filter(zs, us=us)
     RobustPLID(1, psi=TukeyBiweight()).run(zs, us, history=False)
 
     class Saver:
         def save(self):
             calls.append(0)
 
-    RobustPLID(1, psi="huber").batch_filter(zs, us, saver=Saver())
+    RobustPLID(1, psi="huber").batch_filter(zs, us=us, saver=Saver())
     assert calls == [1, 1] + [0] * zs.size
 
 
 def test_empty_sequences_leave_the_filter_unchanged():
     f, g = _pair(2, psi="huber")
-    means, covs, means_p, covs_p = f.batch_filter([], [])
+    means, covs, means_p, covs_p = f.batch_filter([], us=[])
     assert means.shape == (0, 6, 1) and covs_p.shape == (0, 6, 6)
     assert f.run([], [], history=True).theta.shape == (0, 4)
     _same_state(f, g)
 
 
 def test_run_without_history_does_not_allocate_per_sample():
-    f = RobustPLID(3, psi="hampel", R=0.05, Q=0.02)
+    f = RobustPLID(3, psi="hampel_tanh", R=0.05, Q=0.02)
     N = 50_000
     rng = np.random.default_rng(0)
     zs, us = rng.standard_normal(N), rng.standard_normal(N)
@@ -276,14 +276,14 @@ def _miso_data(n_samples, seed, outliers=True):
     return z, u
 
 
-@pytest.mark.parametrize("psi", [None, "huber", "hampel", "reject"])
+@pytest.mark.parametrize("psi", [None, "huber", "hampel_tanh", "reject"])
 @pytest.mark.parametrize("stochastic", [True, False])
 def test_kernel_reproduces_reference_path_for_miso_delays_and_offset(psi, stochastic):
     opts = {**MISO, "psi": psi, "stochastic": stochastic, "R_u": 0.01, "fading": 0.995}
     opts.update(Q=0.02 * _correlated(2), Q_theta=1e-5 * _correlated(7))
     zs, us = _miso_data(150, 3, outliers=psi is not None)
     f = RobustPLID(2, R=0.05, P0=10.0, **opts)
-    got = f.batch_filter(zs, us)
+    got = f.batch_filter(zs, us=us)
     assert got[0].shape == (150, 9, 1) and f.n_missing == 4
     _assert_matches_reference(
         got, lambda c, r: RobustPLID(2, R=0.05 * r, P0=10.0 * c, **opts), zs, us
@@ -295,15 +295,15 @@ def test_miso_chunks_equal_one_run_and_the_python_loop(opts):
     m = opts.get("dim_u", 1)
     zs, u2 = _miso_data(200, 5)
     us = np.c_[u2, u2[:, :1] ** 2][:, :m] if m > 1 else u2[:, 0]
-    f, g, h = (RobustPLID(2, R=0.05, Q=0.02, P0=10.0, psi="hampel", R_u=0.01, **opts)
+    f, g, h = (RobustPLID(2, R=0.05, Q=0.02, P0=10.0, psi="hampel_tanh", R_u=0.01, **opts)
                for _ in range(3))  # fmt: skip
     f.run(zs, us, history=False)
     for k in range(0, 200, 37):  # chunks shorter and longer than the delay buffer
         g.run(zs[k : k + 37], us[k : k + 37], history=False)
     for k in range(0, 3):  # a few samples one at a time, then the rest in one go
-        h.batch_filter(zs[k : k + 1], us[k : k + 1])
-    h.batch_filter(zs[3:], us[3:])
-    ref = RobustPLID(2, R=0.05, Q=0.02, P0=10.0, psi="hampel", R_u=0.01, **opts)
+        h.batch_filter(zs[k : k + 1], us=us[k : k + 1])
+    h.batch_filter(zs[3:], us=us[3:])
+    ref = RobustPLID(2, R=0.05, Q=0.02, P0=10.0, psi="hampel_tanh", R_u=0.01, **opts)
     _reference(ref, zs, us)
     for other in (g, h):
         np.testing.assert_array_equal(other.x, f.x)
@@ -392,7 +392,7 @@ def _feed_data(opts, n_samples, seed, outliers=True):
 
 
 @pytest.mark.parametrize("opts", FEED)
-@pytest.mark.parametrize("psi", [None, "hampel"])
+@pytest.mark.parametrize("psi", [None, "hampel_tanh"])
 @pytest.mark.parametrize("stochastic", [True, False])
 def test_kernel_reproduces_reference_path_with_direct_feedthrough(opts, psi, stochastic):
     st = esr.Structure(2, **opts)
@@ -400,7 +400,7 @@ def test_kernel_reproduces_reference_path_with_direct_feedthrough(opts, psi, sto
     kw.update(Q=0.02 * _correlated(2), Q_theta=1e-5 * _correlated(st.n_theta))
     zs, us = _feed_data(opts, 150, 3, outliers=psi is not None)
     f = RobustPLID(2, R=0.05, P0=10.0, **kw)
-    got = f.batch_filter(zs, us)
+    got = f.batch_filter(zs, us=us)
     assert got[0].shape == (150, st.dim_x, 1) and f.n_missing == 4
     _assert_matches_reference(
         got, lambda c, r: RobustPLID(2, R=0.05 * r, P0=10.0 * c, **kw), zs, us
@@ -414,7 +414,7 @@ def test_kernel_reproduces_reference_path_with_direct_feedthrough(opts, psi, sto
 @pytest.mark.parametrize("opts", FEED[1:])
 def test_feedthrough_chunks_equal_one_run(opts):
     zs, us = _feed_data(opts, 200, 5)
-    f, g = (RobustPLID(2, R=0.05, Q=0.02, P0=10.0, psi="hampel", **opts) for _ in range(2))
+    f, g = (RobustPLID(2, R=0.05, Q=0.02, P0=10.0, psi="hampel_tanh", **opts) for _ in range(2))
     hist = f.run(zs, us)
     for k in range(0, 200, 37):
         g.run(zs[k : k + 37], us[k : k + 37], history=False)
@@ -426,7 +426,7 @@ def test_feedthrough_chunks_equal_one_run(opts):
 def test_feedthrough_filter_recovers_b0_and_needs_the_current_input():
     opts = FEED[1]
     zs, us = _feed_data(opts, 3000, 11)
-    f = RobustPLID(2, R=0.01, Q=0.01, psi="hampel", **opts)
+    f = RobustPLID(2, R=0.01, Q=0.01, psi="hampel_tanh", **opts)
     f.run(zs, us, history=False)
     assert f.structure.names()[-2:] == ["b1_0", "c"]
     np.testing.assert_allclose(f.b0, [0.7, 0.0], atol=0.03)
@@ -444,21 +444,21 @@ def test_every_structure_runs_through_one_compiled_kernel():
 
     rng = np.random.default_rng(0)
     z, u = rng.standard_normal(40), rng.standard_normal((40, 3))
-    RobustPLID(1, psi="hampel").batch_filter(z, u[:, 0])
+    RobustPLID(1, psi="hampel_tanh").batch_filter(z, us=u[:, 0])
     compiled = list(plid_kernel.signatures)
     for order, m, delay, offset in (
         (7, 1, 1, False), (4, 2, (1, 2), False), (3, 3, 2, True), (2, 2, (0, 2), True),
         (3, 1, 0, False),
     ):  # fmt: skip
         f = RobustPLID(order, dim_u=m, delay=delay, offset=offset, psi="huber")
-        f.batch_filter(z, u[:, :m])
+        f.batch_filter(z, us=u[:, :m])
         f.run(z, u[:, :m])
         f.run(z, u[:, :m], history=False)
         assert f.n_samples == 3 * z.size
     # read-only data (pandas' copy-on-write arrays, np.broadcast_to) is no other type
     frozen = u[:, :2].copy()
     frozen.flags.writeable = False
-    RobustPLID(2, dim_u=2, psi="huber").batch_filter(np.broadcast_to(z, z.shape), frozen)
+    RobustPLID(2, dim_u=2, psi="huber").batch_filter(np.broadcast_to(z, z.shape), us=frozen)
     identify(pd.DataFrame({"u": u[:, 0], "y": z}), u="u", y="y", order=1)
     assert plid_kernel.signatures == compiled and len(compiled) == 1
 
@@ -473,12 +473,12 @@ def test_fast_path_gives_the_same_bits_as_the_generic_kernel(monkeypatch, opts):
     assert (3, 1, 9) in FAST_SIZES and kernel_for(3, 1, 9) is not plid_kernel
     assert kernel_for(4, 1, 12) is plid_kernel
     z, u = _data(3, 600, 3)  # outliers and missing samples
-    filters = [RobustPLID(3, psi="hampel", R=0.02, Q=0.02, P0=1e3, **opts) for _ in range(2)]
+    filters = [RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02, P0=1e3, **opts) for _ in range(2)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        fast = filters[0].batch_filter(z, u)
+        fast = filters[0].batch_filter(z, us=u)
         monkeypatch.setattr(plid, "kernel_for", lambda *sizes: plid_kernel)
-        generic = filters[1].batch_filter(z, u)
+        generic = filters[1].batch_filter(z, us=u)
     for a, b in zip(fast, generic, strict=True):
         np.testing.assert_array_equal(a, b)
     assert filters[0].n_resets == filters[1].n_resets

@@ -39,7 +39,7 @@ def test_split_form_equals_predictor_form():
     d = simulate(thesis_plant(), 300, random_state=0)
     s_ref, P_ref = _predictor_form(d.z, d.u, 3, 0.02, 0.02, 1e3)
     f = PLID(3, **OPTS)
-    f.batch_filter(d.z, d.u)
+    f.batch_filter(d.z, us=d.u)
     np.testing.assert_allclose(f.x[:, 0], s_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(f.P, P_ref, rtol=1e-9, atol=1e-12)
 
@@ -50,16 +50,16 @@ def test_identity_psi_reproduces_non_robust_filter(psi, olc):
     d = simulate(thesis_plant(), 400, epsilon=0.02, random_state=1)
     ref = PLID(3, open_loop_correction=False, **OPTS)
     f = RobustPLID(3, psi=psi, open_loop_correction=olc, **OPTS)
-    out_ref = ref.batch_filter(d.z, d.u)
-    out = f.batch_filter(d.z, d.u)
+    out_ref = ref.batch_filter(d.z, us=d.u)
+    out = f.batch_filter(d.z, us=d.u)
     for a, b in zip(out, out_ref, strict=True):
         np.testing.assert_array_equal(a, b)
 
 
 def test_open_loop_correction_changes_nothing_until_a_sample_is_downweighted():
     d = simulate(thesis_plant(), 400, epsilon=0.05, random_state=2)
-    on = RobustPLID(3, psi="hampel", open_loop_correction=True, **OPTS)
-    off = RobustPLID(3, psi="hampel", open_loop_correction=False, **OPTS)
+    on = RobustPLID(3, psi="hampel_tanh", open_loop_correction=True, **OPTS)
+    off = RobustPLID(3, psi="hampel_tanh", open_loop_correction=False, **OPTS)
     for z, u in zip(d.z, d.u, strict=True):
         on.update(z)
         off.update(z)
@@ -76,7 +76,7 @@ def test_open_loop_correction_changes_nothing_until_a_sample_is_downweighted():
 def test_deterministic_plid_is_deadbeat_on_noise_free_data():
     d = simulate(thesis_plant(), 45, state_noise=0.0, noise_variance=0.0, random_state=3)
     f = RobustPLID(3, R=1e-8, stochastic=False, P0=1e3)
-    means, *_ = f.batch_filter(d.z, d.u)
+    means, *_ = f.batch_filter(d.z, us=d.u)
     errors = [parameter_error(np.concatenate(esr.ab_from_theta(m[3:, 0])), d.theta) for m in means]
     assert errors[0] > -1.0
     assert max(errors[5 * 3 :]) < -8.0
@@ -88,7 +88,7 @@ def test_stochastic_plid_has_smaller_bias_than_deterministic():
         d = simulate(thesis_plant(), 1500, noise_variance=0.2, random_state=seed)
         for stochastic in (True, False):
             f = RobustPLID(3, R=0.2, Q=0.02, stochastic=stochastic)
-            f.batch_filter(d.z, d.u)
+            f.batch_filter(d.z, us=d.u)
             bias[stochastic].append(f.theta - d.theta)
     b_sto = np.linalg.norm(np.mean(bias[True], axis=0))
     b_det = np.linalg.norm(np.mean(bias[False], axis=0))
@@ -102,15 +102,15 @@ def _final_errors(epsilon, psi, seeds=(0, 1, 2)):
         f = RobustPLID(3, psi=psi, **OPTS)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            f.batch_filter(d.z, d.u)
+            f.batch_filter(d.z, us=d.u)
         errors.append(parameter_error(f.theta, d.theta))
     return np.median(errors)
 
 
 def test_thesis_reproduction_non_robust_breaks_hampel_does_not():
     assert _final_errors(0.05, None) >= 0.0
-    assert _final_errors(0.05, "hampel") <= -1.3
-    assert _final_errors(0.15, "hampel") <= -1.3
+    assert _final_errors(0.05, "hampel_tanh") <= -1.3
+    assert _final_errors(0.15, "hampel_tanh") <= -1.3
 
 
 def test_missing_samples_are_skipped_and_counted():
@@ -118,7 +118,7 @@ def test_missing_samples_are_skipped_and_counted():
     z = d.z.copy()
     z[[10, 50, 51]] = [np.nan, np.inf, -np.inf]
     f = RobustPLID(3, psi="huber", **OPTS)
-    means, covs, means_p, covs_p = f.batch_filter(z, d.u)
+    means, covs, means_p, covs_p = f.batch_filter(z, us=d.u)
     assert f.n_missing == 3
     np.testing.assert_array_equal(means[10], means_p[9])  # posterior = prior
     np.testing.assert_array_equal(covs[50], covs_p[49])
@@ -129,9 +129,9 @@ def test_missing_samples_are_skipped_and_counted():
 
 def test_filterpy_saver_and_attributes():
     d = simulate(thesis_plant(), 50, random_state=6)
-    f = RobustPLID(3, psi="hampel", dt=0.1, **OPTS)
+    f = RobustPLID(3, psi="hampel_tanh", dt=0.1, **OPTS)
     saver = Saver(f)
-    f.batch_filter(d.z, d.u, saver=saver)
+    f.batch_filter(d.z, us=d.u, saver=saver)
     saver.to_array()
     assert saver.x.shape == (50, 9, 1)
     assert saver.P.shape == (50, 9, 9)
@@ -149,7 +149,7 @@ def test_fading_memory_tracks_a_parameter_jump():
     errs = {}
     for lam in (1.0, 0.98):
         f = PLID(1, R=0.02, Q=0.02, fading=lam)
-        f.batch_filter(z, u)
+        f.batch_filter(z, us=u)
         errs[lam] = parameter_error(f.theta, [0.3, 1.0])
     assert errs[0.98] < errs[1.0] - 0.5
 
@@ -189,7 +189,7 @@ def test_update_predict_and_batch_validation():
     with pytest.raises(ValueError, match="u"):
         f.predict(np.nan)
     with pytest.raises(ValueError, match="same length"):
-        f.batch_filter(np.zeros(5), np.zeros(4))
+        f.batch_filter(np.zeros(5), us=np.zeros(4))
     with pytest.raises(TypeError, match="psi"):
         PLID(2, psi="huber")
 
@@ -197,8 +197,8 @@ def test_update_predict_and_batch_validation():
 def test_run_equals_batch_filter_and_can_keep_nothing():
     d = simulate(thesis_plant(), 300, epsilon=0.1, random_state=9)
     d.z[[5, 77]] = np.nan
-    f1, f2, f3 = (RobustPLID(3, psi="hampel", **OPTS) for _ in range(3))
-    means, *_ = f1.batch_filter(d.z, d.u)
+    f1, f2, f3 = (RobustPLID(3, psi="hampel_tanh", **OPTS) for _ in range(3))
+    means, *_ = f1.batch_filter(d.z, us=d.u)
     hist = f2.run(d.z, d.u)
     assert f3.run(d.z, d.u, history=False) is None
     expected = np.array([np.concatenate(esr.ab_from_theta(m[3:, 0])) for m in means])
@@ -308,7 +308,7 @@ def test_general_model_validation_and_repr():
         f.predict([1.0, np.nan])
     f.predict(None)  # zeros, as filterpy
     with pytest.raises(ValueError, match=r"zs has shape \(5,\), us \(5, 3\)"):
-        f.batch_filter(np.zeros(5), np.zeros((5, 3)))
+        f.batch_filter(np.zeros(5), us=np.zeros((5, 3)))
     with pytest.raises(ValueError, match=r"same length.*\(5,\), us \(4, 2\)"):
         f.run(np.zeros(5), np.zeros((4, 2)))
     with pytest.raises(ValueError, match=r"\(5, 2\)"):

@@ -267,7 +267,7 @@ def test_as_norm_least_squares(name):
 
 @pytest.mark.parametrize(
     ("name", "cls"),
-    [("huber", Huber), ("HAMPEL", HampelTanh), ("Reject", HardRejection), ("imq", IMQ)],
+    [("huber", Huber), ("HAMPEL_Tanh", HampelTanh), ("Reject", HardRejection), ("imq", IMQ)],
 )
 def test_as_norm_names(name, cls):
     norm = as_norm(name)
@@ -280,7 +280,7 @@ def test_as_norm_passes_instances_and_rejects_bad_input():
         assert as_norm(norm) is norm
     with pytest.raises(TypeError, match=r"instance.*HuberT\(\)"):
         as_norm(norms.HuberT)
-    with pytest.raises(ValueError, match="psi.*'hampel'.*'huber'.*'imq'.*'reject'"):
+    with pytest.raises(ValueError, match="psi.*'hampel_tanh'.*'huber'.*'imq'.*'reject'"):
         as_norm("tukey")
     with pytest.raises(TypeError, match="psi"):
         as_norm(1.4)
@@ -319,9 +319,9 @@ def test_tuning_constants_are_validated(make, match, error):
 @pytest.fixture
 def scratch_registry():
     """The registry as it is, restored after the test (which may register a ψ)."""
-    saved = (dict(psi_module._REGISTRY), dict(psi_module._NAMES))
+    saved = (dict(psi_module._REGISTRY), dict(psi_module._NAMES), dict(psi_module._ALIASES))
     yield
-    live = (psi_module._REGISTRY, psi_module._NAMES)
+    live = (psi_module._REGISTRY, psi_module._NAMES, psi_module._ALIASES)
     for now, copy in zip(live, saved, strict=True):
         now.clear()
         now.update(copy)
@@ -363,7 +363,7 @@ def test_registry_covers_every_builtin_and_rejects_duplicates(scratch_registry):
         assert as_kernel_spec(norm)[0] in range(1, 5)  # every built-in ψ runs compiled
         assert set(entry.tuning) <= set(vars(norm))
     named = {name: cls for name, cls in psi_module._NAMES.items() if cls is not None}
-    assert named == {"huber": Huber, "hampel": HampelTanh, "reject": HardRejection, "imq": IMQ}
+    assert named == {"huber": Huber, "hampel_tanh": HampelTanh, "reject": HardRejection, "imq": IMQ}
     with pytest.raises(ValueError, match="registered already"):
         psi_module.register(type("Huber", (norms.RobustNorm,), {}))
     with pytest.raises(ValueError, match="registered already"):
@@ -374,3 +374,34 @@ def test_registry_covers_every_builtin_and_rejects_duplicates(scratch_registry):
         psi_module.register(type("NoParams", (norms.RobustNorm,), {}), code=1)
     with pytest.raises(ValueError, match="code or spec"):
         psi_module.register(type("Both", (norms.RobustNorm,), {}), code=1, spec=lambda n: None)
+
+
+def test_hampel_is_a_warning_alias_of_hampel_tanh_not_statsmodels_hampel():
+    assert type(as_norm("hampel_tanh")) is HampelTanh
+    with pytest.warns(FutureWarning, match="statsmodels.robust.norms.Hampel.*'hampel_tanh'") as rec:
+        norm = as_norm("Hampel")
+    assert rec[0].filename == __file__  # points at the caller, not at robustid
+    assert type(norm) is HampelTanh and repr(norm) == repr(HampelTanh())
+    assert "hampel" not in psi_module.psi_names() and "hampel_tanh" in psi_module.psi_names()
+    # statsmodels' three-part Hampel stays reachable as an instance, on the Python path
+    three_part = norms.Hampel()
+    assert as_norm(three_part) is three_part and as_kernel_spec(three_part) is None
+    assert psi_weight(three_part, 5.0) != psi_weight(HampelTanh(), 5.0)
+
+
+def test_aliases_are_declared_once_by_register(scratch_registry):
+    @psi_module.register(name="welsch", aliases={"welsh": ""})
+    class Welsch(norms.RobustNorm):
+        def rho(self, z):
+            return z
+
+        def psi(self, z):
+            return z
+
+    with pytest.warns(FutureWarning, match="psi='welsh' is Welsch; write psi='welsch'"):
+        assert type(as_norm("welsh")) is Welsch
+    with pytest.raises(ValueError, match="registered already"):
+        other = type("Other", (norms.RobustNorm,), {})
+        psi_module.register(other, name="x", aliases={"hampel": ""})
+    with pytest.raises(ValueError, match="aliases need a name"):
+        psi_module.register(type("Other", (norms.RobustNorm,), {}), aliases={"y": ""})

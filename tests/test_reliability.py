@@ -17,10 +17,10 @@ from robustid.robust.psi import as_kernel_spec, psi_weight
 FAST = settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def _quiet(fn, *args):
+def _quiet(fn, *args, **kwargs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return fn(*args)
+        return fn(*args, **kwargs)
 
 
 def _garbage(n, seed):
@@ -39,14 +39,18 @@ def _psd(P, tol=1e-9):
     return np.linalg.eigvalsh(0.5 * (P + P.T)).min() >= -tol * scale
 
 
-ARX = [lambda: RLS(3), lambda: RLS(3, psi="hampel", scale=0.2), lambda: KalmanParameterEstimator(3)]
+ARX = [
+    lambda: RLS(3),
+    lambda: RLS(3, psi="hampel_tanh", scale=0.2),
+    lambda: KalmanParameterEstimator(3),
+]
 
 
 @pytest.mark.parametrize("make", ARX, ids=["rls", "robust_rls", "kpe"])
 def test_arx_baselines_survive_absurd_values(make):
     z, u = _garbage(300, 0)
     f = make()
-    f.batch_filter(z, u)
+    f.batch_filter(z, us=u)
     assert np.isfinite(f.x).all() and np.isfinite(f.P).all()
     assert np.abs(f.theta).max() < 1e100 and _psd(f.P)
     if getattr(f, "norm", None) is None:  # least squares: the rows that would overflow are skipped
@@ -55,7 +59,7 @@ def test_arx_baselines_survive_absurd_values(make):
         assert f.n_skipped == 0 and np.abs(f.theta).max() < 10.0
 
 
-@pytest.mark.parametrize("psi", [None, "huber", "hampel", "reject", sm_norms.TukeyBiweight()])
+@pytest.mark.parametrize("psi", [None, "huber", "hampel_tanh", "reject", sm_norms.TukeyBiweight()])
 def test_plid_survives_absurd_values_in_both_paths(psi):
     z, u = _garbage(300, 1)
     f, g = (RobustPLID(3, psi=psi, R=0.02, Q=0.02) for _ in range(2))
@@ -103,7 +107,7 @@ def test_compiled_path_floors_the_posterior_and_the_prior(seed):
     d = simulate(thesis_plant(), 600, state_noise=0.0, noise_variance=0.0, random_state=seed)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)  # no re-initialisation at all
-        _, covs, _, covs_p = RobustPLID(3, R=1e-12, stochastic=False).batch_filter(d.z, d.u)
+        _, covs, _, covs_p = RobustPLID(3, R=1e-12, stochastic=False).batch_filter(d.z, us=d.u)
     assert np.diagonal(covs, axis1=1, axis2=2).min() >= 0.0
     assert np.diagonal(covs_p, axis1=1, axis2=2).min() >= 0.0
 
@@ -111,7 +115,7 @@ def test_compiled_path_floors_the_posterior_and_the_prior(seed):
 @FAST
 @given(
     order=st.integers(1, 3),
-    psi=st.sampled_from([None, "huber", "hampel", "reject"]),
+    psi=st.sampled_from([None, "huber", "hampel_tanh", "reject"]),
     stochastic=st.booleans(),
     seed=st.integers(0, 10**6),
 )
@@ -136,7 +140,8 @@ def test_identity_psi_equals_the_non_robust_filter(order, seed, olc):
     z, u = rng.standard_normal(80), rng.standard_normal(80)
     ref = PLID(order, R=0.5, open_loop_correction=False)
     f = RobustPLID(order, psi=sm_norms.LeastSquares(), R=0.5, open_loop_correction=olc)
-    for a, b in zip(_quiet(f.batch_filter, z, u), _quiet(ref.batch_filter, z, u), strict=True):
+    out, out_ref = _quiet(f.batch_filter, z, us=u), _quiet(ref.batch_filter, z, us=u)
+    for a, b in zip(out, out_ref, strict=True):
         np.testing.assert_array_equal(a, b)
 
 
@@ -153,7 +158,7 @@ def test_scaling_u_by_c_scales_b_by_one_over_c_exactly(c, stochastic, kernel):
     A = rng.standard_normal((3 * n, 3 * n))
     P0 = A @ A.T + np.eye(3 * n)
     Qt = np.diag(np.r_[np.full(n, 1e-4), np.full(n, 2e-4)])
-    opts = dict(psi="hampel", R=0.05, Q=0.01, stochastic=stochastic, fading=0.99)
+    opts = dict(psi="hampel_tanh", R=0.05, Q=0.01, stochastic=stochastic, fading=0.99)
     x0 = rng.standard_normal(3 * n)
     f = RobustPLID(n, x0=x0, P0=P0, Q_theta=Qt, R_u=0.01, **opts)
     g = RobustPLID(n, x0=T @ x0, P0=T @ P0 @ T, Q_theta=T[n:, n:] @ Qt @ T[n:, n:],
@@ -208,7 +213,7 @@ def test_reinitialisation_keeps_sane_parameters_and_replaces_absurd_ones():
     assert f.divergence_events[-1][0] == 200
     np.testing.assert_array_equal(f.x[:, 0], f._x0[:, 0])  # absurd θ: back to x0
     np.testing.assert_array_equal(f.P, f._P0)
-    g = RobustPLID(1, psi="hampel", R=0.05, Q=0.01, max_rejections=3)
+    g = RobustPLID(1, psi="hampel_tanh", R=0.05, Q=0.01, max_rejections=3)
     _quiet(g.run, d.z[:200], d.u[:200])
     theta = g.theta.copy()
     _quiet(g.run, np.full(3, 1e6), d.u[:3])  # three rejections: sane θ kept
@@ -237,7 +242,8 @@ def test_identity_psi_equals_the_non_robust_filter_for_miso_delays_and_offset(ol
     opts = dict(dim_u=2, delay=(1, 3), offset=True, R=0.5, R_u=0.01)
     ref = PLID(2, open_loop_correction=False, **opts)
     f = RobustPLID(2, psi=sm_norms.LeastSquares(), open_loop_correction=olc, **opts)
-    for a, b in zip(_quiet(f.batch_filter, z, u), _quiet(ref.batch_filter, z, u), strict=True):
+    out, out_ref = _quiet(f.batch_filter, z, us=u), _quiet(ref.batch_filter, z, us=u)
+    for a, b in zip(out, out_ref, strict=True):
         np.testing.assert_array_equal(a, b)
     g, h = (RobustPLID(2, psi=psi, open_loop_correction=olc, **opts)
             for psi in (sm_norms.LeastSquares(), None))  # fmt: skip

@@ -35,7 +35,7 @@ def _started(options, c_P0=1.0):
 OPTIONS = [
     {},
     {"psi": "huber"},
-    {"psi": "hampel", "scale": 0.3},
+    {"psi": "hampel_tanh", "scale": 0.3},
     {"psi": "reject", "forgetting": 0.98},
 ]
 
@@ -52,7 +52,7 @@ def test_compiled_batch_filter_equals_python_loop_up_to_rounding(options, gross)
     if gross:
         z[100], z[300] = np.inf, 1e300  # missing; an overflowing least-squares row (skipped)
     fast = _started(options)
-    got = [*fast.batch_filter(z, data.u), *(getattr(fast, name) for name in STATE)]
+    got = [*fast.batch_filter(z, us=data.u), *(getattr(fast, name) for name in STATE)]
     slow = {}
 
     def reference(c_P0, c_z):  # the records, then the state left on the estimator
@@ -69,14 +69,14 @@ def test_compiled_batch_filter_equals_python_loop_up_to_rounding(options, gross)
 def test_norm_without_kernel_uses_the_python_loop():
     data = simulate(thesis_plant(), 200, random_state=0)
     fast, slow = RLS(3, psi=TukeyBiweight()), RLS(3, psi=TukeyBiweight())
-    got, want = fast.batch_filter(data.z, data.u), _python_loop(slow, data.z, data.u)
+    got, want = fast.batch_filter(data.z, us=data.u), _python_loop(slow, data.z, data.u)
     np.testing.assert_array_equal(got[0], want[0])
 
 
 def test_incomplete_regressor_is_a_full_weight_non_step_in_both_paths():
-    fast, slow = RLS(3, psi="hampel"), RLS(3, psi="hampel")
+    fast, slow = RLS(3, psi="hampel_tanh"), RLS(3, psi="hampel_tanh")
     z, u = np.array([1.0, 2.0]), np.array([0.5, -0.5])
-    fast.batch_filter(z, u)
+    fast.batch_filter(z, us=u)
     _python_loop(slow, z, u)
     assert fast.weight == slow.weight == 1.0
     assert fast.n_rows == slow.n_rows == 0
@@ -91,7 +91,7 @@ def test_compiled_batch_filter_equals_python_loop_for_miso_with_delays(options):
     us = np.c_[data.u, np.sin(0.3 * np.arange(300))]
     make = lambda c: RLS(3, dim_u=2, delay=(1, 3), P0=1e3 * c, **options)  # noqa: E731
     fast = make(1.0)
-    got = [*fast.batch_filter(z, us), *(getattr(fast, name) for name in STATE)]
+    got = [*fast.batch_filter(z, us=us), *(getattr(fast, name) for name in STATE)]
 
     def reference(c_P0, c_z):
         slow = make(c_P0)
@@ -100,6 +100,6 @@ def test_compiled_batch_filter_equals_python_loop_for_miso_with_delays(options):
     assert_within_rounding(got, reference, [(ULP, 1.0), (1.0, ULP)])
     chunked = make(1.0)  # chunks continue the delay buffer
     for k in range(0, 300, 70):
-        chunked.batch_filter(z[k : k + 70], us[k : k + 70])
+        chunked.batch_filter(z[k : k + 70], us=us[k : k + 70])
     np.testing.assert_allclose(chunked.x, fast.x, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(chunked._u_buf, fast._u_buf)

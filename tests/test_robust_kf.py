@@ -118,7 +118,7 @@ def test_huber_with_huge_corner_equals_the_kalman_update():
 def test_robust_covariance_stays_symmetric_psd_and_outliers_get_low_weights():
     rng = np.random.default_rng(7)
     _, zs, bad = _track(300, 3, rng, outliers=0.2)
-    kf = _setup(RobustKalmanFilter(6, 3, psi="hampel"), 3)
+    kf = _setup(RobustKalmanFilter(6, 3, psi="hampel_tanh"), 3)
     low = []
     for z in zs:
         kf.predict()
@@ -297,7 +297,7 @@ def _tracker(psi, bad_start, **kwargs):
     return kf
 
 
-@pytest.mark.parametrize("psi", ["huber", "hampel", "reject", "imq"])
+@pytest.mark.parametrize("psi", ["huber", "hampel_tanh", "reject", "imq"])
 @pytest.mark.parametrize("event", ["bad start", "manoeuvre"])
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_guard_recovers_within_50_steps(psi, event, seed):
@@ -313,7 +313,7 @@ def test_the_guard_recovers_within_50_steps(psi, event, seed):
         warnings.simplefilter("always", DivergenceWarning)
         errors = _position_errors(kf, truth, zs)
     assert len(caught) == kf.n_resets == len(kf.divergence_events)
-    if psi in ("hampel", "reject"):  # Huber and IMQ may pull themselves back in time
+    if psi in ("hampel_tanh", "reject"):  # Huber and IMQ may pull themselves back in time
         assert kf.n_resets >= 1 and "lost the track" in str(caught[0].message)
     with warnings.catch_warnings():
         # no false alarm in steady state; hard rejection at b = 1.4 rejects 16 % of the
@@ -326,7 +326,7 @@ def test_the_guard_recovers_within_50_steps(psi, event, seed):
     assert rms(errors) < max(1.0, 3.0 * steady_rmse)
 
 
-@pytest.mark.parametrize("psi", ["hampel", "reject"])
+@pytest.mark.parametrize("psi", ["hampel_tanh", "reject"])
 def test_without_the_guard_a_redescending_psi_loses_the_track_for_good(psi):
     truth, zs = _tracking(0, MANOEUVRE_AT + 100, manoeuvre=True)
     kf = _tracker(psi, False, max_rejections=None)
@@ -335,7 +335,7 @@ def test_without_the_guard_a_redescending_psi_loses_the_track_for_good(psi):
 
 
 def test_guard_events_are_recorded_and_missing_samples_do_not_count():
-    kf = _setup(RobustKalmanFilter(2, 1, psi="hampel", max_rejections=3))
+    kf = _setup(RobustKalmanFilter(2, 1, psi="hampel_tanh", max_rejections=3))
     kf.x = np.array([[100.0], [0.0]])
     kf.P = np.eye(2)
     with pytest.warns(DivergenceWarning) as caught:
@@ -353,16 +353,16 @@ def test_guard_events_are_recorded_and_missing_samples_do_not_count():
 def test_max_rejections_defaults_and_validation():
     assert RobustKalmanFilter(2, 1, psi=None).max_rejections is None
     assert RobustKalmanFilter(2, 1).max_rejections == 6
-    for psi in ("huber", "hampel", "reject", "imq"):
+    for psi in ("huber", "hampel_tanh", "reject", "imq"):
         assert RobustKalmanFilter(2, 1, psi=psi).max_rejections == 6
     assert RobustKalmanFilter(2, 1, psi="huber", max_rejections=None).max_rejections is None
     assert RobustKalmanFilter(2, 1, psi="huber", max_rejections=np.int64(3)).max_rejections == 3
     for bad in (0, -1, 2.5, 10.0, "ten", True):
         with pytest.raises(ValueError, match="max_rejections"):
-            RobustKalmanFilter(2, 1, psi="hampel", max_rejections=bad)
+            RobustKalmanFilter(2, 1, psi="hampel_tanh", max_rejections=bad)
 
 
-@pytest.mark.parametrize("psi", ["huber", "hampel", "imq"])
+@pytest.mark.parametrize("psi", ["huber", "hampel_tanh", "imq"])
 def test_guard_state_survives_a_checkpoint(psi):
     kf = _setup(RobustKalmanFilter(2, 1, psi=psi, max_rejections=4))
     kf.x = np.array([[200.0], [0.0]])
@@ -387,7 +387,7 @@ def test_guard_state_survives_a_checkpoint(psi):
 
 
 @pytest.mark.filterwarnings("ignore::robustid.DivergenceWarning")  # hard rejection, b = 1.4
-@pytest.mark.parametrize("psi", ["huber", "hampel", "reject", "imq"])
+@pytest.mark.parametrize("psi", ["huber", "hampel_tanh", "reject", "imq"])
 @pytest.mark.parametrize("dim", [1, 2, 3])
 def test_compiled_update_equals_the_numpy_update(psi, dim):
     """The compiled step (built-in ψ) against the numpy reference :meth:`_robust_step`."""
@@ -563,7 +563,7 @@ def test_imq_is_invariant_to_the_measurement_unit():
         np.testing.assert_allclose(mm.weights, m.weights, rtol=1e-8)
 
 
-@pytest.mark.parametrize("psi", ["default", None, "huber", "hampel", "reject", "imq", "tukey"])
+@pytest.mark.parametrize("psi", ["default", None, "huber", "hampel_tanh", "reject", "imq", "tukey"])
 def test_filterpy_saver_to_array_works_with_every_psi(psi):
     """Saver records every ``__dict__`` entry and property; through a missing sample, a
     run of rejections and a re-acquisition, ``to_array`` stacks them all."""

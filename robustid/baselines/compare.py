@@ -143,10 +143,10 @@ def default_estimators(order: int, scale: float, dt: float = 1.0) -> dict[str, O
     var = check_positive(scale, "scale") ** 2
     return {
         "RLS": RLS(n, dt=dt),
-        "robust RLS (Hampel)": RLS(n, psi="hampel", scale=scale, dt=dt),
+        "robust RLS (Hampel)": RLS(n, psi="hampel_tanh", scale=scale, dt=dt),
         "KPE": KalmanParameterEstimator(n, R=var, dt=dt),
         "PLID": PLID(n, R=var / 2, Q=var / 2, dt=dt),
-        "robust PLID (Hampel)": RobustPLID(n, psi="hampel", R=var / 2, Q=var / 2, dt=dt),
+        "robust PLID (Hampel)": RobustPLID(n, psi="hampel_tanh", R=var / 2, Q=var / 2, dt=dt),
     }
 
 

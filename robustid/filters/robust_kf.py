@@ -67,7 +67,7 @@ __all__ = ["RobustKalmanFilter"]
 
 #: The ψ of ``RobustKalmanFilter(dim_x, dim_z)``: Hampel's tanh ψ, ``r = 4, k = 5``
 #: (why: the class docstring's Notes); ``psi=None`` is filterpy's update.
-DEFAULT_PSI = "hampel"
+DEFAULT_PSI = "hampel_tanh"
 #: The ``c`` of ``psi="imq"``, WoLF-IMQ's update (the class docstring's Notes): 97.2 %
 #: efficiency at the normal for a scalar measurement (96.6 % for two components).
 WOLF_C = 3.0
@@ -127,9 +127,9 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
         As for filterpy's ``KalmanFilter``.
     psi : str, None or statsmodels RobustNorm, optional
         Influence function, as for :class:`~robustid.RobustPLID` (``"huber"``,
-        ``"hampel"``, ``"reject"``, any RobustNorm), or ``"imq"``: WoLF-IMQ's update
+        ``"hampel_tanh"``, ``"reject"``, any RobustNorm), or ``"imq"``: WoLF-IMQ's update
         with ``IMQ(c=3)`` (``WOLF_C``; an :class:`~robustid.IMQ` instance sets another
-        ``c``, in units of the measurement noise). Default ``"hampel"``
+        ``c``, in units of the measurement noise). Default ``"hampel_tanh"``
         (``DEFAULT_PSI``): :class:`~robustid.HampelTanh` with ``r = 4, k = 5``, chosen in
         the Notes. ``None``, passed explicitly: filterpy's ordinary Kalman filter,
         bit-identical (CI runs filterpy's own ``test_kf.py`` against
@@ -253,7 +253,7 @@ class RobustKalmanFilter(KalmanFilter, Checkpointable):
 
     >>> import warnings
     >>> from robustid import DivergenceWarning
-    >>> kf = RobustKalmanFilter(dim_x=2, dim_z=1, psi="hampel")
+    >>> kf = RobustKalmanFilter(dim_x=2, dim_z=1, psi="hampel_tanh")
     >>> kf.F = np.array([[1.0, 1.0], [0.0, 1.0]])
     >>> kf.H = np.array([[1.0, 0.0]])
     >>> kf.x = np.array([[50.0], [1.0]])

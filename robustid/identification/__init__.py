@@ -520,7 +520,7 @@ def identify(
     u=None,
     delay=1,
     offset: bool = True,
-    psi="hampel",
+    psi="hampel_tanh",
     init: str | None = "lts",
     refine: str | None = "ml",
     focus: str = "auto",

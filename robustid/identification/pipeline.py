@@ -67,7 +67,7 @@ class Options:
     ('mm', False)
     """
 
-    psi: Any = "hampel"
+    psi: Any = "hampel_tanh"
     init: str | None = "lts"
     refine: Any = "ml"
     focus: str = "auto"

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import abc
 import math
+import warnings
 
 import control
 import numpy as np
@@ -242,41 +243,134 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         a, b = self._ab()
         return self.structure.tf(a, b, dt=self.dt, b0=self._b0())
 
-    def batch_filter(self, zs, us, saver=None):
-        """Run :meth:`update` then :meth:`predict` over whole sequences (filterpy style).
+    def batch_filter(
+        self, zs, Fs=None, Qs=None, Hs=None, Rs=None, Bs=None, us=None,
+        update_first: bool = True, saver=None,
+    ):  # fmt: skip
+        """Run :meth:`update` and :meth:`predict` over whole sequences, with filterpy's
+        keywords (:meth:`filterpy.kalman.KalmanFilter.batch_filter`).
+
+        For every ``k``, ``update(zs[k])`` then ``predict(us[k])``: the measurement
+        ``z[k]`` is regressed on the inputs up to ``u[k - nk]`` (``nk`` the delay), and
+        ``predict(u[k])`` shifts ``u[k]`` into the regressor of ``z[k + 1]``.
 
         Parameters
         ----------
         zs : array_like (N,)
             Measurements; NaN marks a missing sample.
+        Fs, Qs, Hs, Rs, Bs : None
+            filterpy's per-step matrices. The estimator builds ``F_k`` and ``H_k`` from
+            the data and keeps its own noise settings, so any of them other than None
+            raises a TypeError. A 1-D or 2-D array as the second positional argument
+            (where 0.1 took ``us``; ``Fs`` is 3-D) is taken as ``us`` with a
+            FutureWarning, for this release only.
         us : array_like (N,) or (N, m)
-            Inputs (finite), one column per input.
+            Inputs (finite), one column per input. Required (filterpy's default of zero
+            inputs leaves nothing to identify).
+        update_first : bool
+            True (the default here; filterpy's default is False): ``update`` before
+            ``predict`` at every step, as above. False is filterpy's order,
+            ``predict(us[k])`` then ``update(zs[k])``: the input ``u[k]`` then enters
+            one step earlier, so ``z[k]`` is regressed on the inputs up to ``u[k-nk+1]``,
+            and the first ``predict`` (with no update before it) treats the sample before
+            ``zs[0]`` as missing, as :meth:`predict` always does. It runs the per-sample
+            loop, and needs a structure without direct feedthrough (``update(z[k], u[k])``
+            would need the input after ``u[k]``).
         saver : filterpy.common.Saver, optional
-            Saved after every predict.
+            Saved after every step (runs the per-sample loop).
 
         Returns
         -------
         means : ndarray (N, dim_x, 1)
-            Posteriors ``x[k|k]`` after ``update(zs[k])``.
+            Posteriors after ``update(zs[k])``.
         covariances : ndarray (N, dim_x, dim_x)
-            ``P[k|k]``.
+            Their covariances.
         means_p : ndarray (N, dim_x, 1)
-            Predictions ``x[k+1|k]`` after ``predict(us[k])`` (filterpy's order with
-            ``update_first=True``).
+            Predictions after ``predict(us[k])`` (``x[k+1|k]`` with ``update_first``).
         covariances_p : ndarray (N, dim_x, dim_x)
-            ``P[k+1|k]``.
+            Their covariances.
+
+        Raises
+        ------
+        TypeError
+            For ``Fs``, ``Qs``, ``Hs``, ``Rs`` or ``Bs``, or without ``us``.
+
+        Examples
+        --------
+        >>> from robustid import RLS
+        >>> from robustid.data.simulation import intro_plant, simulate
+        >>> data = simulate(intro_plant(), 200, random_state=0)
+        >>> means, covs, means_p, covs_p = RLS(1).batch_filter(data.z, us=data.u)
+        >>> means.shape, covs_p.shape
+        ((200, 2, 1), (200, 2, 2))
         """
+        us = _filterpy_inputs(type(self).__name__, Fs, Qs, Hs, Rs, Bs, us)
         zs, us = check_inputs(zs, us, self.structure.dim_u)
+        if update_first and saver is None:
+            out = self._compiled_batch(zs, us)
+            if out is not None:
+                return out
+        if not update_first and self.structure.feedthrough:
+            raise ValueError(
+                f"update_first=False needs a structure without direct feedthrough, got "
+                f"delay {self.structure.delay}: update(z[k], u[k]) after predict(u[k]) "
+                f"would need the next input"
+            )
+        return self._batch_loop(zs, us, bool(update_first), saver)
+
+    def _compiled_batch(self, zs: np.ndarray, us: np.ndarray):
+        """A compiled :meth:`batch_filter` (update first, no saver) on validated ``zs``
+        ``(N,)`` and ``us`` ``(N, m)``, or None where there is none (the loop runs)."""
+        return None
+
+    def _batch_loop(self, zs: np.ndarray, us: np.ndarray, update_first: bool, saver):
+        """:meth:`batch_filter` as the per-sample loop, on validated sequences."""
         if self.structure.dim_u == 1:
             us = us[:, 0]
         N, d = zs.size, self.x.shape[0]
         means, means_p = np.zeros((N, d, 1)), np.zeros((N, d, 1))
         covs, covs_p = np.zeros((N, d, d)), np.zeros((N, d, d))
         for k in range(N):
+            if not update_first:
+                self.predict(us[k])
+                means_p[k], covs_p[k] = self.x, self.P
             self._update_at(zs[k], us[k])
             means[k], covs[k] = self.x, self.P
-            self.predict(us[k])
-            means_p[k], covs_p[k] = self.x, self.P
+            if update_first:
+                self.predict(us[k])
+                means_p[k], covs_p[k] = self.x, self.P
             if saver is not None:
                 saver.save()
         return means, covs, means_p, covs_p
+
+
+def _filterpy_inputs(owner: str, Fs, Qs, Hs, Rs, Bs, us):
+    """``us`` from filterpy's ``batch_filter`` keywords; TypeError for the matrices."""
+    if Fs is not None:
+        try:
+            legacy = np.ndim(Fs) <= 2 and np.asarray(Fs).dtype.kind in "biuf"
+        except ValueError:  # ragged
+            legacy = False
+        if not legacy or us is not None:
+            raise TypeError(
+                f"{owner}.batch_filter does not take Fs: the estimator builds F_k from the "
+                f"data (pass the inputs as us=)"
+            )
+        warnings.warn(
+            f"{owner}.batch_filter(zs, us): pass the inputs by keyword, "
+            f"batch_filter(zs, us=us) (the second positional argument is filterpy's Fs; "
+            f"taking it as us ends after this release)",
+            FutureWarning,
+            stacklevel=3,
+        )
+        us = Fs
+    given = [name for name, v in (("Qs", Qs), ("Hs", Hs), ("Rs", Rs), ("Bs", Bs)) if v is not None]
+    if given:
+        raise TypeError(
+            f"{owner}.batch_filter does not take {', '.join(given)}: the estimator builds "
+            f"H_k and the input row from the data and keeps the noise settings it was "
+            f"constructed with (pass saver= by keyword)"
+        )
+    if us is None:
+        raise TypeError(f"{owner}.batch_filter needs the inputs: batch_filter(zs, us=us)")
+    return us

@@ -64,7 +64,7 @@ class KalmanParameterEstimator(ARXIdentifier):
     >>> from robustid.data.simulation import intro_plant, simulate
     >>> data = simulate(intro_plant(), 500, noise_variance=0.0, random_state=0)
     >>> kpe = KalmanParameterEstimator(1, R=0.02)
-    >>> _ = kpe.batch_filter(data.z, data.u)
+    >>> _ = kpe.batch_filter(data.z, us=data.u)
     >>> bool(np.allclose(kpe.theta, [-0.8, 0.6], atol=0.05))
     True
     """

@@ -117,7 +117,7 @@ class RobustPLID(OnlineIdentifier):
         Estimate the constant ``c`` (an operating point) as a state of the filter.
     psi : None, str or statsmodels RobustNorm, optional
         Influence function: None (least squares, the non-robust PLID), ``"huber"``,
-        ``"hampel"``, ``"reject"``, a robustid ψ or any
+        ``"hampel_tanh"``, ``"reject"``, a robustid ψ or any
         :class:`statsmodels.robust.norms.RobustNorm` instance (:ref:`theory-robust-plid`, T
         136–138).
     R : float
@@ -214,7 +214,7 @@ class RobustPLID(OnlineIdentifier):
     >>> from robustid import RobustPLID
     >>> from robustid.data.simulation import simulate, thesis_plant
     >>> data = simulate(thesis_plant(), 1000, epsilon=0.05, magnitude=1000.0, random_state=1)
-    >>> plid = RobustPLID(3, psi="hampel", R=0.02, Q=0.02)
+    >>> plid = RobustPLID(3, psi="hampel_tanh", R=0.02, Q=0.02)
     >>> for u, z in zip(data.u, data.z):
     ...     plid.update(z)
     ...     plid.predict(u)
@@ -572,18 +572,16 @@ class RobustPLID(OnlineIdentifier):
             np.zeros((0, 4)) if scalars is None else scalars,
         )
 
-    def batch_filter(self, zs, us, saver=None):
-        """:meth:`OnlineIdentifier.batch_filter`, compiled for the built-in ψ family.
+    def _compiled_batch(self, zs, us):
+        """:meth:`OnlineIdentifier.batch_filter` compiled for the built-in ψ family.
 
-        Same arguments, returns and results as the per-sample loop (``update`` then
-        ``predict``), which still runs for any other norm
-        (:func:`~robustid.robust.psi.as_kernel_spec` None) and for a ``saver`` (it needs the
-        object after every step). ``us`` is ``(N,)`` or ``(N, m)``.
+        Same results as the per-sample loop (``update`` then ``predict``), which still runs
+        for any other norm (:func:`~robustid.robust.psi.as_kernel_spec` None), for a
+        ``saver`` (it needs the object after every step) and for ``update_first=False``.
         """
         spec = as_kernel_spec(self.norm)
-        if saver is not None or spec is None:
-            return super().batch_filter(zs, us, saver)
-        zs, us = check_inputs(zs, us, self._structure.dim_u)
+        if spec is None:
+            return None
         N, d = zs.size, self.dim_x
         means, means_p = np.empty((N, d, 1)), np.empty((N, d, 1))
         covs, covs_p = np.empty((N, d, d)), np.empty((N, d, d))

@@ -55,7 +55,7 @@ class RLS(ARXIdentifier):
         zeros by default.
     psi : None, str or statsmodels RobustNorm, optional
         Influence function, as for :class:`~robustid.RobustPLID` (``"huber"``,
-        ``"hampel"``, ``"reject"``, a RobustNorm); None is least squares.
+        ``"hampel_tanh"``, ``"reject"``, a RobustNorm); None is least squares.
     dt : float
         Sample time of :attr:`tf`.
     scale : float
@@ -101,7 +101,7 @@ class RLS(ARXIdentifier):
     >>> from robustid.data.simulation import intro_plant, simulate
     >>> data = simulate(intro_plant(), 500, noise_variance=0.0, random_state=0)
     >>> rls = RLS(1)
-    >>> _ = rls.batch_filter(data.z, data.u)
+    >>> _ = rls.batch_filter(data.z, us=data.u)
     >>> bool(np.allclose(rls.theta, [-0.8, 0.6], atol=0.05))
     True
     """
@@ -163,11 +163,11 @@ class RLS(ARXIdentifier):
         self.K = K.reshape(-1, 1)
         return w
 
-    def batch_filter(self, zs, us, saver=None):
+    def _compiled_batch(self, zs, us):
         """:meth:`~robustid.online.OnlineIdentifier.batch_filter`, compiled for the built-in ψ.
 
-        Same arguments and results (to round-off) as the Python loop of ``update`` and
-        ``predict``, which runs instead with a ``saver`` or a ψ without a kernel
+        Same results (to round-off) as the Python loop of ``update`` and ``predict``,
+        which runs instead with a ``saver``, ``update_first=False`` or a ψ without a kernel
         (:func:`robustid.robust.psi.as_kernel_spec`); see :mod:`robustid.online._rls_kernel`.
 
         Examples
@@ -176,13 +176,17 @@ class RLS(ARXIdentifier):
         >>> from robustid.data.simulation import intro_plant, simulate
         >>> data = simulate(intro_plant(), 300, random_state=0)
         >>> fast, slow = RLS(1, psi="huber"), RLS(1, psi="huber")
-        >>> means = fast.batch_filter(data.z, data.u)[0]
-        >>> ref = super(RLS, slow).batch_filter(data.z, data.u)[0]
+        >>> means = fast.batch_filter(data.z, us=data.u)[0]
+        >>> ref = []
+        >>> for z, u in zip(data.z, data.u):
+        ...     slow.update(z)
+        ...     ref.append(slow.x)
+        ...     slow.predict(u)
         >>> bool(np.allclose(means, ref, rtol=1e-12, atol=1e-12))
         True
         """
-        if saver is not None or as_kernel_spec(self.norm) is None:
-            return super().batch_filter(zs, us, saver)
+        if as_kernel_spec(self.norm) is None:
+            return None
         return self._compiled(zs, us)[:4]
 
     def _compiled(self, zs, us):

@@ -31,7 +31,10 @@ it compiled.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import os
+import sys
+import warnings
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -52,6 +55,8 @@ __all__ = [
     "as_kernel_spec",
     "psi_weight",
     "register",
+    "psi_name",
+    "psi_names",
     "NORMS",
 ]
 
@@ -84,6 +89,8 @@ _REGISTRY: dict[str, NormEntry] = {}
 NORMS = MappingProxyType(_REGISTRY)
 #: ``psi=`` names: the least-squares aliases and each registered name.
 _NAMES: dict[str, type | None] = {"ls": None, "none": None, "identity": None}
+#: Names kept for one release: alias -> (its ``_NAMES`` name, a note for the FutureWarning).
+_ALIASES: dict[str, tuple[str, str]] = {}
 
 
 def register(
@@ -93,6 +100,7 @@ def register(
     tuning: tuple[str, ...] = (),
     code: int | None = None,
     spec: Callable[[RobustNorm], KernelSpec] | None = None,
+    aliases: Mapping[str, str] = MappingProxyType({}),
 ):
     """Declare a ψ once: its ``psi=`` name, tuning fields and compiled-kernel code.
 
@@ -112,6 +120,9 @@ def register(
     spec : callable, optional
         ``norm -> KernelSpec`` instead of ``code`` (e.g. statsmodels' ``HuberT`` as
         :class:`Huber`).
+    aliases : mapping of str to str
+        Former names of ``name`` with a note each, accepted by :func:`psi_name` for one
+        release with a FutureWarning that gives ``name`` and the note.
 
     Returns
     -------
@@ -123,8 +134,8 @@ def register(
     TypeError
         ``cls`` is not a RobustNorm subclass, or has no ``_kernel_params`` for a ``code``.
     ValueError
-        If the class name or ``name`` is registered already, or both ``code`` and ``spec``
-        are given.
+        If the class name, ``name`` or an alias is registered already, both ``code`` and
+        ``spec`` are given, or ``aliases`` without a ``name``.
 
     Examples
     --------
@@ -132,23 +143,95 @@ def register(
     (('b',), (1, (2.0, 0.0, 0.0, 0.0)))
     """
     if cls is None:
-        return lambda c: register(c, name=name, tuning=tuning, code=code, spec=spec)
+        return lambda c: register(
+            c, name=name, tuning=tuning, code=code, spec=spec, aliases=aliases
+        )
     if not (isinstance(cls, type) and issubclass(cls, RobustNorm)):
         raise TypeError(f"register: cls must be a RobustNorm subclass, got {cls!r}")
     if code is not None and spec is not None:
         raise ValueError("register: give code or spec, not both")
     if code is not None and not hasattr(cls, "_kernel_params"):
         raise TypeError(f"register: {cls.__name__} has a kernel code but no _kernel_params()")
+    if aliases and name is None:
+        raise ValueError("register: aliases need a name")
     name = None if name is None else name.lower()
+    aliases = {a.lower(): note for a, note in aliases.items()}
     key = cls.__name__
-    if key in _REGISTRY or (name is not None and name in _NAMES):
-        raise ValueError(f"register: {key!r} / {name!r} is registered already")
+    taken = [n for n in (name, *aliases) if n is not None and (n in _NAMES or n in _ALIASES)]
+    if key in _REGISTRY or taken:
+        raise ValueError(f"register: {key!r} / {[name, *aliases]!r} is registered already")
     if code is not None:
         spec = lambda norm: (code, norm._kernel_params())  # noqa: E731
     _REGISTRY[key] = NormEntry(cls, tuple(tuning), spec)
     if name is not None:
         _NAMES[name] = cls
+    _ALIASES.update({a: (name, note) for a, note in aliases.items()})
     return cls
+
+
+def psi_names() -> list[str]:
+    """The ``psi=`` names, sorted (the least-squares ones and each registered ``name``;
+    not the aliases kept for one release).
+
+    Examples
+    --------
+    >>> psi_names()
+    ['hampel_tanh', 'huber', 'identity', 'imq', 'ls', 'none', 'reject']
+    """
+    return sorted(_NAMES)
+
+
+def _outside_robustid() -> int:
+    """The ``stacklevel`` of the first caller outside the robustid package."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(root):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def psi_name(psi: str) -> str:
+    """The ``psi=`` name ``psi`` stands for: lower-cased, a former alias replaced.
+
+    Parameters
+    ----------
+    psi : str
+        A name of :func:`psi_names` (any case) or an alias of :func:`register`.
+
+    Returns
+    -------
+    str
+        The name, in :func:`psi_names`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name.
+
+    Warns
+    -----
+    FutureWarning
+        For an alias (``"hampel"``: :class:`HampelTanh`, written ``"hampel_tanh"``, not
+        statsmodels' three-part :class:`~statsmodels.robust.norms.Hampel`).
+
+    Examples
+    --------
+    >>> psi_name("Hampel_Tanh")
+    'hampel_tanh'
+    """
+    key = psi.lower()
+    if key in _ALIASES:
+        new, note = _ALIASES[key]
+        warnings.warn(
+            f"psi={psi!r} is {_NAMES[new].__name__}{note}; write psi={new!r} (the alias ends "
+            f"after this release)",
+            FutureWarning,
+            stacklevel=_outside_robustid(),
+        )
+        return new
+    if key not in _NAMES:
+        raise ValueError(f"psi must be one of {psi_names()} or a RobustNorm, got {psi!r}")
+    return key
 
 
 def _entry(cls: type) -> NormEntry | None:
@@ -277,7 +360,12 @@ class HardRejection(_ThesisNorm):
         return (self.b, 0.0, 0.0, 0.0)
 
 
-@register(name="hampel", tuning=("r", "k"), code=_kernels.PSI_HAMPEL_TANH)
+@register(
+    name="hampel_tanh",
+    tuning=("r", "k"),
+    code=_kernels.PSI_HAMPEL_TANH,
+    aliases={"hampel": " (statsmodels' three-part Hampel is statsmodels.robust.norms.Hampel())"},
+)
 class HampelTanh(_ThesisNorm):
     """Hampel's optimal hyperbolic-tangent ψ (Hampel, Rousseeuw & Ronchetti 1981; T 137, T 98).
 
@@ -508,7 +596,7 @@ def as_norm(psi) -> RobustNorm | None:
     ----------
     psi : None, str or RobustNorm instance
         ``None``, ``"ls"``, ``"none"``, ``"identity"``: least squares (returns None);
-        ``"huber"``, ``"hampel"``, ``"reject"``, ``"imq"``: :class:`Huber`,
+        ``"huber"``, ``"hampel_tanh"``, ``"reject"``, ``"imq"``: :class:`Huber`,
         :class:`HampelTanh`, :class:`HardRejection` with the thesis' tuning and
         :class:`IMQ` with ``c = 1.4`` (case-insensitive); any
         :class:`statsmodels.robust.norms.RobustNorm` instance is returned as is.
@@ -534,10 +622,7 @@ def as_norm(psi) -> RobustNorm | None:
     if psi is None or isinstance(psi, RobustNorm):
         return psi
     if isinstance(psi, str):
-        key = psi.lower()
-        if key not in _NAMES:
-            raise ValueError(f"psi must be one of {sorted(_NAMES)} or a RobustNorm, got {psi!r}")
-        factory = _NAMES[key]
+        factory = _NAMES[psi_name(psi)]
         return None if factory is None else factory()
     if isinstance(psi, type) and issubclass(psi, RobustNorm):
         raise TypeError(f"psi must be a RobustNorm instance, not the class: pass {psi.__name__}()")

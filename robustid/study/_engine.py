@@ -41,7 +41,7 @@ class Estimator:
 
     Examples
     --------
-    >>> Estimator("Hampel, close start", start="near", options={"psi": "hampel"}).kind
+    >>> Estimator("Hampel, close start", start="near", options={"psi": "hampel_tanh"}).kind
     'plid'
     """
 
@@ -119,7 +119,7 @@ def _start(estimator: Estimator, data) -> np.ndarray | None:
 
 def _run_plid(estimator: Estimator, data, order: int) -> dict:
     f = RobustPLID(order, x0=_start(estimator, data), **estimator.options)
-    means, _, means_p, covs_p = f.batch_filter(data.z, data.u)
+    means, _, means_p, covs_p = f.batch_filter(data.z, us=data.u)
     theta = np.concatenate(esr.ab_from_theta(means[:, order:, 0]), axis=-1)
     priors = np.concatenate([f._P0[None], covs_p[:-1]])
     K = priors[:, :, order - 1] / (priors[:, order - 1, order - 1] + f.R)[:, None]
@@ -144,7 +144,7 @@ def _run_identify(estimator: Estimator, data, order: int) -> dict:
 
 
 def _run_rls(estimator: Estimator, data, order: int) -> dict:
-    means = RLS(order, **estimator.options).batch_filter(data.z, data.u)[0][:, :, 0]
+    means = RLS(order, **estimator.options).batch_filter(data.z, us=data.u)[0][:, :, 0]
     theta = np.concatenate([-means[:, :order], means[:, order:]], axis=1)  # θ_arx = [-a, b]
     return {"theta": theta, "resets": 0}
 
@@ -252,7 +252,7 @@ def run_experiment(
     A small experiment of one's own: Hampel with and without the open-loop correction.
 
     >>> from robustid.data.simulation import thesis_plant
-    >>> hampel = {"psi": "hampel", "R": 0.02, "Q": 0.02}
+    >>> hampel = {"psi": "hampel_tanh", "R": 0.02, "Q": 0.02}
     >>> r = run_experiment(
     ...     "mine",
     ...     [Condition("one-sided 20 %", {"epsilon": 0.2})],

@@ -30,7 +30,9 @@ __all__ = [
 ]
 
 THESIS = {"R": 0.02, "Q": 0.02, "P0": 1e3, "open_loop_correction": False}
-PSI_NAMES = {None: "non-robust", "huber": "Huber", "hampel": "Hampel", "reject": "hard rejection"}
+PSI_NAMES = {
+    None: "non-robust", "huber": "Huber", "hampel_tanh": "Hampel", "reject": "hard rejection"
+}
 
 
 def _thesis_plid(psi, **changes) -> Estimator:
@@ -62,7 +64,7 @@ def rls_intro(*, seeds=10, n_samples=1000, executor=None, progress=False) -> Stu
     ]
     estimators = [
         Estimator("RLS", kind="rls"),
-        Estimator("robust RLS (Hampel)", kind="rls", options={"psi": "hampel"}),
+        Estimator("robust RLS (Hampel)", kind="rls", options={"psi": "hampel_tanh"}),
     ]
     return run_experiment(
         "rls_intro", conditions, estimators, intro_plant(), seeds=seeds, n_samples=n_samples,
@@ -92,7 +94,7 @@ def contamination(
         for noise in noises
         for eps in epsilons
     ]
-    estimators = [_thesis_plid(psi) for psi in (None, "huber", "hampel", "reject")]
+    estimators = [_thesis_plid(psi) for psi in (None, "huber", "hampel_tanh", "reject")]
     return run_experiment(
         "contamination",
         conditions,
@@ -130,7 +132,7 @@ def initial_conditions(*, seeds=10, n_samples=2000, executor=None, progress=Fals
             options={**THESIS, "psi": psi, "P0": p0, "Q": 0.0},
         )
         for label, start, p0 in starts
-        for psi in ("huber", "hampel", "reject")
+        for psi in ("huber", "hampel_tanh", "reject")
     ]
     estimators.append(
         Estimator(
@@ -181,10 +183,10 @@ def burst(*, seeds=10, n_samples=1000, executor=None, progress=False) -> StudyRe
     estimators = [
         _thesis_plid(None),
         _thesis_plid("huber"),
-        _thesis_plid("hampel"),
+        _thesis_plid("hampel_tanh"),
         Estimator(
             "Hampel PLID + open-loop correction",
-            options={**THESIS, "psi": "hampel", "open_loop_correction": True},
+            options={**THESIS, "psi": "hampel_tanh", "open_loop_correction": True},
         ),
         ROBUSTID,
     ]
@@ -219,7 +221,7 @@ def magnitude(*, seeds=10, n_samples=2000, executor=None, progress=False) -> Stu
         Condition(f"outliers of {m:g}", {"epsilon": 0.10, "magnitude": m, "outlier_start": 100})
         for m in (1000.0, 10.0)
     ]
-    estimators = [_thesis_plid(psi) for psi in (None, "huber", "hampel")]
+    estimators = [_thesis_plid(psi) for psi in (None, "huber", "hampel_tanh")]
     return run_experiment(
         "magnitude", conditions, estimators, thesis_plant(), seeds=seeds, n_samples=n_samples,
         executor=executor, progress=progress,
@@ -246,7 +248,7 @@ def breakdown(
         Condition(f"one-sided {_pct(eps)}", {"epsilon": eps, "magnitude": 1000.0})
         for eps in epsilons
     ]
-    estimators = [_thesis_plid("huber"), _thesis_plid("hampel"), ROBUSTID]
+    estimators = [_thesis_plid("huber"), _thesis_plid("hampel_tanh"), ROBUSTID]
     return run_experiment(
         "breakdown",
         conditions,
@@ -278,7 +280,7 @@ def open_loop(*, seeds=10, n_samples=2000, executor=None, progress=False) -> Stu
             f"{'open-loop correction' if olc else 'thesis'}, {label}",
             start=start,
             group=label,
-            options={**THESIS, "psi": "hampel", "P0": p0, "open_loop_correction": olc},
+            options={**THESIS, "psi": "hampel_tanh", "P0": p0, "open_loop_correction": olc},
         )
         for label, start, p0 in (
             ("s(0)=0, P(0)=1e3", "zero", 1e3),
