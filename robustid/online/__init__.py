@@ -263,7 +263,7 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
             the data and keeps its own noise settings, so any of them other than None
             raises a TypeError. A 1-D or 2-D array as the second positional argument
             (where 0.1 took ``us``; ``Fs`` is 3-D) is taken as ``us`` with a
-            FutureWarning, for this release only.
+            FutureWarning, until 0.3.
         us : array_like (N,) or (N, m)
             Inputs (finite), one column per input. Required (filterpy's default of zero
             inputs leaves nothing to identify).
@@ -359,7 +359,7 @@ def _filterpy_inputs(owner: str, Fs, Qs, Hs, Rs, Bs, us):
         warnings.warn(
             f"{owner}.batch_filter(zs, us): pass the inputs by keyword, "
             f"batch_filter(zs, us=us) (the second positional argument is filterpy's Fs; "
-            f"taking it as us ends after this release)",
+            f"taking it as us ends in 0.3)",
             FutureWarning,
             stacklevel=3,
         )

@@ -224,7 +224,7 @@ def psi_name(psi: str) -> str:
         new, note = _ALIASES[key]
         warnings.warn(
             f"psi={psi!r} is {_NAMES[new].__name__}{note}; write psi={new!r} (the alias ends "
-            f"after this release)",
+            f"in 0.3)",
             FutureWarning,
             stacklevel=_outside_robustid(),
         )
