@@ -87,7 +87,7 @@ def errors(eps: float, seed: int, samples: int, start: str) -> tuple[dict, int]:
         unknown = identify(data.u, data.z, 3, offset=False, random_state=seed)
         default = identify(data.u, data.z, 3, random_state=seed)
         failures = sum(issubclass(w.category, ConvergenceWarning) for w in caught)
-    fits = (ref.params, ref_unknown.params, known.theta, unknown.theta, default.theta[:6])
+    fits = (ref.params, ref_unknown.params, known.params, unknown.params, default.params[:6])
     est = dict(zip(NAMES, fits, strict=True))
     return {k: metrics.parameter_error(v, truth) for k, v in est.items()}, failures
 
@@ -125,7 +125,7 @@ def timing(samples: int, repeats: int) -> None:
     for eps in (0.0, 0.15, 0.40):
         data = simulate(thesis_plant(), samples, epsilon=eps, magnitude=1000.0, random_state=1)
         ident = identify(data.u, data.z, 3, offset=False, random_state=0)
-        theta0 = ident.theta
+        theta0 = ident.params
         fns = _candidates(data, ident, theta0)
         for fn in fns.values():
             fn()  # compile / warm up
