@@ -28,6 +28,12 @@ delay 1 (the dead time must then come out of the numerator).
 contamination level and seed on the raw data and counts the exceptions (there must be
 none), printing each failure with the last line of its traceback.
 
+``--auto`` compares ``identify(u, y, "auto", delay="auto")`` with the best fixed
+structure on every single-output shared record (clean and with 15 % spikes, seed 0):
+orders 1–10, the README's delays and 0 (one delay for every input), printing per record
+the chosen structure and its fit, the best fixed ``(order, delay)`` and its fit, and the
+gap (:func:`auto`).
+
 ``--corpus`` runs the same protocol (spikes 0, 15 and 30 %) on the further shared records
 (ballbeam at its best clean order of 1–10, the CD-player arm's two channels, the thermic
 wall's two inputs, and the arm's two outputs together, fitted by the state-space family
@@ -40,12 +46,15 @@ Usage::
     python benchmarks/real_data.py [--out FILE] [--data DIR]
     python benchmarks/real_data.py --sweep [--out FILE]
     python benchmarks/real_data.py --corpus [--out FILE]
+    python benchmarks/real_data.py --auto [--out FILE]
 """
 
 from __future__ import annotations
 
 import argparse
 import inspect
+import itertools
+import math
 import sys
 import time
 import traceback
@@ -313,6 +322,73 @@ def _fits_ss(label, est, val, n, d, failures) -> list[str]:
     return cells
 
 
+AUTO_ORDERS = range(1, 11)
+AUTO_LEVELS = (0, 15)
+
+
+def auto_records():
+    """``(label, file, columns, delays)`` of every single-output shared record: the two
+    records of the table and :data:`CORPUS`'s, each with the README's delays and 0."""
+    table = [(SHORT[name], name, None, (d,)) for name, d in
+             {name: d for name, _, d in CONFIGS}.items()]
+    table += [(label, file, columns, delays) for label, file, columns, _, delays, _ in CORPUS
+              if np.ndim(columns["y"]) == 0]
+    return [(label, file, columns, tuple(sorted({0, *delays}))) for label, file, columns,
+            delays in table]
+
+
+def _auto_fit(u, y, order, delay, seed):
+    """The protocol's fit of identify at a fixed or automatic structure: (fit, structure)
+    or (NaN, the exception's last line)."""
+    try:
+        model = robustid.identify(u, y, order, delay=delay, offset=True, random_state=seed)
+    except Exception:  # reported in the table, not hidden
+        return math.nan, traceback.format_exc().strip().splitlines()[-1]
+    return model, model.structure
+
+
+def auto(data_dir: Path, seed: int = 0) -> tuple[list[str], int]:
+    """``identify(u, y, "auto", delay="auto")`` against the best fixed structure (orders
+    :data:`AUTO_ORDERS`, the README's delays and 0) per record and spike level."""
+    lines = [
+        "| record | spikes % | auto (order, delay) | auto fit | best fixed (order, delay) "
+        "| best fixed fit | gap |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    failures = []
+    for label, file, columns, delays in auto_records():
+        est, val = robustid.load_daisy(data_dir / f"{file}.dat", columns=columns).split(2 / 3)
+        for level in AUTO_LEVELS:
+            y_c = contaminate(est.y, level, seed)
+            fixed = {}
+            for n, d in itertools.product(AUTO_ORDERS, delays):
+                model, what = _auto_fit(est.u, y_c, n, d, seed)
+                if isinstance(model, float):
+                    failures.append(f"{label} order {n} delay {d} {level}%: {what}")
+                    continue
+                fixed[n, d] = score(model, val.u, val.y)
+            model, what = _auto_fit(est.u, y_c, "auto", "auto", seed)
+            if isinstance(model, float):
+                failures.append(f"{label} auto {level}%: {what}")
+                chosen, fit = "—", math.nan
+            else:
+                chosen, fit = (what.order, _delay_label(what.delay)), score(model, val.u, val.y)
+            (bn, bd), best = max(fixed.items(), key=lambda kv: kv[1])
+            lines.append(f"| {label} | {level} | {chosen} | {fit:.1f} | ({bn}, {bd}) | "
+                         f"{best:.1f} | {best - fit:.1f} |")
+            print(lines[-1], file=sys.stderr)
+    lines.append("")
+    lines.append(f"* seed {seed}; identify exceptions: {len(failures)}.")
+    lines += [f"* FAILED {f}" for f in failures]
+    return lines, len(failures)
+
+
+def _delay_label(delay) -> str:
+    """One delay, or the per-input delays joined by "/"."""
+    d = np.atleast_1d(delay)
+    return str(int(d[0])) if d.size == 1 else "/".join(str(int(v)) for v in d)
+
+
 def corpus_header() -> list[str]:
     return [
         f"robustid {robustid.__version__}; the further shared DaISy records, the same "
@@ -433,6 +509,8 @@ def main(argv=None) -> int:
     parser.add_argument("--sweep", action="store_true", help="orders × delays × levels × seeds")
     parser.add_argument("--corpus", action="store_true",
                         help="the further shared records (ballbeam, CD arm, thermic wall)")
+    parser.add_argument("--auto", action="store_true",
+                        help='identify("auto", delay="auto") against the best fixed order')
     parser.add_argument("--out", type=Path, help="also write the table (markdown) here")
     parser.add_argument("--data", type=Path, default=DATA, help=f"DaISy files (default {DATA})")
     args = parser.parse_args(argv)
@@ -447,6 +525,11 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     if args.corpus:
         head, (lines, errors) = corpus_header(), corpus(args.data)
+    elif args.auto:
+        head, (lines, errors) = [
+            f"robustid {robustid.__version__}; identify(u, y, \"auto\", delay=\"auto\") "
+            "against the best fixed structure (orders 1–10, the README's delays and 0), "
+            "the protocol's validation fit, %.", ""], auto(args.data)
     else:
         records = load(args.data)
         native = identify_supports_delay()
