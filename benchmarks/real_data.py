@@ -372,7 +372,8 @@ def auto(data_dir: Path, seed: int = 0) -> tuple[list[str], int]:
                 failures.append(f"{label} auto {level}%: {what}")
                 chosen, fit = "—", math.nan
             else:
-                chosen, fit = (what.order, _delay_label(what.delay)), score(model, val.u, val.y)
+                chosen = f"({what.order}, {_delay_label(what.delay)})"
+                fit = score(model, val.u, val.y)
             (bn, bd), best = max(fixed.items(), key=lambda kv: kv[1])
             lines.append(f"| {label} | {level} | {chosen} | {fit:.1f} | ({bn}, {bd}) | "
                          f"{best:.1f} | {best - fit:.1f} |")

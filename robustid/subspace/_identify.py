@@ -74,11 +74,12 @@ def identify_ss(
         What the refinement is for, as in :func:`robustid.identify`: ``"prediction"``
         refines the innovations form (free ``K``: the efficient estimate when the
         structure is right); ``"simulation"`` the output-error model (``K = 0``: the best
-        free run); ``"auto"`` (default) refines the innovations form and, when its free-run
-        simulation error on the estimation data (:func:`simulation_error`) exceeds that of
-        the subspace start (the refinement lost against its start: the noise model absorbs
-        misfit, the sign of a structure too simple for the plant), also the output-error
-        model from the start, kept when its error is ``FOCUS_RATIO`` (1.25) times smaller.
+        free run); ``"auto"`` (default) refines both from the subspace start and keeps the
+        output-error model when its free-run simulation error on the estimation data
+        (:func:`simulation_error`, each model's flagged entries left out) is
+        ``FOCUS_RATIO`` (1.25) times smaller than the innovations form's (the noise model
+        absorbs misfit: the sign of a structure too simple for the plant), as
+        :func:`robustid.identify`'s transfer-function route.
 
     Returns
     -------
@@ -135,11 +136,13 @@ def identify_ss(
     if focus == "prediction":
         return refine_ss(model, u_arr, y_arr, **options)
     ml, caught = _quiet(refine_ss, model, u_arr, y_arr, **options)
-    e_ml = simulation_error(ml, u_arr, y_arr)
-    if e_ml > simulation_error(model, u_arr, y_arr):
-        oe, oe_caught = _quiet(refine_ss, model, u_arr, y_arr, output_error=True, **options)
-        if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < e_ml:
-            ml, caught = oe, oe_caught
+    # as the transfer-function route: the output-error model from the same start, kept
+    # when it simulates the estimation data FOCUS_RATIO times better (not only when the
+    # innovations form lost against the start: with spikes the start is poorer, and that
+    # test would miss a noise model that absorbs misfit)
+    oe, oe_caught = _quiet(refine_ss, model, u_arr, y_arr, output_error=True, **options)
+    if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < simulation_error(ml, u_arr, y_arr):
+        ml, caught = oe, oe_caught
     for w in caught:  # the warnings of the model kept only, at the caller's line
         warnings.warn(w.message, w.category, stacklevel=3)
     return ml
