@@ -64,6 +64,7 @@ import numpy as np
 
 import robustid
 from robustid import esr
+from robustid.identification.selection import ORDERS
 
 ROOT = Path(__file__).resolve().parents[1]
 # ../shared/data/daisy beside the repository root (or beside a parent, for a worktree)
@@ -352,8 +353,8 @@ def auto(data_dir: Path, seed: int = 0) -> tuple[list[str], int]:
     :data:`AUTO_ORDERS`, the README's delays and 0) per record and spike level."""
     lines = [
         "| record | spikes % | auto (order, delay) | auto fit | best fixed (order, delay) "
-        "| best fixed fit | gap |",
-        "|---|---|---|---|---|---|---|",
+        "| best fixed fit | gap | best fixed, orders 1–8 | gap |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     failures = []
     for label, file, columns, delays in auto_records():
@@ -374,9 +375,12 @@ def auto(data_dir: Path, seed: int = 0) -> tuple[list[str], int]:
             else:
                 chosen = f"({what.order}, {_delay_label(what.delay)})"
                 fit = score(model, val.u, val.y)
-            (bn, bd), best = max(fixed.items(), key=lambda kv: kv[1])
-            lines.append(f"| {label} | {level} | {chosen} | {fit:.1f} | ({bn}, {bd}) | "
-                         f"{best:.1f} | {best - fit:.1f} |")
+            cells = [f"| {label} | {level} | {chosen} | {fit:.1f} "]
+            for orders in (AUTO_ORDERS, ORDERS):  # every order tried; auto's candidates
+                (bn, bd), best = max(((k, f) for k, f in fixed.items() if k[0] in orders),
+                                     key=lambda kv: kv[1])
+                cells.append(f" ({bn}, {bd}) | {best:.1f} | {best - fit:.1f} ")
+            lines.append("|".join(cells) + "|")
             print(lines[-1], file=sys.stderr)
     lines.append("")
     lines.append(f"* seed {seed}; identify exceptions: {len(failures)}.")
@@ -529,8 +533,9 @@ def main(argv=None) -> int:
     elif args.auto:
         head, (lines, errors) = [
             f"robustid {robustid.__version__}; identify(u, y, \"auto\", delay=\"auto\") "
-            "against the best fixed structure (orders 1–10, the README's delays and 0), "
-            "the protocol's validation fit, %.", ""], auto(args.data)
+            "against the best fixed structure (orders 1–10, the README's delays and 0; "
+            "and among auto's candidate orders 1–8), the protocol's validation fit, %; "
+            "gap: best fixed − auto.", ""], auto(args.data)
     else:
         records = load(args.data)
         native = identify_supports_delay()

@@ -11,7 +11,8 @@ is committed:
   (``model.compare(u, y, offset="estimate")``);
 * ``docs/_static/real_data_table.rst``: the markdown table that ``real_data.py --out``
   wrote to ``docs/_static/real_data.md``, converted to an RST list-table (and
-  ``real_data_table_corpus.rst`` from ``real_data.py --corpus``'s ``real_data_corpus.md``).
+  ``real_data_table_corpus.rst`` from ``real_data.py --corpus``'s ``real_data_corpus.md``,
+  ``real_data_table_auto.rst`` from ``real_data.py --auto``'s ``real_data_auto.md``).
 
 Usage::
 
@@ -71,7 +72,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=real_data.DATA)
     args = parser.parse_args(argv)
-    for stem in ("real_data", "real_data_corpus"):  # real_data.py's and its --corpus table
+    for stem in ("real_data", "real_data_corpus", "real_data_auto"):  # and --corpus, --auto
         md, rst = STATIC / f"{stem}.md", STATIC / f"{stem.replace('data', 'data_table', 1)}.rst"
         if md.is_file():
             rst.write_text(markdown_to_rst(md.read_text()), "utf-8")
