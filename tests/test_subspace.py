@@ -108,6 +108,31 @@ def test_refinement_does_not_lose_against_its_start_on_the_cd_player_arm():
     assert np.all(score(refined) >= [70.8, 80.4])
 
 
+def test_spiked_cd_player_arm_keeps_its_clean_fit():
+    """15 % spikes at mean ± 10 sd in each output (the spikes of real_data.py's seed 4):
+    the innovations form simulates the estimation data better than its (poorer) start, so
+    only comparing it with the output-error model finds the latter; the fit per output is
+    then within 2 points of the clean fit (73.1 / 83.9, real_data.py --corpus)."""
+    if not has_record("CD_player_arm"):
+        pytest.skip("CD_player_arm.dat is absent")
+    rec = np.loadtxt(DAISY / "CD_player_arm.dat")
+    cut = int(round(rec.shape[0] * 2 / 3))
+    y_est = rec[:cut, 2:].copy()
+    for j in range(2):
+        rng = np.random.default_rng([400 + j, 15])
+        idx = rng.choice(cut, int(round(0.15 * cut)), replace=False)
+        sign = rng.choice([-1.0, 1.0], idx.size)
+        y_est[idx, j] = rec[:cut, 2 + j].mean() + sign * 10.0 * rec[:cut, 2 + j].std()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", robustid.ConvergenceWarning)
+        model = identify_ss(rec[:cut, :2], y_est, 5)
+    u, y = rec[cut:, :2], rec[cut:, 2:]
+    dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam)
+    fit = dev.compare(u - u.mean(axis=0), y - y.mean(axis=0)).fit
+    assert np.all(fit >= np.array([73.1, 83.9]) - 2.0), fit
+    assert not np.any(model.K)  # the output-error model
+
+
 def test_start_agrees_with_nfoursid_on_the_cd_player_arm():
     """The README's protocol on the real two-output record: the README's nfoursid fit
     (70.8 / 80.4) and robustid's start on clean data within a point per output."""
