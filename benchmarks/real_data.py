@@ -428,11 +428,89 @@ def sweep(records, native: bool) -> tuple[list[str], int]:
     return lines, len(failures)
 
 
+# --full-sweep (issue 23): every shared record (label, file, columns, the README's
+# delays), orders 1–10, those delays and 0, both families (the transfer-function family
+# where the record has one output), spikes 0/15/30 %, one seed per level.
+FULL_RECORDS = [
+    ("dryer", "dryer", {"u": 0, "y": 1}, (3,)),
+    ("heating", "heating_system", {"u": 1, "y": 2}, (2,)),
+    ("ballbeam", "ballbeam", {"u": 0, "y": 1}, (1,)),
+    ("CD arm u1 → y1", "CD_player_arm", {"u": 0, "y": 2}, (1,)),
+    ("CD arm u2 → y2", "CD_player_arm", {"u": 1, "y": 3}, (1,)),
+    ("CD arm 2 → 2", "CD_player_arm", {"u": [0, 1], "y": [2, 3]}, (1,)),
+    ("thermic wall", "thermic_res_wall", {"u": [0, 1], "y": 2}, (0, 1)),
+]
+FULL_ORDERS = range(1, 11)
+FULL_SEED = 0
+
+
+def _contaminate_outputs(y: np.ndarray, level: int, seed: int) -> np.ndarray:
+    """:func:`contaminate` per output column (seed ``100 seed + j`` for output ``j``)."""
+    if y.ndim == 1:
+        return contaminate(y, level, seed)
+    return np.column_stack([contaminate(y[:, j], level, 100 * seed + j)
+                            for j in range(y.shape[1])])
+
+
+def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list[str], int]:
+    """Every run of :data:`FULL_RECORDS` (or the labels ``records``) × :data:`FULL_ORDERS`
+    × (the README's delays and 0) × families × ``levels`` with seed :data:`FULL_SEED`:
+    the exceptions (a ``ValueError`` counted apart as "refused with a clear error"),
+    each with the last line of its traceback, and the non-finite validation fits."""
+    failures, refused = [], []
+    runs = nonfinite = 0
+    for label, file, columns, delays in FULL_RECORDS:
+        if records is not None and label not in records:
+            continue
+        est, val = robustid.load_daisy(data_dir / f"{file}.dat", columns=columns).split(2 / 3)
+        families = ("tf", "ss") if est.y.ndim == 1 else ("ss",)
+        for n in FULL_ORDERS:
+            t0 = time.perf_counter()
+            for d in sorted({0, *delays}):
+                for family in families:
+                    for level in levels:
+                        runs += 1
+                        where = f"{label} order {n} delay {d} {family} {level}%"
+                        y_c = _contaminate_outputs(est.y, level, FULL_SEED)
+                        try:
+                            model = robustid.identify(est.u, y_c, n, delay=d, model=family,
+                                                      random_state=FULL_SEED)
+                            fit = (score(model, val.u, val.y) if family == "tf"
+                                   else score_ss(model, val.u, val.y))
+                        except ValueError:
+                            refused.append((where, traceback.format_exc().strip()
+                                            .splitlines()[-1]))
+                            continue
+                        except Exception:
+                            failures.append((where, traceback.format_exc().strip()
+                                             .splitlines()[-1]))
+                            continue
+                        nonfinite += not np.all(np.isfinite(fit))
+            print(f"  {label} order {n}: {time.perf_counter() - t0:.1f} s", file=sys.stderr,
+                  flush=True)
+    lines = [
+        f"Full sweep: {runs} identify runs ({', '.join(r[0] for r in FULL_RECORDS if records is None or r[0] in records)}; "
+        f"orders {FULL_ORDERS.start}–{FULL_ORDERS.stop - 1}; the README's delays and 0; "
+        f"model=\"tf\" (one output) and \"ss\"; spikes {', '.join(map(str, levels))} %; "
+        f"seed {FULL_SEED}): exceptions {len(failures)}, refused with a clear ValueError "
+        f"{len(refused)}, non-finite validation fits {nonfinite}.",
+        "",
+    ]
+    lines += [f"* FAILED {where}: {err}" for where, err in failures]
+    lines += [f"* REFUSED {where}: {err}" for where, err in refused]
+    return lines, len(failures)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sweep", action="store_true", help="orders × delays × levels × seeds")
     parser.add_argument("--corpus", action="store_true",
                         help="the further shared records (ballbeam, CD arm, thermic wall)")
+    parser.add_argument("--full-sweep", action="store_true",
+                        help="every shared record, orders 1-10, both families (issue 23)")
+    parser.add_argument("--records", nargs="+", help="--full-sweep: only these labels")
+    parser.add_argument("--levels", nargs="+", type=int, default=list(CORPUS_LEVELS),
+                        help="--full-sweep: spike levels, %% (default 0 15 30)")
     parser.add_argument("--out", type=Path, help="also write the table (markdown) here")
     parser.add_argument("--data", type=Path, default=DATA, help=f"DaISy files (default {DATA})")
     args = parser.parse_args(argv)
@@ -445,7 +523,9 @@ def main(argv=None) -> int:
         return 0
     print(f"robustid imported from {Path(robustid.__file__).parent}", file=sys.stderr)
     t0 = time.perf_counter()
-    if args.corpus:
+    if args.full_sweep:
+        head, (lines, errors) = [], full_sweep(args.data, args.records, args.levels)
+    elif args.corpus:
         head, (lines, errors) = corpus_header(), corpus(args.data)
     else:
         records = load(args.data)

@@ -49,6 +49,7 @@ _LAZY = {
     "RunHistory": "online.history",
     "DivergenceWarning": "online.divergence",
     "RobustIDWarning": "exceptions",
+    "NoFitWarning": "exceptions",
     "Huber": "robust.psi",
     "HampelTanh": "robust.psi",
     "HardRejection": "robust.psi",

@@ -10,7 +10,7 @@ what kind of message it is (:class:`~robustid.OutlierWarning` a ``UserWarning``,
 
 from __future__ import annotations
 
-__all__ = ["RobustIDWarning"]
+__all__ = ["RobustIDWarning", "NoFitWarning"]
 
 
 class RobustIDWarning(Warning):
@@ -23,5 +23,31 @@ class RobustIDWarning(Warning):
     >>> with warnings.catch_warnings():
     ...     warnings.simplefilter("error", RobustIDWarning)  # every robustid warning
     ...     issubclass(OutlierWarning, RobustIDWarning)
+    True
+    """
+
+
+class NoFitWarning(RobustIDWarning, UserWarning):
+    """No structure fits the record: the model's free-run fit on its own estimation data
+    is below 0 %.
+
+    The fit is MATLAB's NRMSE fit, ``100 (1 - ||y - ŷ|| / ||y - mean(y)||)``, of the
+    free-run simulation ``ŷ`` (initial state by least squares) on the estimation record,
+    the samples flagged as outliers left out: below 0 the model explains the output worse
+    than its mean does (an output unrelated to the input, a strongly nonlinear plant, the
+    wrong columns). :func:`robustid.identify` warns when its model fits below 0;
+    :func:`robustid.select_structure` when every candidate does.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> import robustid
+    >>> rng = np.random.default_rng(0)
+    >>> u, y = rng.normal(size=600), rng.normal(size=600)   # y unrelated to u
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = robustid.identify(u, y, 2, random_state=0)
+    >>> any(issubclass(w.category, NoFitWarning) for w in caught)
     True
     """

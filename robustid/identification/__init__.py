@@ -53,6 +53,7 @@ from ..robust.psi import as_norm
 from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
+from ._fitcheck import estimation_fit, warn_no_fit
 from ._stages import emit
 from .pipeline import CLOSE_P0 as CLOSE_P0
 from .pipeline import FINAL_REJECTION as FINAL_REJECTION
@@ -630,6 +631,9 @@ def identify(
         The data hold a time that gives no sample time (an index of strings, say, or a
         column of datetimes that is not the index: ``dt = 1`` is assumed), or a time index
         whose step disagrees with the given ``dt`` (``dt`` is used).
+    NoFitWarning
+        The model's free-run fit on its own estimation data (flagged samples left out)
+        is below 0 %: no linear structure of this order and delay fits the record.
     OutlierWarning
         More than 20 % of the samples flagged (likely a wrong offset setting, order,
         delay or column).
@@ -699,6 +703,8 @@ def identify(
     emit(out.events, stacklevel=3)  # emit, identify, its BLAS-thread wrapper: the caller
     fit = out.refined
     _warn_flagged(fit.outliers, problem.missing, offset)
+    warn_no_fit(estimation_fit(structure, fit.theta, problem.held, problem.z, fit.outliers),
+                f"the model (order {order}, delay {delay})", stacklevel=3)
     missing = problem.missing
     psi_name = psi if psi is None or isinstance(psi, str) else repr(psi)
     uu = problem.u

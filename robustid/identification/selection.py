@@ -30,6 +30,7 @@ from .._blas import one_blas_thread
 from .._checks import as_real_array, check_positive
 from ..model import esr
 from ..robust.offline.arx import ExcitationWarning
+from ._fitcheck import estimation_fit, warn_no_fit
 from ._stages import collect, emit, iv_start
 from ._stages import iv_start as _start  # noqa: F401  (the candidate start's former name)
 from .pipeline import Options, Problem, run
@@ -63,7 +64,8 @@ class StructureSelection:
     ----------
     table : pandas.DataFrame
         One row per candidate: ``order``, ``delay``, ``n_params`` (of ``a``, ``b``, ``c``
-        and the noise model) and ``loglike``, ``aic``, ``bic``, or with criterion
+        and the noise model), ``loglike``, ``aic``, ``bic`` and ``estimation_fit`` (%,
+        the free-run fit on the record, flagged samples left out), or with criterion
         ``"validation"`` ``order``, ``delay``, ``n_params`` (of ``a``, ``b``, ``c``) and
         ``fit`` (%); sorted by the criterion.
     order : int
@@ -177,6 +179,9 @@ def select_structure(
 
     Warns
     -----
+    NoFitWarning
+        Every candidate fits below 0 % (its free-run fit on the record, flagged samples
+        left out; ``criterion="validation"``: on the held-out part).
     ExcitationWarning
         The inputs identify none of the candidate orders (a sum of ``s`` sines excites
         the orders ``n <= s``; :func:`~robustid.robust.offline.arx.unidentified_count`): the
@@ -205,6 +210,8 @@ def select_structure(
                             offset=offset, holdout=holdout, random_state=random_state)
     # the excitation is the user's to know; a candidate's fit is reported in sel.events
     emit([e for e in sel.events if issubclass(e.category, ExcitationWarning)], stacklevel=3)
+    fits = sel.table["fit" if criterion == "validation" else "estimation_fit"]
+    warn_no_fit(float(fits.max()), f"every candidate ({len(fits)}; the best)", stacklevel=3)
     return sel
 
 
@@ -352,6 +359,7 @@ def _criteria(structure, u, y, start, flags, common):
         loglike=loglike,
         aic=-2.0 * loglike + 2.0 * p,
         bic=-2.0 * loglike + p * math.log(nu.size),
+        estimation_fit=estimation_fit(structure, ml.params, u, y, flags),
     ), events
 
 
