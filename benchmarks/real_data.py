@@ -488,8 +488,9 @@ def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list
                         nonfinite += not np.all(np.isfinite(fit))
             print(f"  {label} order {n}: {time.perf_counter() - t0:.1f} s", file=sys.stderr,
                   flush=True)
+    labels = [r[0] for r in FULL_RECORDS if records is None or r[0] in records]
     lines = [
-        f"Full sweep: {runs} identify runs ({', '.join(r[0] for r in FULL_RECORDS if records is None or r[0] in records)}; "
+        f"Full sweep: {runs} identify runs ({', '.join(labels)}; "
         f"orders {FULL_ORDERS.start}–{FULL_ORDERS.stop - 1}; the README's delays and 0; "
         f"model=\"tf\" (one output) and \"ss\"; spikes {', '.join(map(str, levels))} %; "
         f"seed {FULL_SEED}): exceptions {len(failures)}, refused with a clear ValueError "

@@ -50,10 +50,10 @@ from ..model import esr
 from ..robust.offline import METHODS
 from ..robust.offline.arx import check_excitation
 from ..robust.psi import as_norm
+from ._fitcheck import estimation_fit, warn_no_fit
 from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
-from ._fitcheck import estimation_fit, warn_no_fit
 from ._stages import emit
 from .pipeline import CLOSE_P0 as CLOSE_P0
 from .pipeline import FINAL_REJECTION as FINAL_REJECTION
@@ -633,7 +633,9 @@ def identify(
         whose step disagrees with the given ``dt`` (``dt`` is used).
     NoFitWarning
         The model's free-run fit on its own estimation data (flagged samples left out)
-        is below 0 %: no linear structure of this order and delay fits the record.
+        is not above 0 % (nor above the fit its parameters reach on an output unrelated
+        to the input, :func:`~robustid.identification._fitcheck.estimation_fit`): no
+        linear structure of this order and delay fits the record.
     OutlierWarning
         More than 20 % of the samples flagged (likely a wrong offset setting, order,
         delay or column).
@@ -703,7 +705,7 @@ def identify(
     emit(out.events, stacklevel=3)  # emit, identify, its BLAS-thread wrapper: the caller
     fit = out.refined
     _warn_flagged(fit.outliers, problem.missing, offset)
-    warn_no_fit(estimation_fit(structure, fit.theta, problem.held, problem.z, fit.outliers),
+    warn_no_fit(*estimation_fit(structure, fit.theta, problem.held, problem.z, fit.outliers),
                 f"the model (order {order}, delay {delay})", stacklevel=3)
     missing = problem.missing
     psi_name = psi if psi is None or isinstance(psi, str) else repr(psi)

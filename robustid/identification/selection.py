@@ -64,8 +64,9 @@ class StructureSelection:
     ----------
     table : pandas.DataFrame
         One row per candidate: ``order``, ``delay``, ``n_params`` (of ``a``, ``b``, ``c``
-        and the noise model), ``loglike``, ``aic``, ``bic`` and ``estimation_fit`` (%,
-        the free-run fit on the record, flagged samples left out), or with criterion
+        and the noise model), ``loglike``, ``aic``, ``bic``, ``estimation_fit`` (%, the
+        free-run fit on the record, flagged samples left out) and ``chance_fit`` (%, the
+        fit its parameters reach on an output unrelated to the input), or with criterion
         ``"validation"`` ``order``, ``delay``, ``n_params`` (of ``a``, ``b``, ``c``) and
         ``fit`` (%); sorted by the criterion.
     order : int
@@ -180,8 +181,9 @@ def select_structure(
     Warns
     -----
     NoFitWarning
-        Every candidate fits below 0 % (its free-run fit on the record, flagged samples
-        left out; ``criterion="validation"``: on the held-out part).
+        No candidate fits the record above chance: every free-run fit on the record
+        (flagged samples left out) is at most its ``chance_fit``, or with
+        ``criterion="validation"`` every held-out fit is below 0.
     ExcitationWarning
         The inputs identify none of the candidate orders (a sum of ``s`` sines excites
         the orders ``n <= s``; :func:`~robustid.robust.offline.arx.unidentified_count`): the
@@ -210,8 +212,14 @@ def select_structure(
                             offset=offset, holdout=holdout, random_state=random_state)
     # the excitation is the user's to know; a candidate's fit is reported in sel.events
     emit([e for e in sel.events if issubclass(e.category, ExcitationWarning)], stacklevel=3)
-    fits = sel.table["fit" if criterion == "validation" else "estimation_fit"]
-    warn_no_fit(float(fits.max()), f"every candidate ({len(fits)}; the best)", stacklevel=3)
+    t = sel.table  # the hold-out fit of a model that explains nothing is below 0
+    excess = t["fit"] if criterion == "validation" else t["estimation_fit"] - t["chance_fit"]
+    best = t.loc[excess.idxmax()] if excess.notna().any() else None
+    if best is not None and excess.max() <= 0:
+        fit = best["fit" if criterion == "validation" else "estimation_fit"]
+        chance = 0.0 if criterion == "validation" else best["chance_fit"]
+        warn_no_fit(fit, chance, f"every candidate ({len(t)}; the best, order "
+                    f"{best['order']} delay {best['delay']})", stacklevel=3)
     return sel
 
 
@@ -354,12 +362,14 @@ def _criteria(structure, u, y, start, flags, common):
     variance = max(float(np.mean(nu**2)), (RESOLUTION * float(np.std(y[common]))) ** 2)
     loglike = -0.5 * nu.size * (math.log(2.0 * math.pi * variance) + 1.0)
     p = int(ml.n_params)
+    fit, chance = estimation_fit(structure, ml.params, u, y, flags)
     return dict(
         n_params=p,
         loglike=loglike,
         aic=-2.0 * loglike + 2.0 * p,
         bic=-2.0 * loglike + p * math.log(nu.size),
-        estimation_fit=estimation_fit(structure, ml.params, u, y, flags),
+        estimation_fit=fit,
+        chance_fit=chance,
     ), events
 
 

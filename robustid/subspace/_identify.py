@@ -127,22 +127,54 @@ def identify_ss(
         dt = _index_step(index)
     model = robust_start(u_arr, y_arr, n, delay=as_delay(delay, m), offset=offset,
                          robust=robust, dt=dt)
-    if refine is None:
-        return model
-    options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
-    if focus == "simulation":
-        return refine_ss(model, u_arr, y_arr, output_error=True, **options)
-    if focus == "prediction":
-        return refine_ss(model, u_arr, y_arr, **options)
+    if refine is not None:
+        options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
+        if focus == "simulation":
+            model = refine_ss(model, u_arr, y_arr, output_error=True, **options)
+        elif focus == "prediction":
+            model = refine_ss(model, u_arr, y_arr, **options)
+        else:
+            model = _either_focus(model, u_arr, y_arr, options)
+    _warn_no_fit(model, u_arr, y_arr)
+    return model
+
+
+def _either_focus(model, u_arr, y_arr, options):
+    """``focus="auto"``: the prediction-error refinement of ``model``, or the output-error
+    one where it simulates the record better by :data:`FOCUS_RATIO`; the kept model's
+    warnings are re-emitted at the caller's line."""
     ml, caught = _quiet(refine_ss, model, u_arr, y_arr, **options)
     e_ml = simulation_error(ml, u_arr, y_arr)
     if e_ml > simulation_error(model, u_arr, y_arr):
         oe, oe_caught = _quiet(refine_ss, model, u_arr, y_arr, output_error=True, **options)
         if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < e_ml:
             ml, caught = oe, oe_caught
-    for w in caught:  # the warnings of the model kept only, at the caller's line
-        warnings.warn(w.message, w.category, stacklevel=3)
+    for w in caught:  # _either_focus, identify_ss, its BLAS-thread wrapper: the caller
+        warnings.warn(w.message, w.category, stacklevel=4)
     return ml
+
+
+def _warn_no_fit(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> None:
+    """A :class:`~robustid.NoFitWarning` naming the outputs whose free-run fit on the
+    estimation record (flagged entries left out) is not above the chance bound of
+    :func:`~robustid.identification._fitcheck.chance_fit` for ``k = n(m + p) + pm + p + n``
+    (the input-output map's parameters, the offsets and the initial state)."""
+    from ..identification._fitcheck import chance_fit, warn_no_fit
+
+    n, m, p = model.A.shape[0], u.shape[1], y.shape[1]
+    y_used = y if model.flags is None else np.where(model.flags, np.nan, y)
+    with np.errstate(all="ignore"):
+        fits = np.asarray(model.compare(u, y_used).fit, float).reshape(-1)
+    scored = np.sum(np.isfinite(y_used), axis=0)
+    chances = np.array([chance_fit(n * (m + p) + p * m + p + n, int(s)) for s in scored])
+    bad = np.flatnonzero(~(fits > chances) & np.isfinite(fits) & np.isfinite(chances))
+    if bad.size:
+        j = bad[np.argmax(fits[bad] - chances[bad])]
+        which = "" if p == 1 else f", output{'s' if bad.size > 1 else ''} " + ", ".join(
+            f"y{i + 1}" for i in bad) + f" (the best of them, y{j + 1})"
+        # warn_no_fit, _warn_no_fit, identify_ss, its BLAS-thread wrapper: the caller
+        warn_no_fit(fits[j], chances[j], f"the state-space model (order {n}{which})",
+                    stacklevel=4)
 
 
 def _quiet(fn, *args, **kwargs):
