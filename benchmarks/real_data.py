@@ -28,6 +28,13 @@ delay 1 (the dead time must then come out of the numerator).
 contamination level and seed on the raw data and counts the exceptions (there must be
 none), printing each failure with the last line of its traceback.
 
+``--full-sweep`` (issue 23) runs identify over every shared record (dryer, heating,
+ballbeam, the CD-player arm per output and 2 → 2, the thermic wall), orders 1–10, the
+README's delays and 0, both families (``model="tf"`` where the record has one output, and
+``model="ss"``), spikes 0, 15 and 30 % (``--levels``), one seed (0) per level, and counts
+the exceptions (a ``ValueError`` apart, as refused with a clear error), the non-finite
+fits and the runs that warn :class:`~robustid.NoFitWarning` (``--records`` picks labels).
+
 ``--corpus`` runs the same protocol (spikes 0, 15 and 30 %) on the further shared records
 (ballbeam at its best clean order of 1–10, the CD-player arm's two channels, the thermic
 wall's two inputs, and the arm's two outputs together, fitted by the state-space family
@@ -40,6 +47,7 @@ Usage::
     python benchmarks/real_data.py [--out FILE] [--data DIR]
     python benchmarks/real_data.py --sweep [--out FILE]
     python benchmarks/real_data.py --corpus [--out FILE]
+    python benchmarks/real_data.py --full-sweep [--records LABEL ...] [--levels 0 15 30]
 """
 
 from __future__ import annotations
@@ -49,6 +57,7 @@ import inspect
 import sys
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -456,8 +465,9 @@ def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list
     """Every run of :data:`FULL_RECORDS` (or the labels ``records``) × :data:`FULL_ORDERS`
     × (the README's delays and 0) × families × ``levels`` with seed :data:`FULL_SEED`:
     the exceptions (a ``ValueError`` counted apart as "refused with a clear error"),
-    each with the last line of its traceback, and the non-finite validation fits."""
-    failures, refused = [], []
+    each with the last line of its traceback, the non-finite validation fits and the
+    runs that warned :class:`~robustid.NoFitWarning`."""
+    failures, refused, nofit = [], [], []
     runs = nonfinite = 0
     for label, file, columns, delays in FULL_RECORDS:
         if records is not None and label not in records:
@@ -473,8 +483,12 @@ def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list
                         where = f"{label} order {n} delay {d} {family} {level}%"
                         y_c = _contaminate_outputs(est.y, level, FULL_SEED)
                         try:
-                            model = robustid.identify(est.u, y_c, n, delay=d, model=family,
-                                                      random_state=FULL_SEED)
+                            with warnings.catch_warnings(record=True) as caught:
+                                warnings.simplefilter("always")
+                                model = robustid.identify(est.u, y_c, n, delay=d,
+                                                          model=family, random_state=FULL_SEED)
+                            nofit += [(where, str(w.message).split(":")[0]) for w in caught
+                                      if issubclass(w.category, robustid.NoFitWarning)]
                             fit = (score(model, val.u, val.y) if family == "tf"
                                    else score_ss(model, val.u, val.y))
                         except ValueError:
@@ -494,11 +508,13 @@ def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list
         f"orders {FULL_ORDERS.start}–{FULL_ORDERS.stop - 1}; the README's delays and 0; "
         f"model=\"tf\" (one output) and \"ss\"; spikes {', '.join(map(str, levels))} %; "
         f"seed {FULL_SEED}): exceptions {len(failures)}, refused with a clear ValueError "
-        f"{len(refused)}, non-finite validation fits {nonfinite}.",
+        f"{len(refused)}, non-finite validation fits {nonfinite}, runs with a NoFitWarning "
+        f"{len(nofit)}.",
         "",
     ]
     lines += [f"* FAILED {where}: {err}" for where, err in failures]
     lines += [f"* REFUSED {where}: {err}" for where, err in refused]
+    lines += [f"* NO FIT {where}: {msg}" for where, msg in nofit]
     return lines, len(failures)
 
 
