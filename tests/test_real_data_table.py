@@ -74,3 +74,16 @@ def test_one_row_of_the_table_is_regenerated(level):
     committed = next(r for r in rows[1:] if r[:4] == ["dryer", "2", "3", str(level)])
     assert not failures
     assert dict(zip(rows[0], cells, strict=True)) == dict(zip(rows[0], committed, strict=True))
+
+
+def test_full_sweep_counts_what_it_ran(monkeypatch):
+    """``--full-sweep`` on one record and order (both families, delays 0 and 1, clean):
+    its count of runs is the product of its axes, and none fails."""
+    if not has_record("thermic_res_wall"):
+        pytest.skip(f"DaISy thermic_res_wall is not in {DAISY}")
+    real_data = _benchmark("real_data")
+    monkeypatch.setattr(real_data, "FULL_ORDERS", range(2, 3))
+    lines, failures = real_data.full_sweep(DAISY, ["thermic wall"], levels=(0,))
+    assert failures == 0
+    assert lines[0].startswith("Full sweep: 4 identify runs (thermic wall;")
+    assert "exceptions 0, refused with a clear ValueError 0" in lines[0]
