@@ -50,6 +50,7 @@ from ..model import esr
 from ..robust.offline import METHODS
 from ..robust.offline.arx import check_excitation
 from ..robust.psi import as_norm
+from ._fitcheck import estimation_fit, warn_no_fit
 from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
 from ._stages import FOCUS_RATIO as FOCUS_RATIO
 from ._stages import OUTPUT_ERROR as OUTPUT_ERROR
@@ -630,6 +631,12 @@ def identify(
         The data hold a time that gives no sample time (an index of strings, say, or a
         column of datetimes that is not the index: ``dt = 1`` is assumed), or a time index
         whose step disagrees with the given ``dt`` (``dt`` is used).
+    NoFitWarning
+        The model's free-run fit on its own estimation data (flagged samples left out)
+        is not above 0 % (nor above the fit its parameters reach on an output unrelated
+        to the input, :func:`~robustid.identification._fitcheck.estimation_fit`): no
+        linear structure of this order and delay fits the record. Not judged when the
+        OutlierWarning below fires (the unflagged rest is then no fair judge).
     OutlierWarning
         More than 20 % of the samples flagged (likely a wrong offset setting, order,
         delay or column).
@@ -698,7 +705,13 @@ def identify(
     out = run(problem, options)
     emit(out.events, stacklevel=3)  # emit, identify, its BLAS-thread wrapper: the caller
     fit = out.refined
-    _warn_flagged(fit.outliers, problem.missing, offset)
+    if not _warn_flagged(fit.outliers, problem.missing, offset):
+        # with more than FLAGGED_WARNING of the samples flagged the unflagged rest is no
+        # fair judge of the fit (clean samples flagged with the spikes: 3 of the full
+        # sweep's 780 runs warned falsely), and the OutlierWarning has said so already
+        warn_no_fit(*estimation_fit(structure, fit.theta, problem.held, problem.z,
+                                    fit.outliers),
+                    f"the model (order {order}, delay {delay})", stacklevel=3)
     missing = problem.missing
     psi_name = psi if psi is None or isinstance(psi, str) else repr(psi)
     uu = problem.u
@@ -743,7 +756,9 @@ def _auto_structure(rec, order, delay, auto_delay: bool, offset: bool, criterion
     return sel.order, sel.delay
 
 
-def _warn_flagged(flagged, missing, offset: bool) -> None:
+def _warn_flagged(flagged, missing, offset: bool) -> bool:
+    """An :class:`OutlierWarning` when more than ``FLAGGED_WARNING`` of the present samples
+    are flagged; whether it warned."""
     present = int(np.sum(~missing))
     share = flagged.sum() / max(present, 1)
     if share > FLAGGED_WARNING:
@@ -756,3 +771,5 @@ def _warn_flagged(flagged, missing, offset: bool) -> None:
             OutlierWarning,
             stacklevel=4,  # _warn_flagged, identify, its BLAS-thread wrapper: the caller
         )
+        return True
+    return False
