@@ -110,12 +110,9 @@ def iv_start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
     from ..robust.offline import arx_regressors
     from ..validation import simulate
 
-    n = structure.order
     y = np.where(flags, np.nan, y)
     try:
-        phi, target, rows = arx_regressors(
-            u, y, n, delay=structure.delay, intercept=structure.offset, mask=flags
-        )
+        phi, target, rows = arx_regressors(u, y, structure, mask=flags)
     except ValueError:  # no complete row (e.g. every other sample missing)
         return None
     if phi.shape[0] <= phi.shape[1]:
@@ -135,8 +132,7 @@ def iv_start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
         if x_sim is None:
             break
         Z, _, z_rows = arx_regressors(  # the rows of phi: missing where y is
-            u, np.where(np.isnan(y), np.nan, x_sim), n, delay=structure.delay,
-            intercept=structure.offset, mask=flags,
+            u, np.where(np.isnan(y), np.nan, x_sim), structure, mask=flags
         )
         if not np.array_equal(rows, z_rows):
             break

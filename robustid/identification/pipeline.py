@@ -118,9 +118,7 @@ class Problem:
 
     def plid(self, options: Options, **kwargs) -> RobustPLID:
         """A :class:`~robustid.RobustPLID` of the structure with the options' extras."""
-        st = self.structure
-        return RobustPLID(st.order, dim_u=st.dim_u, delay=st.delay, offset=st.offset,
-                          dt=options.dt, **kwargs, **options.plid)
+        return RobustPLID(self.structure, dt=options.dt, **kwargs, **options.plid)
 
 
 @dataclass(frozen=True)
@@ -178,8 +176,8 @@ class OfflineStart:
             return Start(np.zeros(st.n_theta), THESIS_P0 * np.eye(st.n_theta), options.R,
                          np.zeros(z.size, bool), gross, None)
         guess, events = collect(
-            "start", initial_guess, problem.input_argument(problem.u), z, st.order,
-            options.init, delay=st.delay, offset=st.offset, window=options.window,
+            "start", initial_guess, problem.input_argument(problem.u), z, st, options.init,
+            window=options.window,
             random_state=options.random_state, instruments=options.instruments,
             Q=options.Q, dt=options.dt, gross=None if options.window else gross,
         )

@@ -33,6 +33,7 @@ from .._checks import as_real_array, as_signal, check_order, check_positive
 
 __all__ = [
     "Structure",
+    "as_structure",
     "check_delay",
     "delay_inputs",
     "shift_matrix",
@@ -666,3 +667,69 @@ class Structure:
             if self.offset:
                 x[0] += t[-1]
         return x
+
+
+def as_structure(order, dim_u: int = 1, delay=1, offset: bool = False, *, defaults) -> Structure:
+    """The :class:`Structure` of a public call that takes ``order`` or a whole structure.
+
+    A public entry point keeps the MATLAB spelling (``order``, ``delay=``, ``offset=``)
+    and also accepts a :class:`Structure` where the order goes. ``dim_u``, ``delay`` and
+    ``offset`` left at the caller's ``defaults`` are the structure's; a value given as
+    well must agree with it.
+
+    Parameters
+    ----------
+    order : int or Structure
+        The order ``n`` (the structure is built from the other arguments) or a structure.
+    dim_u, delay, offset
+        As in :class:`Structure` (``dim_u`` may be None: not known to the caller).
+    defaults : dict
+        The caller's default value of each argument it takes (names as above); an
+        argument missing from it must agree with the structure.
+
+    Raises
+    ------
+    ValueError
+        A ``dim_u``, ``delay`` or ``offset`` that disagrees with the given structure (the
+        message names the argument and both values).
+
+    Examples
+    --------
+    >>> as_structure(3, delay=2, defaults={"delay": 1})
+    Structure(order=3, dim_u=1, delay=[2], offset=False)
+    >>> s = Structure(3, delay=2, offset=True)
+    >>> as_structure(s, delay=1, offset=False, defaults={"delay": 1, "offset": False}) is s
+    True
+    >>> as_structure(s, delay=4, defaults={"delay": 1})
+    Traceback (most recent call last):
+    ...
+    ValueError: delay=4 disagrees with the structure Structure(order=3, dim_u=1, delay=[2], \
+offset=True); give it in the structure only
+    """
+    if not isinstance(order, Structure):
+        return Structure(order, dim_u=1 if dim_u is None else dim_u, delay=delay, offset=offset)
+    for name, value in (("dim_u", dim_u), ("delay", delay), ("offset", offset)):
+        if value is None and name == "dim_u":
+            continue
+        if name in defaults and _same(value, defaults[name]):
+            continue
+        if not _agrees(order, name, value):
+            raise ValueError(
+                f"{name}={value!r} disagrees with the structure {order!r}; give it in the "
+                "structure only"
+            )
+    return order
+
+
+def _same(value, default) -> bool:
+    """``value`` is the scalar ``default`` (an argument left as the caller's default)."""
+    return np.ndim(value) == 0 and not isinstance(value, str) and value == default
+
+
+def _agrees(structure: Structure, name: str, value) -> bool:
+    if name == "delay":
+        try:
+            return check_delay(value, structure.dim_u) == structure.delay
+        except ValueError:
+            return False
+    return value == getattr(structure, name)

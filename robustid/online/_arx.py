@@ -39,15 +39,15 @@ from . import OnlineIdentifier, bounded
 __all__ = ["ARXIdentifier"]
 
 
-def initial_theta(theta0, order: int, dim_u: int = 1, n_feed: int = 0) -> np.ndarray:
+def initial_theta(theta0, structure: esr.Structure) -> np.ndarray:
     """``θ_arx`` from ``theta0`` (None: zeros; ``[a1 … an, b_1 (n), …, b_m (n), (b0_j …)]``
-    with ``n_feed`` feedthrough coefficients or, for one strictly proper input, a
+    with the structure's feedthrough coefficients or, for one strictly proper input, a
     TransferFunction)."""
-    p = (1 + dim_u) * order + n_feed
+    order, p = structure.order, structure.n_theta
     if theta0 is None:
         return np.zeros(p)
     if isinstance(theta0, control.TransferFunction):
-        if dim_u != 1 or n_feed:
+        if structure.dim_u != 1 or structure.feedthrough:
             raise ValueError("theta0 may be a transfer function for one input only")
         try:
             a, b = esr.ab_from_tf(theta0, order)
@@ -109,9 +109,15 @@ class ARXIdentifier(OnlineIdentifier):
     )
     _checkpoint_optional = ("dim_u", "delay", "_u_buf")
 
-    def __init__(self, order: int, dt: float = 1.0, dim_u: int = 1, delay=1):
-        self.order = check_order(order, maximum=MAX_ORDER)
-        self._structure = st = esr.Structure(self.order, dim_u=dim_u, delay=delay)
+    def __init__(self, order: int | esr.Structure, dt: float = 1.0, dim_u: int = 1, delay=1):
+        if isinstance(order, esr.Structure) and order.offset:
+            raise ValueError(
+                f"{type(self).__name__} fits no offset: the structure must have "
+                f"offset=False, got {order!r}"
+            )
+        self._structure = st = esr.as_structure(order, dim_u, delay,
+                                                defaults={"dim_u": 1, "delay": 1})
+        self.order = check_order(st.order, maximum=MAX_ORDER)
         self.dt = check_positive(dt, "dt")
         self._y_past = np.full(self.order, math.nan)
         # ũ_1[k] … ũ_1[k-n+1], …, ũ_m[k] … ũ_m[k-n+1]: the input part of φ

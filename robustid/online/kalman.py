@@ -18,6 +18,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from .._checks import as_covariance, check_positive
+from ..model import esr
 from ._arx import ARXIdentifier, initial_theta, sane_step
 
 __all__ = ["KalmanParameterEstimator"]
@@ -28,8 +29,10 @@ class KalmanParameterEstimator(ARXIdentifier):
 
     Parameters
     ----------
-    order : int
-        Model order ``n`` >= 1; ``θ`` has ``p = n (1 + m)`` entries.
+    order : int or robustid.model.esr.Structure
+        Model order ``n`` >= 1; ``θ`` has ``p = n (1 + m)`` entries. A structure
+        (without offset) in its place carries ``dim_u`` and ``delay``; given as well,
+        these must agree with it.
     dim_u : int
         Number of inputs ``m`` (keyword only, like every argument below).
     delay : int or sequence of m ints
@@ -67,6 +70,9 @@ class KalmanParameterEstimator(ARXIdentifier):
     >>> _ = kpe.batch_filter(data.z, data.u)
     >>> bool(np.allclose(kpe.theta, [-0.8, 0.6], atol=0.05))
     True
+    >>> from robustid.model.esr import Structure
+    >>> KalmanParameterEstimator(Structure(2, dim_u=2, delay=3)).theta.shape
+    (6,)
     """
 
     _checkpoint_config = {**ARXIdentifier._checkpoint_config, "Q_theta": "kf.Q", "R": "kf.R"}
@@ -79,7 +85,7 @@ class KalmanParameterEstimator(ARXIdentifier):
 
     def __init__(
         self,
-        order: int,
+        order: int | esr.Structure,
         *,
         dim_u: int = 1,
         delay=1,
@@ -95,8 +101,7 @@ class KalmanParameterEstimator(ARXIdentifier):
         self.kf.Q = as_covariance(Q_theta, dim, "Q_theta")
         self.kf.R = np.array([[check_positive(R, "R")]])
         self.kf.P = as_covariance(P0, dim, "P0", definite=True)
-        m0 = len(self._structure.feedthrough)
-        self.kf.x = initial_theta(theta0, self.order, self._structure.dim_u, m0).reshape(-1, 1)
+        self.kf.x = initial_theta(theta0, self._structure).reshape(-1, 1)
 
     @property
     def x(self) -> np.ndarray:

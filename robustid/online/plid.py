@@ -102,11 +102,12 @@ class RobustPLID(OnlineIdentifier):
 
     Parameters
     ----------
-    order : int
+    order : int or robustid.model.esr.Structure
         Plant order ``n`` >= 1. The extended state ``[x; θa; θb_1; …; θb_m; (θc)]`` has
         ``dim_x = n (2 + m) + m0 + offset`` entries (``m0``: the inputs with direct
         feedthrough, whose constant ``b0_j`` follow ``θb_m``;
-        :class:`robustid.model.esr.Structure`).
+        :class:`robustid.model.esr.Structure`). A structure in its place carries
+        ``dim_u``, ``delay`` and ``offset``; given as well, these must agree with it.
     dim_u : int
         Number of inputs ``m`` >= 1 (keyword only, like every argument below).
     delay : int or sequence of m ints
@@ -222,6 +223,9 @@ class RobustPLID(OnlineIdentifier):
     True
     >>> RobustPLID(2, dim_u=2, delay=[1, 3], offset=True).theta.shape
     (7,)
+    >>> from robustid.model.esr import Structure
+    >>> RobustPLID(Structure(2, dim_u=2, delay=[1, 3], offset=True)).dim_x
+    9
     """
 
     _checkpoint_config = {
@@ -253,7 +257,7 @@ class RobustPLID(OnlineIdentifier):
 
     def __init__(
         self,
-        order: int,
+        order: int | esr.Structure,
         *,
         dim_u: int = 1,
         delay=1,
@@ -271,8 +275,10 @@ class RobustPLID(OnlineIdentifier):
         fading: float = 1.0,
         max_rejections: int | None = None,
     ):
-        n = check_order(order, maximum=MAX_ORDER)
-        self._structure = st = esr.Structure(n, dim_u=dim_u, delay=delay, offset=offset)
+        self._structure = st = esr.as_structure(
+            order, dim_u, delay, offset, defaults={"dim_u": 1, "delay": 1, "offset": False}
+        )
+        n = check_order(st.order, maximum=MAX_ORDER)
         d = st.dim_x
         self.order = n
         self.dim_x = d
@@ -674,7 +680,7 @@ class PLID(RobustPLID):
 
     _checkpoint_config = {k: a for k, a in RobustPLID._checkpoint_config.items() if k != "psi"}
 
-    def __init__(self, order: int, **kwargs):
+    def __init__(self, order: int | esr.Structure, **kwargs):
         if "psi" in kwargs:
             raise TypeError("PLID takes no psi argument: it is the least-squares PLID")
         super().__init__(order, psi=None, **kwargs)

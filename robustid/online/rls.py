@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from .._checks import as_covariance, check_fraction, check_positive
+from ..model import esr
 from ..robust._kernels import psd_floor
 from ..robust.psi import as_kernel_spec, as_norm, psi_weight
 from . import check_inputs
@@ -35,9 +36,10 @@ class RLS(ARXIdentifier):
 
     Parameters
     ----------
-    order : int
+    order : int or robustid.model.esr.Structure
         Model order ``n`` >= 1; ``θ`` has ``n (1 + m) + m0`` entries (``m0``: inputs with
-        direct feedthrough).
+        direct feedthrough). A structure (without offset) in its place carries ``dim_u``
+        and ``delay``; given as well, these must agree with it.
     dim_u : int
         Number of inputs ``m`` (keyword only, like every argument below).
     delay : int or sequence of m ints
@@ -104,6 +106,9 @@ class RLS(ARXIdentifier):
     >>> _ = rls.batch_filter(data.z, data.u)
     >>> bool(np.allclose(rls.theta, [-0.8, 0.6], atol=0.05))
     True
+    >>> from robustid.model.esr import Structure
+    >>> RLS(Structure(2, dim_u=2, delay=[1, 0])).theta.shape
+    (7,)
     """
 
     _checkpoint_config = {
@@ -116,7 +121,7 @@ class RLS(ARXIdentifier):
 
     def __init__(
         self,
-        order: int,
+        order: int | esr.Structure,
         *,
         dim_u: int = 1,
         delay=1,
@@ -128,11 +133,10 @@ class RLS(ARXIdentifier):
         scale: float = 1.0,
     ):
         super().__init__(order, dt, dim_u=dim_u, delay=delay)
-        n, m = self.order, self._structure.dim_u
         p = self._structure.n_theta
         self.forgetting = check_fraction(forgetting, "forgetting")
         self.P = as_covariance(P0, p, "P0", definite=True)
-        self.x = initial_theta(theta0, n, m, len(self._structure.feedthrough)).reshape(-1, 1)
+        self.x = initial_theta(theta0, self._structure).reshape(-1, 1)
         self.norm = as_norm(psi)
         self.scale = check_positive(scale, "scale")
         self.K = np.zeros((p, 1))

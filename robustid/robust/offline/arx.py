@@ -58,7 +58,7 @@ def as_inputs(u, name: str = "u") -> np.ndarray:
 
 
 def arx_regressors(
-    u, y, order: int, *, delay=1, intercept: bool = False, mask=None
+    u, y, order: int | esr.Structure, *, delay=1, intercept: bool = False, mask=None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""ARX regression rows ``phi_k`` and targets ``y[k+1]`` (:ref:`theory-start`,
     :ref:`theory-real-plant`).
@@ -84,8 +84,9 @@ def arx_regressors(
         Inputs; NaN marks a missing sample.
     y : array_like, shape (N,)
         Output; NaN marks a missing sample.
-    order : int
-        Model order ``n >= 1``.
+    order : int or robustid.model.esr.Structure
+        Model order ``n >= 1``, or the whole structure (its ``delay`` and ``offset`` are
+        then ``delay`` and ``intercept``; given as well, they must agree with it).
     delay : int or sequence of m ints
         Input delays ``nk_j >= 0``. Rows that would need an input from before the record
         (``k - n + 1 < nk_j - 1``) are left out.
@@ -125,9 +126,18 @@ def arx_regressors(
     >>> arx_regressors([1.0, 2.0, 3.0], [10.0, 20.0, 30.0], 1, delay=0)[0]
     array([[10.,  1.,  2.],
            [20.,  2.,  3.]])
+
+    The structure whole, in place of the order:
+
+    >>> st = esr.Structure(1, delay=2, offset=True)
+    >>> bool(np.array_equal(arx_regressors([1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 8.0], st)[0],
+    ...                     phi))
+    True
     """
-    n = check_order(order)
     u = as_inputs(u)
+    st = esr.as_structure(order, u.shape[1], delay, intercept,
+                          defaults={"delay": 1, "offset": False})
+    n, intercept = st.order, st.offset
     y = as_signal(y, "y")
     if u.shape[0] != y.size:
         raise ValueError(f"u and y must have the same length, got {u.shape[0]} and {y.size}")
@@ -138,7 +148,6 @@ def arx_regressors(
         raise ValueError("u is all NaN")
     if np.all(np.isnan(y)):
         raise ValueError("y is all NaN")
-    st = esr.Structure(n, dim_u=u.shape[1], delay=delay)
     ut = esr.delay_inputs(u, st.delay)
     k = np.arange(n - 1 + max(st.lags), size - 1)
     lags = k[:, None] - np.arange(n)
@@ -203,7 +212,15 @@ def _lagged_rank(v: np.ndarray, L: int, offset: bool) -> int:
     return int(np.sum(ev > EXCITATION_RCOND * ev[-1])) if ev[-1] > 0 else 0
 
 
-def excitation_ranks(u, order: int, *, offset: bool = False) -> np.ndarray:
+def _order_offset(order, offset) -> tuple[int, bool]:
+    """``(n, offset)`` of an order and an offset, or of a structure (``offset`` agreeing)."""
+    if not isinstance(order, esr.Structure):
+        return check_order(order), offset
+    return order.order, esr.as_structure(order, None, offset=offset,
+                                         defaults={"delay": 1, "offset": False}).offset
+
+
+def excitation_ranks(u, order: int | esr.Structure, *, offset: bool = False) -> np.ndarray:
     r"""Rank of each input's lagged matrix :math:`[\tilde u_j[k], \dots, \tilde u_j[k-2n+1]]`
     (plus a constant column with ``offset``), full at ``2n + offset``.
 
@@ -211,8 +228,9 @@ def excitation_ranks(u, order: int, *, offset: bool = False) -> np.ndarray:
     ----------
     u : array_like, shape (N,) or (N, m)
         Inputs; NaN samples are left out.
-    order : int
-        Model order ``n``.
+    order : int or robustid.model.esr.Structure
+        Model order ``n``, or the whole structure (its ``offset``; given as well,
+        ``offset`` must agree with it).
     offset : bool
 
     Returns
@@ -224,15 +242,17 @@ def excitation_ranks(u, order: int, *, offset: bool = False) -> np.ndarray:
     >>> t = np.arange(300)
     >>> excitation_ranks(np.sin(0.2 * t) + np.sin(0.7 * t), 3, offset=True)
     array([5])
+    >>> excitation_ranks(np.sin(0.2 * t) + np.sin(0.7 * t), esr.Structure(3, offset=True))
+    array([5])
     """
-    n = check_order(order)
+    n, offset = _order_offset(order, offset)
     u = as_inputs(u)
     return np.array(
         [_lagged_rank(u[np.isfinite(u[:, j]), j], 2 * n, offset) for j in range(u.shape[1])]
     )
 
 
-def unidentified_count(u, order: int, *, offset: bool = False) -> int:
+def unidentified_count(u, order: int | esr.Structure, *, offset: bool = False) -> int:
     r"""How many directions of ``θ = [a, b_1, …, b_m, (c)]`` the inputs leave unidentified.
 
     Input ``j`` tells the transfer function ``B_j / A`` through at most
@@ -249,13 +269,15 @@ def unidentified_count(u, order: int, *, offset: bool = False) -> int:
     >>> unidentified_count(u, 2), unidentified_count(u, 4, offset=True)
     (0, 4)
     """
-    n = check_order(order)
+    n, offset = _order_offset(order, offset)
     ranks = excitation_ranks(u, n, offset=offset)
     told = np.minimum(ranks - int(bool(offset)), 2 * n).clip(0)
     return int(max(0, n * (1 + ranks.size) - int(told.sum())))
 
 
-def check_excitation(u, order: int, *, offset: bool = False, stacklevel: int = 2) -> int:
+def check_excitation(
+    u, order: int | esr.Structure, *, offset: bool = False, stacklevel: int = 2
+) -> int:
     r"""Refuse an input that carries nothing; warn when it is not persistently exciting
     of order ``2n`` (:ref:`theory-ml-covariance`).
 
@@ -271,7 +293,8 @@ def check_excitation(u, order: int, *, offset: bool = False, stacklevel: int = 2
     Parameters
     ----------
     u : array_like, shape (N,) or (N, m)
-    order : int
+    order : int or robustid.model.esr.Structure
+        As in :func:`excitation_ranks`.
     offset : bool
     stacklevel : int
         Of the warning (2: the caller of this function).
@@ -302,7 +325,7 @@ def check_excitation(u, order: int, *, offset: bool = False, stacklevel: int = 2
     ...
     ValueError: u is constant: not persistently exciting of order 4 (order n = 2) ...
     """
-    n = check_order(order)
+    n, offset = _order_offset(order, offset)
     u = as_inputs(u)
     L = 2 * n
     ranks = excitation_ranks(u, n, offset=offset)

@@ -153,13 +153,12 @@ def model_screen(
     a, b, c = structure.split(structure.from_public(theta))
     b0 = structure.b0(structure.from_public(theta))[list(structure.feedthrough)]
     params = np.concatenate([-a, b.reshape(-1), b0, [c] if structure.offset else []])
-    nk = structure.delay
     first = n - 1 + max(structure.lags)
     if gross is None:
         gross = gross_screen(y, min(screen_window, max(3, y.size // 5)))
     gross = np.asarray(gross, dtype=bool)
     try:
-        phi, target, rows = arx_regressors(u, y, n, delay=nk, intercept=structure.offset)
+        phi, target, rows = arx_regressors(u, y, structure)
     except ValueError:  # no complete row (e.g. every other sample missing): no scale
         return gross & np.isfinite(y)
     suspect = gross if prior is None else (gross | np.asarray(prior, dtype=bool))

@@ -209,23 +209,21 @@ class InitialGuess:
         )
 
 
-def minimum_samples(
-    order: int, instruments: int, dim_u: int = 1, offset: bool = False, delay=1
-) -> int:
+def minimum_samples(structure: esr.Structure | int, instruments: int) -> int:
     """Fewest samples :func:`initial_guess` accepts: ``max(n, L) + max(nk) - 1 + 2p + 1``.
 
     Rows ``k`` need ``y[k-n+1 … k+1]`` and the delayed inputs ``ũ[k-L+1 … k]`` (which
     exist from sample ``max(nk) - 1`` on), and the robust regression more than ``2p``
     rows, ``p = n (1 + m) + m0 + offset`` (``m0``: inputs with ``nk_j = 0``, whose
     regressors are those of ``nk_j = 1``). For one input, delay 1 and no offset:
-    ``max(n, L) + 4n + 1``.
+    ``max(n, L) + 4n + 1``. ``structure``: an int is the order of that structure.
 
     Examples
     --------
-    >>> minimum_samples(3, 12), minimum_samples(2, 8, dim_u=2, offset=True, delay=3)
+    >>> minimum_samples(3, 12), minimum_samples(esr.Structure(2, 2, delay=3, offset=True), 8)
     (25, 25)
     """
-    st = esr.Structure(order, dim_u=dim_u, delay=delay, offset=bool(offset))
+    st = structure if isinstance(structure, esr.Structure) else esr.Structure(structure)
     return max(st.order, int(instruments)) + max(st.lags) + 2 * st.n_theta + 1
 
 
@@ -405,7 +403,8 @@ def _usable(phi: np.ndarray, p: int) -> bool:
     return int(np.linalg.matrix_rank(phi / np.where(scale > 0, scale, 1.0))) == p
 
 
-def _step_responses(flags: np.ndarray, u: np.ndarray, y: np.ndarray, n: int, nk) -> np.ndarray:
+def _step_responses(flags: np.ndarray, u: np.ndarray, y: np.ndarray,
+                    structure: esr.Structure) -> np.ndarray:
     """The samples of ``flags`` that answer an input step, not outliers.
 
     The runs of flags (gaps of at most ``n`` samples merged) that meet
@@ -418,6 +417,7 @@ def _step_responses(flags: np.ndarray, u: np.ndarray, y: np.ndarray, n: int, nk)
     outliers moves them. A burst away from the input's steps, or a value beyond that
     range, is not a response.
     """
+    n, nk = structure.order, structure.delay
     N = flags.size
     near = np.zeros(N, dtype=bool)
     for j in range(u.shape[1]):
@@ -454,7 +454,7 @@ def _interpolated(y: np.ndarray, flags: np.ndarray) -> np.ndarray:
     return out
 
 
-def _screened_rows(u, y, n, nk, offset, flags_for):
+def _screened_rows(u, y, structure: esr.Structure, flags_for):
     """ARX rows without the gross outliers, relaxing the screen while too few remain.
 
     For each threshold of :data:`GROSS_THRESHOLDS` (``flags_for(threshold)`` gives the
@@ -470,7 +470,7 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
     the model judges those samples later. Returns ``phi, target, rows, flags, threshold,
     mode``.
     """
-    p = esr.Structure(n, dim_u=u.shape[1], delay=nk, offset=bool(offset)).n_theta
+    p = structure.n_theta
     last = "no complete row"
     for threshold in GROSS_THRESHOLDS:
         flags = flags_for(threshold)
@@ -478,26 +478,20 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
             if mode == "responses":  # the first threshold only
                 if threshold != GROSS_THRESHOLDS[0]:
                     continue
-                responses = _step_responses(flags, u, y, n, nk)
+                responses = _step_responses(flags, u, y, structure)
                 if not responses.any():
                     continue
                 kept = flags & ~responses
             try:
                 if mode == "responses":
-                    phi, target, rows = arx_regressors(
-                        u, y, n, delay=nk, intercept=offset, mask=kept
-                    )
+                    phi, target, rows = arx_regressors(u, y, structure, mask=kept)
                     if _usable(phi, p):
                         return phi, target, rows, kept, threshold, mode
                     continue
                 if mode == "strict":
-                    phi, target, rows = arx_regressors(
-                        u, y, n, delay=nk, intercept=offset, mask=flags
-                    )
+                    phi, target, rows = arx_regressors(u, y, structure, mask=flags)
                 else:
-                    phi, target, rows = arx_regressors(
-                        u, _interpolated(y, flags), n, delay=nk, intercept=offset
-                    )
+                    phi, target, rows = arx_regressors(u, _interpolated(y, flags), structure)
                     if mode == "regressors":
                         ok = ~flags[rows + 1]
                         phi, target, rows = phi[ok], target[ok], rows[ok]
@@ -509,7 +503,7 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
             last = f"{rows.size} rows of rank {np.linalg.matrix_rank(phi)} for p = {p}"
     flags = np.zeros(y.size, dtype=bool)
     try:
-        phi, target, rows = arx_regressors(u, y, n, delay=nk, intercept=offset)
+        phi, target, rows = arx_regressors(u, y, structure)
     except ValueError as err:
         raise ValueError(
             f"no usable ARX rows: {err} (the offline start needs runs of n + 1 present "
@@ -523,7 +517,7 @@ def _screened_rows(u, y, n, nk, offset, flags_for):
 def initial_guess(
     u,
     y,
-    order: int,
+    order: int | esr.Structure,
     method: str = "lts",
     *,
     delay=1,
@@ -550,8 +544,11 @@ def initial_guess(
         Inputs (``m`` inferred from the shape); NaN marks a missing sample.
     y : array_like, shape (N,)
         Measured output; NaN marks a missing sample.
-    order : int
-        Model order ``n >= 1``.
+    order : int or robustid.model.esr.Structure
+        Model order ``n >= 1``, or the whole structure (``initial_guess(u, y,
+        Structure(3, delay=2, offset=True))``); ``delay`` and ``offset`` left at their
+        defaults are then the structure's, given as well they must agree with it, and its
+        ``dim_u`` with the columns of ``u``.
     method : {"lts", "lms", "mm", "huber"}
         Robust regression of the first fit (:func:`fit_robust`).
     delay : int or sequence of m ints
@@ -618,8 +615,14 @@ def initial_guess(
     >>> g = initial_guess(data.u + 5.0, data.z + 10.0, 3, offset=True, random_state=0)
     >>> bool(np.allclose(g.a, guess.a, atol=0.02)), g.structure
     (True, Structure(order=3, dim_u=1, delay=[1], offset=True))
+
+    The structure whole, in place of the order:
+
+    >>> whole = initial_guess(data.u + 5.0, data.z + 10.0, g.structure, random_state=0)
+    >>> bool(np.array_equal(whole.a, g.a))
+    True
     """
-    n = check_order(order)
+    n = check_order(order.order if isinstance(order, esr.Structure) else order)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     if instruments is None:
@@ -634,12 +637,12 @@ def initial_guess(
     y = as_signal(y, "y")
     if u.shape[0] != y.size:
         raise ValueError(f"u and y must have the same length, got {u.shape[0]} and {y.size}")
-    structure = esr.Structure(n, dim_u=u.shape[1], delay=delay, offset=offset)
-    nk = structure.delay
+    structure = esr.as_structure(order, u.shape[1], delay, offset,
+                                 defaults={"delay": 1, "offset": False})
     size = y.size if window is None else check_order(window, "window")
     if size > y.size:
         raise ValueError(f"window must be <= the {y.size} samples, got {size}")
-    need = minimum_samples(n, lags, structure.dim_u, structure.offset, nk)
+    need = minimum_samples(structure, lags)
     if size < need:
         raise ValueError(
             f"order {n} needs at least {need} samples ({structure.n_theta} parameters"
@@ -651,7 +654,7 @@ def initial_guess(
         raise ValueError("u is all NaN")
     if np.all(np.isnan(y)):
         raise ValueError("y is all NaN")
-    thin = check_excitation(u, n, offset=structure.offset, stacklevel=3)
+    thin = check_excitation(u, structure, stacklevel=3)
     screen_window = min(screen_window, max(3, size // 5))
     shared = None if gross is None else np.asarray(gross)
     if shared is not None and (shared.shape != (size,) or shared.dtype != bool):
@@ -666,9 +669,7 @@ def initial_guess(
 
     # 1. gross pre-screen, relaxed while too few usable rows remain
     why: list[str] = []
-    phi, target, rows, gross, threshold, mode = _screened_rows(
-        u, y, n, nk, structure.offset, gross_flags
-    )
+    phi, target, rows, gross, threshold, mode = _screened_rows(u, y, structure, gross_flags)
     if threshold != GROSS_THRESHOLDS[0] or mode not in ("strict", "responses"):
         what = "fitting all rows" if threshold is None else f"screen at {threshold} sd"
         if mode == "regressors":
@@ -729,7 +730,7 @@ def initial_guess(
     # 4.-5. model-based cleaning, refit on the cleaned rows, clean again
     flags, y_clean, err = _clean(structure, params, y, ut, gross, first, sigma)
     sigma = max(_robust_scale(err[~flags]), floor)
-    phi2, target2, rows2 = arx_regressors(u, y_clean, n, delay=nk, intercept=structure.offset)
+    phi2, target2, rows2 = arx_regressors(u, y_clean, structure)
     keep2 = ~flags[rows2 + 1] & np.isfinite(y[rows2 + 1])
     refit = None
     if lags:
