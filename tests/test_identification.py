@@ -776,7 +776,7 @@ def test_common_flags_keep_the_absurd_values_the_start_flagged(order, delay, see
     outliers = np.abs(z - clean) > 1.0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        flags, _, _ = common_flags(u, z, 4, 1, True, seed)
+        flags, _, _ = common_flags(u, z, esr.Structure(4, delay=1, offset=True), seed)
     assert not np.any(outliers & ~flags)
 
 

@@ -546,9 +546,13 @@ def identify(
         used.
     y : array_like (N,) or (N, 1), or str
         The measured output (NaN marks a missing sample), or its column name.
-    order : int or "auto"
+    order : int, "auto" or robustid.model.esr.Structure
         Model order ``n >= 1``; ``"auto"``: the order (1–8) that
-        :func:`~robustid.select_structure` chooses (``criterion``).
+        :func:`~robustid.select_structure` chooses (``criterion``); or the structure
+        whole (``identify(u, y, Structure(3, delay=2, offset=True))``), whose ``delay``
+        and ``offset`` are used (``offset=False`` unless it says so): ``delay`` and
+        ``offset`` left at their defaults are the structure's, given as well they must
+        agree with it (a ValueError otherwise), and its ``dim_u`` with the inputs.
     u : str, list of str or array_like, optional
         Input column(s) with a DataFrame, or the input itself (``identify(u=…, y=…)``).
     delay : int, sequence of int or "auto"
@@ -659,7 +663,17 @@ def identify(
     True
     >>> bool(0.09 < result.outliers.mean() < 0.12)             # flagged: the outliers
     True
+
+    The structure whole, in place of the order and its keywords:
+
+    >>> whole = identify(data.u, data.z, esr.Structure(3, offset=True), random_state=0)
+    >>> bool(np.array_equal(whole.params, result.params))
+    True
     """
+    whole = order if isinstance(order, esr.Structure) else None
+    if whole is not None:  # the structure whole: its parts, those given as well agreeing
+        esr.as_structure(whole, None, delay, offset, defaults={"delay": 1, "offset": True})
+        order, delay, offset = whole.order, list(whole.delay), whole.offset
     if model != "tf" or np.ndim(y) == 2 and np.shape(y)[1] > 1:  # the state-space family
         from ..subspace._family import dispatch
 
@@ -678,17 +692,19 @@ def identify(
         fallback = "; dt = 1 (one sample) is assumed" if rec.dt is None else ""
         warnings.warn(rec.note + fallback, UserWarning, stacklevel=3)  # the caller's line
     if order is None:
-        raise TypeError("identify() needs the model order (an int or 'auto')")
+        raise TypeError("identify() needs the model order (an int, 'auto' or a Structure)")
     if order != "auto":
         order = check_order(order)
-    auto_delay = isinstance(delay, str) and delay == "auto"
-    if order == "auto" or auto_delay:
-        order, delay = _auto_structure(rec, order, delay, auto_delay, offset, criterion,
-                                       random_state)
-    structure = esr.Structure(order, 1 if rec.u.ndim == 1 else rec.u.shape[1], delay, offset)
+    dim_u = 1 if rec.u.ndim == 1 else rec.u.shape[1]
+    if whole is not None and whole.dim_u != dim_u:
+        raise ValueError(f"the structure has dim_u={whole.dim_u} inputs, u has {dim_u}")
+    if order == "auto" or isinstance(delay, str) and delay == "auto":
+        structure = _auto_structure(rec, order, delay, offset, criterion, random_state)
+    else:
+        structure = esr.Structure(order, dim_u, delay, offset)
     problem = Problem.of(structure, rec.u, rec.y)
     # a thin input is fitted, with one warning (identify, its BLAS-thread wrapper: caller)
-    check_excitation(problem.u, order, offset=offset, stacklevel=4)
+    check_excitation(problem.u, structure, stacklevel=4)
     options = Options(
         psi=psi, init=init, refine=refine, focus=focus, window=window, R=R, Q=Q,
         dt=1.0 if rec.dt is None else rec.dt, random_state=random_state,
@@ -717,8 +733,8 @@ def identify(
     )
 
 
-def _auto_structure(rec, order, delay, auto_delay: bool, offset: bool, criterion: str,
-                    random_state):
+def _auto_structure(rec, order, delay, offset: bool, criterion: str,
+                    random_state) -> esr.Structure:
     """``order="auto"`` / ``delay="auto"``: the structure that
     :func:`~robustid.select_structure` chooses among the orders ``ORDERS`` (or the given
     one) and, with one input, the delays ``DELAYS`` (or the given one); with several
@@ -727,6 +743,7 @@ def _auto_structure(rec, order, delay, auto_delay: bool, offset: bool, criterion
     the structure of ``select_structure(u, y)``."""
     from .selection import ORDERS, select_candidates
 
+    auto_delay = isinstance(delay, str) and delay == "auto"
     # quiet: identify warns about the chosen order's excitation itself, once
     sel = select_candidates(
         rec.u, rec.y, orders=ORDERS if order == "auto" else [order],
@@ -740,7 +757,8 @@ def _auto_structure(rec, order, delay, auto_delay: bool, offset: bool, criterion
             UserWarning,
             stacklevel=4,  # _auto_structure, identify, its BLAS-thread wrapper: the caller
         )
-    return sel.order, sel.delay
+    return esr.Structure(sel.order, 1 if rec.u.ndim == 1 else rec.u.shape[1], sel.delay,
+                         offset)
 
 
 def _warn_flagged(flagged, missing, offset: bool) -> None:

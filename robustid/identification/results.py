@@ -375,7 +375,7 @@ class Model(ParameterStatistics):
             )
             return self._show(res, start, plot, ax)
         edges = np.flatnonzero(np.diff(np.r_[0, known.astype(np.int8), 0]))
-        shortest = fewest_scored(self.order, max(self.delay))  # more data than state
+        shortest = fewest_scored(self.structure)  # more data than state
         stretches = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True)
                      if b - a > shortest]
         if not stretches:

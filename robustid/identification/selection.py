@@ -251,7 +251,7 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
             + f", got {fit_size}"
         )
     if criterion == "validation":
-        need = fewest_scored(max(feasible), max(delays))
+        need = fewest_scored(esr.Structure(max(feasible), delay=max(delays)))
         measured = int(np.sum(np.isfinite(y[fit_size:])))
         if measured <= need:
             raise ValueError(
@@ -267,8 +267,9 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
         events += thin  # (or a constant u: ValueError)
         orders = feasible[:1]
     # one robust fit of a moderate model flags the outliers for all candidates
-    flags, missing, found = common_flags(u, y, min(max(orders), FLAG_ORDER), min(delays),
-                                         offset, random_state)
+    flags, missing, found = common_flags(
+        u, y, esr.Structure(min(max(orders), FLAG_ORDER), m, min(delays), offset), random_state
+    )
     events += found
     lead = max(orders) + max(delays)
     common = ~(flags | missing)
@@ -355,12 +356,12 @@ def _criteria(structure, u, y, start, flags, common):
     ), events
 
 
-def common_flags(u, y, order: int, delay: int, offset: bool, random_state):
+def common_flags(u, y, structure: esr.Structure, random_state):
     """The flags shared by every candidate: those of :func:`robustid.identify`'s stages
-    (:func:`robustid.identification.pipeline.run`, default options) on one moderate model. Returns
-    the flags, the missing samples (both (N,)) and the stages' events."""
-    m = 1 if u.ndim == 1 else u.shape[1]
-    problem = Problem.of(esr.Structure(order, m, delay, offset), u, y)
+    (:func:`robustid.identification.pipeline.run`, default options) on one moderate model,
+    ``structure``. Returns the flags, the missing samples (both (N,)) and the stages'
+    events."""
+    problem = Problem.of(structure, u, y)
     out = run(problem, Options(random_state=random_state))
     guess = out.start.guess
     # a sample that the gross pre-screen and the start's cleaner both call an outlier

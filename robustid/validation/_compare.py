@@ -10,6 +10,7 @@ import numpy as np
 
 from .._checks import as_real_array
 from .._statistics import deprecated_alias
+from ..model import esr
 from ._model import (
     _check_horizon,
     _check_K,
@@ -311,17 +312,17 @@ class CompareResult:
         return fig
 
 
-def fewest_scored(order: int, delay: int) -> int:
+def fewest_scored(structure: esr.Structure) -> int:
     """A fit needs more measured samples than this, ``2 (n + max nk)``: the least-squares
     initial state alone fits ``n`` plus the delayed inputs."""
-    return 2 * (order + delay)
+    return 2 * (structure.order + max(structure.delay))
 
 
 def check_scorable(structure, y: np.ndarray) -> None:
     """A fit needs more than :func:`fewest_scored` measured samples and a ``y`` that
     varies on them (else ``‖y − ȳ‖ = 0``); a ValueError says which is missing."""
     s = structure
-    shortest = fewest_scored(s.order, max(s.delay))
+    shortest = fewest_scored(s)
     measured = y[np.isfinite(y)]
     if measured.size <= shortest:
         raise ValueError(

@@ -11,6 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._checks import as_real_array, as_signal, check_order
+from ..model import esr
 
 #: A leading numerator coefficient below this many standard errors counts as zero.
 LEAD_T = 2.0
@@ -20,18 +21,19 @@ LEAD_T = 2.0
 # delay estimate
 
 
-def _delay_loss(u, y, order, delays, rows, method, random_state, offset):
-    """Robust residual scale of the ARX fit with the given input delays, and the
-    ``|b_j1| / se`` of each input's leading numerator coefficient."""
+def _delay_loss(u, y, structure: esr.Structure, rows, method, random_state):
+    """Robust residual scale of the ARX fit of ``structure`` on ``rows``, and the
+    ``|b_j1| / se`` of each input's leading numerator coefficient. Input ``j`` has ``n``
+    coefficients from ``u_j[k + 1 − nk_j]`` on (``nk_j = 0`` too: no separate ``b0``)."""
     from ..robust.offline import fit_robust
 
-    n = order
+    n, delays = structure.order, structure.delay
     k = rows
     cols = [y[k[:, None] - np.arange(n)]]
     for j, d in enumerate(delays):
         # y[k+1] uses u_j[k+1-d-(i-1)], i = 1 … n
         cols.append(u[(k[:, None] + 1 - d) - np.arange(n), j])
-    if offset:
+    if structure.offset:
         cols.append(np.ones((k.size, 1)))
     phi = np.hstack(cols)
     target = y[k + 1]
@@ -231,7 +233,8 @@ def scan_delays(
 
     def fit(delays):
         if delays not in cache:
-            cache[delays] = _delay_loss(uu, yy, n, delays, rows, method, random_state, offset)
+            structure = esr.Structure(n, m, delays, bool(offset))
+            cache[delays] = _delay_loss(uu, yy, structure, rows, method, random_state)
         return cache[delays]
 
     def loss(delays) -> float:
