@@ -258,6 +258,7 @@ def test_step_responses_are_the_flag_runs_at_input_steps_within_the_levels():
     """The pre-screen's runs that answer an input step are withdrawn; bursts away from
     the steps and values beyond the record's levels are not: a burst of 1000 right at a
     step stays an outlier."""
+    from robustid import esr
     from robustid.robust.offline.start import _step_responses
 
     u = np.r_[np.zeros(100), np.ones(200), np.zeros(100)][:, None]
@@ -267,7 +268,7 @@ def test_step_responses_are_the_flag_runs_at_input_steps_within_the_levels():
     flags[200:208] = True  # a burst between the steps
     flags[301:306] = True  # at the second step, but beyond the levels: a burst of 1000
     y[301:306] = 1000.0
-    out = _step_responses(flags, u, y, 2, [1])
+    out = _step_responses(flags, u, y, esr.Structure(2))
     np.testing.assert_array_equal(np.flatnonzero(out), np.r_[101:110])
 
 
