@@ -123,3 +123,14 @@ def test_arx_filters_refuse_a_structure_with_an_offset():
     for cls in (RLS, KalmanParameterEstimator):
         with pytest.raises(ValueError, match="fits no offset"):
             cls(esr.Structure(2, offset=True))
+
+
+def test_the_selected_structure_goes_to_identify_whole(record):
+    from robustid import select_structure
+
+    _, u, y = record
+    sel = select_structure(u, y, orders=[2, 3], delays=[1, 2], random_state=0)
+    assert sel.structure == Structure(sel.order, delay=sel.delay, offset=True)
+    whole = identify(u, y, sel.structure, random_state=0)
+    parts = identify(u, y, sel.order, delay=sel.delay, random_state=0)
+    np.testing.assert_array_equal(whole.params, parts.params)

@@ -757,8 +757,7 @@ def _auto_structure(rec, order, delay, offset: bool, criterion: str,
             UserWarning,
             stacklevel=4,  # _auto_structure, identify, its BLAS-thread wrapper: the caller
         )
-    return esr.Structure(sel.order, 1 if rec.u.ndim == 1 else rec.u.shape[1], sel.delay,
-                         offset)
+    return sel.structure
 
 
 def _warn_flagged(flagged, missing, offset: bool) -> None:

@@ -80,6 +80,10 @@ class StructureSelection:
         start's fallbacks); only the excitation of the inputs is warned about.
     delay_limit : int or None
         The longest delay tried when the delays were the default (one input), else None.
+    offset : bool
+        Whether every candidate estimated an operating point.
+    structure : robustid.model.esr.Structure
+        The chosen structure whole: ``identify(u, y, sel.structure)`` fits it.
 
     Examples
     --------
@@ -92,10 +96,12 @@ class StructureSelection:
     >>> sel = select_structure(u, y, orders=[1, 2], delays=[1, 2], random_state=0)
     >>> list(sel.table.columns[:3]), (sel.order, sel.delay)
     (['order', 'delay', 'n_params'], (1, 1))
+    >>> sel.structure
+    Structure(order=1, dim_u=1, delay=[1], offset=True)
     """
 
     def __init__(self, table, order, delay, criterion, outliers, nobs, events=(),
-                 delay_limit=None):
+                 delay_limit=None, offset: bool = True):
         self.table = table
         self.order = order
         self.delay = delay
@@ -104,6 +110,13 @@ class StructureSelection:
         self.nobs = nobs
         self.events = tuple(events)
         self.delay_limit = delay_limit
+        self.offset = offset
+
+    @property
+    def structure(self) -> esr.Structure:
+        """The chosen structure (order, delay, offset; one delay per input)."""
+        dim_u = 1 if np.ndim(self.delay) == 0 else len(self.delay)
+        return esr.Structure(self.order, dim_u, self.delay, self.offset)
 
     def __repr__(self) -> str:
         return (
@@ -300,7 +313,7 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
     best = _best(table, key, criterion != "validation")
     delay = int(best["delay"]) if m == 1 else tuple(int(d) for d in best["delay"])
     return StructureSelection(table, int(best["order"]), delay, criterion, flags,
-                              int(common.sum()), events, limit)
+                              int(common.sum()), events, limit, offset)
 
 
 def _delay_order(orders) -> int:
