@@ -470,8 +470,9 @@ def test_fast_path_gives_the_same_bits_as_the_generic_kernel(monkeypatch, opts):
     import robustid.online.plid as plid
     from robustid.online._plid_kernel import FAST_SIZES, kernel_for, plid_kernel
 
-    assert (3, 1, 9) in FAST_SIZES and kernel_for(3, 1, 9) is not plid_kernel
-    assert kernel_for(4, 1, 12) is plid_kernel
+    assert (3, 1, 9) in FAST_SIZES and kernel_for(esr.Structure(3)) is not plid_kernel
+    assert kernel_for(esr.Structure(3, delay=2)) is not plid_kernel  # sizes, not delays
+    assert kernel_for(esr.Structure(4)) is plid_kernel
     z, u = _data(3, 600, 3)  # outliers and missing samples
     filters = [RobustPLID(3, psi="hampel", R=0.02, Q=0.02, P0=1e3, **opts) for _ in range(2)]
     with warnings.catch_warnings():

@@ -48,6 +48,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..model import esr
 from ..robust import _kernels
 from ..robust._kernels import psd_floor, psi_weight_kernel
 from .divergence import DIVERGED, EXPLODING, NON_FINITE, REJECTING
@@ -545,7 +546,7 @@ FAST_SIZES = ((3, 1, 9),)
 _FAST = {sizes: _fast_path(sizes) for sizes in FAST_SIZES}
 
 
-def kernel_for(n: int, m: int, d: int):
-    """The fast path for order ``n``, ``m`` inputs and ``dim_x = d`` if one of
+def kernel_for(structure: esr.Structure):
+    """The fast path for the sizes ``(order, dim_u, dim_x)`` of ``structure`` if one of
     :data:`FAST_SIZES`, else :func:`plid_kernel`."""
-    return _FAST.get((n, m, d), plid_kernel)
+    return _FAST.get((structure.order, structure.dim_u, structure.dim_x), plid_kernel)

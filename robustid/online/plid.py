@@ -595,7 +595,7 @@ class RobustPLID(OnlineIdentifier):
         covs, covs_p = np.empty((N, d, d)), np.empty((N, d, d))
         records = self._records(N, means.reshape(N, d), covs, means_p.reshape(N, d), covs_p)
         # the fast path of the common sizes (compiled once per machine, robustid._warmup)
-        kernel = kernel_for(self.order, self._structure.dim_u, d)
+        kernel = kernel_for(self._structure)
         self._run_compiled(zs, us, spec, records, kernel)
         return means, covs, means_p, covs_p
 
