@@ -83,6 +83,10 @@ class StructureSelection:
         start's fallbacks); only the excitation of the inputs is warned about.
     delay_limit : int or None
         The longest delay tried when the delays were the default (one input), else None.
+    offset : bool
+        Whether every candidate estimated an operating point.
+    structure : robustid.model.esr.Structure
+        The chosen structure whole: ``identify(u, y, sel.structure)`` fits it.
 
     Examples
     --------
@@ -95,10 +99,12 @@ class StructureSelection:
     >>> sel = select_structure(u, y, orders=[1, 2], delays=[1, 2], random_state=0)
     >>> list(sel.table.columns[:3]), (sel.order, sel.delay)
     (['order', 'delay', 'n_params'], (1, 1))
+    >>> sel.structure
+    Structure(order=1, dim_u=1, delay=[1], offset=True)
     """
 
     def __init__(self, table, order, delay, criterion, outliers, nobs, events=(),
-                 delay_limit=None):
+                 delay_limit=None, offset: bool = True):
         self.table = table
         self.order = order
         self.delay = delay
@@ -107,6 +113,13 @@ class StructureSelection:
         self.nobs = nobs
         self.events = tuple(events)
         self.delay_limit = delay_limit
+        self.offset = offset
+
+    @property
+    def structure(self) -> esr.Structure:
+        """The chosen structure (order, delay, offset; one delay per input)."""
+        dim_u = 1 if np.ndim(self.delay) == 0 else len(self.delay)
+        return esr.Structure(self.order, dim_u, self.delay, self.offset)
 
     def __repr__(self) -> str:
         return (
@@ -266,7 +279,7 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
             + f", got {fit_size}"
         )
     if criterion == "validation":
-        need = fewest_scored(max(feasible), max(delays))
+        need = fewest_scored(esr.Structure(max(feasible), delay=max(delays)))
         measured = int(np.sum(np.isfinite(y[fit_size:])))
         if measured <= need:
             raise ValueError(
@@ -282,8 +295,9 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
         events += thin  # (or a constant u: ValueError)
         orders = feasible[:1]
     # one robust fit of a moderate model flags the outliers for all candidates
-    flags, missing, found = common_flags(u, y, min(max(orders), FLAG_ORDER), min(delays),
-                                         offset, random_state)
+    flags, missing, found = common_flags(
+        u, y, esr.Structure(min(max(orders), FLAG_ORDER), m, min(delays), offset), random_state
+    )
     events += found
     lead = max(orders) + max(delays)
     common = ~(flags | missing)
@@ -314,7 +328,7 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
     best = _best(table, key, criterion != "validation")
     delay = int(best["delay"]) if m == 1 else tuple(int(d) for d in best["delay"])
     return StructureSelection(table, int(best["order"]), delay, criterion, flags,
-                              int(common.sum()), events, limit)
+                              int(common.sum()), events, limit, offset)
 
 
 def _delay_order(orders) -> int:
@@ -373,12 +387,12 @@ def _criteria(structure, u, y, start, flags, common):
     ), events
 
 
-def common_flags(u, y, order: int, delay: int, offset: bool, random_state):
+def common_flags(u, y, structure: esr.Structure, random_state):
     """The flags shared by every candidate: those of :func:`robustid.identify`'s stages
-    (:func:`robustid.identification.pipeline.run`, default options) on one moderate model. Returns
-    the flags, the missing samples (both (N,)) and the stages' events."""
-    m = 1 if u.ndim == 1 else u.shape[1]
-    problem = Problem.of(esr.Structure(order, m, delay, offset), u, y)
+    (:func:`robustid.identification.pipeline.run`, default options) on one moderate model,
+    ``structure``. Returns the flags, the missing samples (both (N,)) and the stages'
+    events."""
+    problem = Problem.of(structure, u, y)
     out = run(problem, Options(random_state=random_state))
     guess = out.start.guess
     # a sample that the gross pre-screen and the start's cleaner both call an outlier
