@@ -362,8 +362,8 @@ def auto(data_dir: Path, seed: int = 0) -> tuple[list[str], int]:
     :data:`AUTO_ORDERS`, the README's delays and 0) per record and spike level."""
     lines = [
         "| record | spikes % | auto (order, delay) | auto fit | best fixed (order, delay) "
-        "| best fixed fit | gap | best fixed, orders 1–8 | gap |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| best fixed fit | gap | best fixed, orders 1–8 | its fit | gap |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     failures = []
     for label, file, columns, delays in auto_records():

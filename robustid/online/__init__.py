@@ -259,7 +259,7 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         zs : array_like (N,)
             Measurements; NaN marks a missing sample.
         Fs, Qs, Hs, Rs, Bs : None
-            filterpy's per-step matrices. The estimator builds ``F_k`` and ``H_k`` from
+            Filterpy's per-step matrices. The estimator builds ``F_k`` and ``H_k`` from
             the data and keeps its own noise settings, so any of them other than None
             raises a TypeError. A 1-D or 2-D array as the second positional argument
             (where 0.1 took ``us``; ``Fs`` is 3-D) is taken as ``us`` with a
