@@ -31,6 +31,7 @@ import numpy as np
 from .._checks import as_real_array, as_signal, as_square, as_vector, check_order, check_positive
 from .._statistics import ParameterStatistics, check_alpha, deprecated_alias, summary
 from ..model import esr
+from ..model._coefficients import PublicCoefficients
 from ..model._identifiability import RESPONSE_SHARE, masked_covariance, unidentified_share
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
@@ -123,7 +124,7 @@ def _as_basis(value, n_theta: int) -> np.ndarray | None:
     return basis if basis.shape[1] else None
 
 
-class Model(ParameterStatistics):
+class Model(PublicCoefficients, ParameterStatistics):
     """A model of the general structure (:ref:`theory-real-plant`) with its statistics.
 
     Parameters
@@ -224,31 +225,6 @@ class Model(ParameterStatistics):
     def delay(self) -> tuple[int, ...]:
         return self.structure.delay
 
-    def _split(self):
-        return self.structure.split(self.structure.from_public(self.params))
-
-    @property
-    def a(self) -> np.ndarray:
-        """Denominator ``a1 … an`` (``den = [1, a]``)."""
-        return self._split()[0]
-
-    @property
-    def b(self) -> np.ndarray:
-        """Numerators: ``(n,)`` for one input, ``(m, n)`` for several."""
-        b = self._split()[1]
-        return b[0] if self.dim_u == 1 else b
-
-    @property
-    def b0(self) -> np.ndarray:
-        """Direct feedthrough ``b0_j`` of each input, ``(m,)`` (0 where ``nk_j >= 1``)."""
-        return self.structure.b0(self._theta_esr())
-
-    @property
-    def c(self) -> float:
-        """The constant ``c`` of ``A(q) y = Σ B_j(q) u_j + c`` (0 without offset; whether
-        there is one is ``structure.offset``, a bool, as ``identify(offset=...)``)."""
-        return float(self._split()[2])
-
     offset = deprecated_alias("c", "offset", "Model")
 
     @property
@@ -265,8 +241,7 @@ class Model(ParameterStatistics):
         """The plant as a ``control.TransferFunction`` (1×m, delays as poles at 0, proper
         for a direct feedthrough), its ``input_labels`` / ``output_labels`` the names of
         the inputs and the output."""
-        a, b, _ = self._split()
-        tf = self.structure.tf(a, b, self.dt, b0=self.b0)
+        tf = super().tf
         tf.input_labels, tf.output_labels = list(self.u_names), [self.y_name]
         return tf
 

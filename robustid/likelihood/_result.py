@@ -13,13 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._statistics import ParameterStatistics, deprecated_alias, summary
+from ..model._coefficients import PublicCoefficients
 from ..model._identifiability import masked_covariance, pseudo_covariance
 from ..model.esr import Structure
 from ._problem import _huber_factor, _mad, _Problem, _robust_scale, _safe_inv
 
 
 @dataclass(eq=False)
-class MLResult(ParameterStatistics):
+class MLResult(PublicCoefficients, ParameterStatistics):
     """Result of :func:`refine` (statsmodels style).
 
     Attributes
@@ -137,39 +138,6 @@ class MLResult(ParameterStatistics):
     def df_model(self) -> int:
         """``k`` of :attr:`aic` / :attr:`bic`: :attr:`n_params`."""
         return self.n_params
-
-    def _split(self):
-        return self.structure.split(self.structure.from_public(self.params))
-
-    @property
-    def a(self) -> np.ndarray:
-        """Denominator ``a1 … an``, (n,)."""
-        return self._split()[0]
-
-    @property
-    def b(self) -> np.ndarray:
-        """Numerators: ``(n,)`` for one input, ``(m, n)`` for several (as :attr:`Model.b
-        <robustid.identification.results.Model.b>`)."""
-        b = self._split()[1]
-        return b[0] if self.structure.dim_u == 1 else b
-
-    @property
-    def b0(self) -> np.ndarray:
-        """Direct feedthrough ``b0_j`` per input (m,), 0 for ``nk_j >= 1``."""
-        st = self.structure
-        return st.b0(st.from_public(self.params))
-
-    @property
-    def c(self) -> float:
-        """The operating-point constant (0 without offset)."""
-        return float(self._split()[2])
-
-    @property
-    def tf(self):
-        """The plant as a ``control.TransferFunction`` (sample time ``dt``; proper with a
-        direct feedthrough)."""
-        a, b, _ = self._split()
-        return self.structure.tf(a, b, dt=self.dt, b0=self.b0)
 
     def cov_params(self, mask: bool = True) -> np.ndarray:
         """Covariance matrix of ``params`` (public order): with ``mask``, NaN in the rows
