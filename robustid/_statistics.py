@@ -79,6 +79,17 @@ class LikelihoodStatistics:
             return math.nan
         return -2.0 * float(self.llf) + float(self.df_model) * math.log(self.nobs)
 
+    def _criteria_rows(self) -> list[tuple[str, object]]:
+        """The right-hand column of a :func:`summary` header: the fit's criteria, in
+        statsmodels' labels."""
+        return [
+            ("Log-Likelihood:", self.llf),
+            ("AIC:", self.aic),
+            ("BIC:", self.bic),
+            ("No. Observations:", self.nobs),
+            ("Df Model:", self.df_model),
+        ]
+
 
 class ParameterStatistics(LikelihoodStatistics):
     """Wald statistics of ``params`` (public order) from ``cov_params()``.

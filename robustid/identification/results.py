@@ -716,12 +716,7 @@ class Model(PublicCoefficients, ParameterStatistics):
             ("Offset:", self.structure.offset),
             ("Sample time:", f"{self.dt:g} {self.time_unit}"),
         ]
-        right = [
-            ("Log-Likelihood:", self.llf),
-            ("AIC:", self.aic),
-            ("BIC:", self.bic),
-            ("No. Observations:", self.nobs),
-            ("Df Model:", self.df_model),
+        right = self._criteria_rows() + [
             ("Covariance Type:", "none" if self.cov is None else self._cov_type),
         ]
         notes = []

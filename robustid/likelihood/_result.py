@@ -174,12 +174,7 @@ class MLResult(PublicCoefficients, ParameterStatistics):
             ("Huber bound:", "none" if self.huber is None else f"{self.huber:g}"),
             ("Evaluations:", self.n_iter),
         ]
-        right = [
-            ("Log-Likelihood:", self.llf),
-            ("AIC:", self.aic),
-            ("BIC:", self.bic),
-            ("No. Observations:", self.nobs),
-            ("Df Model:", self.df_model),
+        right = self._criteria_rows() + [
             ("Converged:", bool(self.converged)),
         ]
         if self.K is not None:

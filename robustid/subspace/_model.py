@@ -416,13 +416,7 @@ class StateSpaceModel(LikelihoodStatistics):
             ("Sample time:", f"{self.dt:g}"),
             ("Stage:", self.stage),
         ]
-        right = [
-            ("Log-Likelihood:", self.llf),
-            ("AIC:", self.aic),
-            ("BIC:", self.bic),
-            ("No. Observations:", self.nobs),
-            ("Df Model:", self.df_model),
-        ]
+        right = self._criteria_rows()
         columns = [np.sqrt(np.diag(self.Lam))]
         headers = ["innovation sd"]
         if self.flags is not None:
