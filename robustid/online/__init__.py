@@ -236,6 +236,15 @@ class OnlineIdentifier(Checkpointable, abc.ABC):
         (public order), shape (n_theta, n_theta)."""
         return self._theta_cov()
 
+    def _structure_repr(self) -> str:
+        """The ``, dim_u=…, delay=…, offset=True`` of a ``repr`` (what differs from one
+        input, delay 1 and no offset)."""
+        st = self._structure
+        extra = "" if st.dim_u == 1 else f", dim_u={st.dim_u}"
+        if st.delay != (1,) * st.dim_u:
+            extra += f", delay={st.delay[0] if len(set(st.delay)) == 1 else list(st.delay)}"
+        return extra + (", offset=True" if st.offset else "")
+
     @property
     def tf(self) -> control.TransferFunction:
         """The current estimate as a ``control.TransferFunction`` with sample time ``dt``:

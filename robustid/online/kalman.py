@@ -131,8 +131,5 @@ class KalmanParameterEstimator(ARXIdentifier):
         self.kf.predict()
 
     def __repr__(self) -> str:
-        st = self._structure
-        extra = "" if st.dim_u == 1 else f", dim_u={st.dim_u}"
-        if st.delay != (1,) * st.dim_u:
-            extra += f", delay={st.delay[0] if len(set(st.delay)) == 1 else list(st.delay)}"
-        return f"KalmanParameterEstimator(order={self.order}{extra}, R={self.kf.R[0, 0]:g})"
+        return (f"KalmanParameterEstimator(order={self.order}{self._structure_repr()}, "
+                f"R={self.kf.R[0, 0]:g})")

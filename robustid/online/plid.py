@@ -641,14 +641,9 @@ class RobustPLID(OnlineIdentifier):
 
     def __repr__(self) -> str:
         psi = "None" if self.norm is None else repr(self.norm)
-        st = self._structure
-        extra = "" if st.dim_u == 1 else f", dim_u={st.dim_u}"
-        if st.delay != (1,) * st.dim_u:
-            extra += f", delay={st.delay[0] if len(set(st.delay)) == 1 else list(st.delay)}"
-        if st.offset:
-            extra += ", offset=True"
         return (
-            f"{type(self).__name__}(order={self.order}{extra}, psi={psi}, R={self.R:g}, "
+            f"{type(self).__name__}(order={self.order}{self._structure_repr()}, psi={psi}, "
+            f"R={self.R:g}, "
             f"stochastic={self.stochastic}, open_loop_correction={self.open_loop_correction}, "
             f"fading={self.fading:g})"
         )

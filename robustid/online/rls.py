@@ -233,8 +233,5 @@ class RLS(ARXIdentifier):
 
     def __repr__(self) -> str:
         psi = "None" if self.norm is None else repr(self.norm)
-        st = self._structure
-        extra = "" if st.dim_u == 1 else f", dim_u={st.dim_u}"
-        if st.delay != (1,) * st.dim_u:
-            extra += f", delay={st.delay[0] if len(set(st.delay)) == 1 else list(st.delay)}"
-        return f"RLS(order={self.order}{extra}, forgetting={self.forgetting:g}, psi={psi})"
+        return (f"RLS(order={self.order}{self._structure_repr()}, "
+                f"forgetting={self.forgetting:g}, psi={psi})")
