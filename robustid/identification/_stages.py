@@ -4,10 +4,12 @@ of :func:`robustid.select_structure`: the events a stage reports, the flags from
 prediction errors, the state at rest, the instrumental-variable ARX start of a candidate,
 and the maximum-likelihood refinement with its choice of noise model and focus.
 
-No stage warns: the lower layers' warnings (the offline start's fallbacks, the
-refinement's non-convergence) are collected where a stage calls them (:func:`collect`)
-into :class:`Event` records that travel up with the stage's result; the public functions
-emit each once (:func:`emit`).
+No stage warns: a stage calls the quiet form of a lower layer (the offline start's
+``_initial_guess``, whose fallbacks are :class:`~robustid.robust.offline.start.Fallback`
+records of the guess; the likelihood's ``_estimate``, whose non-convergence is the
+result's ``converged`` and ``message``) and turns what it returns into :class:`Event`
+records that travel up with the stage's result; the public functions emit each once
+(:func:`emit`).
 """
 
 from __future__ import annotations
@@ -53,16 +55,14 @@ class Event:
 
 def collect(stage: str, fn: Callable, *args, **kwargs) -> tuple[object, tuple[Event, ...]]:
     """``fn(*args, **kwargs)`` and the warnings it issued, as events of ``stage`` (none of
-    them escapes: a lower layer's warning becomes part of the stage's result)."""
+    them escapes). Not used by the stages of :mod:`robustid.identification.pipeline`; kept
+    for :mod:`robustid.identification.selection`, which still calls public functions that
+    warn (``refine``: :func:`robustid.likelihood._estimate` and
+    :func:`robustid.likelihood.nonconvergence` are its quiet form)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         value = fn(*args, **kwargs)
     return value, tuple(Event(stage, w.category, str(w.message)) for w in caught)
-
-
-def without(events: Iterable[Event], *categories: type[Warning]) -> tuple[Event, ...]:
-    """The events not of ``categories`` (those the caller reports otherwise)."""
-    return tuple(e for e in events if not issubclass(e.category, categories))
 
 
 def emit(events: Iterable[Event], stacklevel: int) -> None:
@@ -168,11 +168,12 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     output-error check are also fitted from ``alternative`` (the offline start), the
     converged fit of higher likelihood kept: their local optimisers can stay where a start
     biased by a wrong ``Q`` left them, and the output-error likelihood has local optima."""
-    from ..likelihood import refine as ml_refine
+    from ..likelihood import ConvergenceWarning, _estimate, nonconvergence
 
     def fit(start, options):
-        return collect("refine", ml_refine, u, z, structure, start, outliers=flagged,
-                       **options)
+        ml = _estimate(u, z, structure, start, outliers=flagged, **options)
+        message = nonconvergence(ml)
+        return ml, () if message is None else (Event("refine", ConvergenceWarning, message),)
 
     def kept(fits):
         """The converged fit of the highest likelihood, with its own events."""

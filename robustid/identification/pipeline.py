@@ -23,6 +23,7 @@ once. :func:`robustid.select_structure` flags the outliers shared by all candida
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -36,11 +37,11 @@ from ..model import esr
 from ..online.divergence import DivergenceWarning
 from ..online.plid import RobustPLID
 from ..robust._scale import GROSS_SIGMAS, mad_scale
-from ..robust.offline.arx import ExcitationWarning, gross_screen
+from ..robust.offline.arx import gross_screen
 from ..robust.offline.screen import model_screen
-from ..robust.offline.start import InitialGuess, initial_guess
+from ..robust.offline.start import Fallback, InitialGuess, _initial_guess, fallback_warnings
 from ..robust.psi import HardRejection
-from ._stages import Event, _flag, _refine, _rest_state, collect, without
+from ._stages import Event, _flag, _refine, _rest_state
 
 __all__ = ["GrossScreen", "LeastSquaresPass", "MaximumLikelihood", "ModelScreen",
            "OfflineStart", "Options", "Outcome", "Problem", "Refined", "Refinement",
@@ -125,7 +126,9 @@ class Problem:
 class Start:
     """The start of the robust pass: ``theta`` and ``P_theta`` (ESR order), the noise
     variance ``R``, the samples it flagged (``outliers``, (N,)), the gross flags for the
-    later screens (``gross``), the offline fit (``guess``; None with ``init=None``)."""
+    later screens (``gross``), the offline fit (``guess``; None with ``init=None``), and
+    the events of its fallbacks (one ``UserWarning`` each at the surface, as
+    :func:`~robustid.robust.offline.initial_guess` words them)."""
 
     theta: np.ndarray
     P_theta: np.ndarray
@@ -138,24 +141,17 @@ class Start:
     @property
     def method(self) -> str | None:
         """The regression that made the start (``"lts"``, …, ``"ls"``; None: no fit)."""
-        return None if self.guess is None else self._label()[0]
+        return None if self.guess is None else self.guess.regression
 
     @property
     def iv(self) -> bool:
         """Whether the 2SLS step refined it."""
-        return self.guess is not None and self._label()[1]
+        return self.guess is not None and self.guess.iv
 
     @property
-    def fallbacks(self) -> tuple[str, ...]:
-        """Why the start left its default path, one reason each (empty: it did not)."""
-        return () if self.guess is None else self._label()[2]
-
-    def _label(self) -> tuple[str, bool, tuple[str, ...]]:
-        head, _, why = self.guess.method.partition(" (")
-        name, _, iv = head.partition("+")
-        if name == "iv":
-            name, iv = "ls", "iv"
-        return name, iv == "iv", tuple(why[:-1].split("; ")) if why else ()
+    def fallbacks(self) -> tuple[Fallback, ...]:
+        """Where the start left its default path (empty: nowhere, or no offline fit)."""
+        return () if self.guess is None else self.guess.fallbacks
 
 
 class GrossScreen:
@@ -175,9 +171,10 @@ class OfflineStart:
         if options.init is None:
             return Start(np.zeros(st.n_theta), THESIS_P0 * np.eye(st.n_theta), options.R,
                          np.zeros(z.size, bool), gross, None)
-        guess, events = collect(
-            "start", initial_guess, problem.input_argument(problem.u), z, st, options.init,
-            window=options.window,
+        # the input's excitation is checked on the whole record by identify (the window's
+        # diagnosis, the second value, is not reported)
+        guess, _ = _initial_guess(
+            problem.input_argument(problem.u), z, st, options.init, window=options.window,
             random_state=options.random_state, instruments=options.instruments,
             Q=options.Q, dt=options.dt, gross=None if options.window else gross,
         )
@@ -187,10 +184,11 @@ class OfflineStart:
             gross = gross.copy()
             gross[: guess.start] = guess.gross_outliers
         n = st.order
-        # the input's excitation is warned about by the caller, once
+        events = tuple(Event("start", UserWarning, message)
+                       for message in fallback_warnings(guess.fallbacks))
         return Start(guess.x0[n:], guess.P0[n:, n:],
                      guess.R if options.R is None else options.R, screened, gross, guess,
-                     without(events, ExcitationWarning))
+                     events)
 
 
 @dataclass(frozen=True)
@@ -204,7 +202,6 @@ class PassResult:
     suspect: np.ndarray
     x_state: np.ndarray
     scale_y: float
-    events: tuple[Event, ...] = ()
 
     def state(self, theta: np.ndarray, P_theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The extended state ``[x; θ]`` and its covariance for a pass from ``theta``."""
@@ -221,9 +218,12 @@ def _extended(x_state, scale_y: float, theta, P_theta) -> tuple[np.ndarray, np.n
 
 
 def _run(plid: RobustPLID, z: np.ndarray, u: np.ndarray):
-    """``plid.run`` and its events, the re-initialisations left to ``plid.divergence_events``."""
-    history, events = collect("robust pass", plid.run, z, u)
-    return history, without(events, DivergenceWarning)
+    """``plid.run`` without its :class:`~robustid.online.divergence.DivergenceWarning`:
+    the re-initialisations are data, ``plid.divergence_events``, which the result reports
+    (:attr:`Identification.divergence_events <robustid.Identification>`)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DivergenceWarning)
+        return plid.run(z, u)
 
 
 class RobustPass:
@@ -247,9 +247,9 @@ class RobustPass:
             x0=s1 if options.x0 is None else options.x0,
             P0=P1 if options.P0 is None else options.P0,
         )
-        history, events = _run(robust, z1, problem.input_argument(problem.held))
+        history = _run(robust, z1, problem.input_argument(problem.held))
         suspect = start.outliers | (finite & _flag(np.where(finite, history.innovation, np.nan)))
-        return PassResult(robust, history, suspect, x_state, scale_y, events)
+        return PassResult(robust, history, suspect, x_state, scale_y)
 
 
 class ModelScreen:
@@ -332,13 +332,13 @@ class LeastSquaresPass:
         s2, P2 = robust.state(robust.plid.x[n:, 0], P_final)
         final = problem.plid(options, psi=HardRejection(FINAL_REJECTION), R=start.R,
                              Q=start.R if options.Q is None else options.Q, x0=s2, P0=P2)
-        history, run_events = _run(final, np.where(flags, np.nan, problem.z),
-                                   problem.input_argument(problem.held))
+        history = _run(final, np.where(flags, np.nan, problem.z),
+                       problem.input_argument(problem.held))
         flags = ModelScreen()(problem, final.theta, flags, start.gross)
         events = {"robust": list(robust.plid.divergence_events),
                   "final": list(final.divergence_events)}
         return Refined(final.theta, final.theta_cov, None, start.R, flags, final, history,
-                       divergence=events, events=run_events)
+                       divergence=events)
 
 
 #: The refinements by their ``refine=`` name.
@@ -355,7 +355,7 @@ class Outcome:
 
     @property
     def events(self) -> tuple[Event, ...]:
-        return self.start.events + self.robust.events + self.refined.events
+        return self.start.events + self.refined.events
 
 
 def refinement(refine) -> Refinement:

@@ -224,6 +224,36 @@ def refine(
     >>> np.round(fit.params, 2), bool(abs(fit.K[0]) < 0.1), fit.nobs
     (array([-0.9,  0.5]), True, 490)
     """
+    fit = _estimate(u, y, structure, theta0, outliers=outliers, noise=noise, R=R, Q=Q,
+                    huber=huber, K0=K0, x0=x0, maxiter=maxiter, dt=dt)
+    message = nonconvergence(fit)
+    if message is not None:  # refine, its BLAS-thread wrapper: the caller's line
+        warnings.warn(message, ConvergenceWarning, stacklevel=3)
+    return fit
+
+
+def nonconvergence(fit: MLResult) -> str | None:
+    """The :class:`ConvergenceWarning` that :func:`refine` issues for ``fit`` (None when
+    it converged): what a caller reports about a fit of :func:`_estimate`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> u = np.random.default_rng(0).normal(size=200)
+    >>> y = np.convolve(u, [0.0, 1.0])[:200]
+    >>> nonconvergence(_estimate(u, y, 1, [-0.5, 1.0], maxiter=1))  # doctest: +ELLIPSIS
+    'refine did not converge (...); theta0 is kept'
+    """
+    if fit.converged:
+        return None
+    return f"refine did not converge ({fit.message}); theta0 is kept"
+
+
+def _estimate(u, y, structure, theta0, *, outliers=None, noise: str = "innovations", R=None,
+              Q=None, huber: float | None = 3.0, K0=None, x0=None, maxiter: int = 200,
+              dt: float = 1.0) -> MLResult:
+    """:func:`refine` without its warning: whether the fit converged, and why not, are
+    ``converged`` and ``message`` of the result (:func:`nonconvergence` words them)."""
     st = _structure(structure)
     n, nt = st.order, st.n_theta
     if noise not in NOISE_MODELS:
@@ -302,11 +332,6 @@ def refine(
             result = _result(problem, phi0, huber, None)
     if result is None:  # not even the start gives finite statistics
         result = _fallback(problem, phi0)
-    if not converged:
-        warnings.warn(
-            f"refine did not converge ({message}); theta0 is kept", ConvergenceWarning,
-            stacklevel=3,
-        )
     result.update(
         structure=st, noise=noise, huber=huber, converged=bool(converged),
         message=str(message), n_iter=int(nfev), nobs=nobs, n_flagged=n_flag,
@@ -322,11 +347,11 @@ def _auto(u, y, st, theta0, *, outliers, Q, R, K0, **options) -> MLResult:
     The state-noise form is fitted first; its steady-state predictor (``θ`` and the
     Kalman gain) starts the innovations form, which nearly nests it: that fit then needs
     fewer evaluations and no search of the start of ``K``, and ends within the
-    optimiser's tolerance of the fit from ``theta0``."""
+    optimiser's tolerance of the fit from ``theta0``. A form that did not converge is
+    chosen only when neither did (then :func:`refine` warns once, about the one returned)."""
     if R is not None:
         raise ValueError("R must be None with noise='auto' (it is estimated)")
     fits = {}
-    caught_all = []
     for form in ("state", "innovations"):
         start = theta0
         extra = {"K0": K0} if form == "innovations" else {"Q": 1.0 if Q is None else Q}
@@ -335,17 +360,11 @@ def _auto(u, y, st, theta0, *, outliers, Q, R, K0, **options) -> MLResult:
             gain = kalman_gain(st, state.params, state.Q, state.R)
             if gain is not None:
                 start, extra = state.params, {"K0": gain}
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", ConvergenceWarning)
-            fits[form] = refine(u, y, st, start, outliers=outliers, noise=form, **extra,
-                                **options)
-        caught_all += [(form, w) for w in caught]
+        fits[form] = _estimate(u, y, st, start, outliers=outliers, noise=form, **extra,
+                               **options)
     fits = {form: fits[form] for form in ("innovations", "state")}  # ties: innovations
     usable = {k: f for k, f in fits.items() if f.converged} or fits
     best = min(usable.values(), key=lambda f: f.bic)
-    for form, w in caught_all:
-        if fits[form] is best or not best.converged:
-            warnings.warn(str(w.message), w.category, stacklevel=4)
     best.candidates = {k: f.bic for k, f in fits.items()}
     return best
 

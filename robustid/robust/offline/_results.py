@@ -209,21 +209,20 @@ def from_rlm(data: RegressionData, res, method: str, **raw) -> RobustRegressionR
 def reweighted_fit(data: RegressionData, inliers: np.ndarray, method: str):
     """OLS on the rows with ``inliers`` True (the 0/1-weighted least squares of ltsReg).
 
-    On rank-deficient rows the minimum-norm solution, with a ``UserWarning`` in the
-    estimator's words (``method``) pointing at the caller of its ``fit``, instead of
-    statsmodels' ``SingularMatrixWarning`` from inside robustid.
+    On rank-deficient rows (the model's ``rank`` below the columns) the minimum-norm
+    solution, with a ``UserWarning`` in the estimator's words (``method``) pointing at the
+    caller of its ``fit``, in place of statsmodels' ``SingularMatrixWarning`` from inside
+    robustid (which statsmodels 0.15 issues for the same rank, and older ones not at all).
     """
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", SingularMatrixWarning)
-        res = OLS(data.endog[inliers], data.exog[inliers]).fit()
-    for w in caught:
-        if issubclass(w.category, SingularMatrixWarning):
-            warnings.warn(
-                f"{method}: {RANK_DEFICIENT} (collinear regressors, e.g. a piecewise "
-                "constant input); the parameters are not unique (minimum-norm solution)",
-                UserWarning,
-                stacklevel=3,  # reweighted_fit, the estimator's fit: its caller
-            )
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    model = OLS(data.endog[inliers], data.exog[inliers])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SingularMatrixWarning)  # replaced by the one below
+        res = model.fit()
+    if model.rank < data.k_exog:
+        warnings.warn(
+            f"{method}: {RANK_DEFICIENT} (collinear regressors, e.g. a piecewise "
+            "constant input); the parameters are not unique (minimum-norm solution)",
+            UserWarning,
+            stacklevel=3,  # reweighted_fit, the estimator's fit: its caller
+        )
     return res

@@ -325,6 +325,26 @@ def check_excitation(
     ...
     ValueError: u is constant: not persistently exciting of order 4 (order n = 2) ...
     """
+    count, message = excitation(u, order, offset=offset)
+    if message is not None:
+        warnings.warn(message, ExcitationWarning, stacklevel=stacklevel)
+    return count
+
+
+def excitation(u, order: int | esr.Structure, *, offset: bool = False
+               ) -> tuple[int, str | None]:
+    """:func:`check_excitation` without its warning: the :func:`unidentified_count` (0 for
+    a persistently exciting input) and the :class:`ExcitationWarning`'s message (None for
+    a persistently exciting input); the same ``ValueError`` for an input without a finite
+    sample or a constant one.
+
+    Examples
+    --------
+    >>> t = np.arange(300)
+    >>> count, message = excitation(np.sin(0.2 * t), 2)
+    >>> count, message.split(":")[0]
+    (2, 'u is not persistently exciting of order 4 (order n = 2)')
+    """
     n, offset = _order_offset(order, offset)
     u = as_inputs(u)
     L = 2 * n
@@ -349,15 +369,13 @@ def check_excitation(
                 f"lagged matrix of its {v.size} samples has rank {ranks[j]} < {need}; it "
                 f"supports order {supported}"
             )
-    if thin:
-        warnings.warn(
-            "; ".join(thin) + ". The model is fitted, but some directions of its "
-            "parameters are not identified by these data (NaN standard errors); it "
-            "predicts well only for inputs of the same spectrum",
-            ExcitationWarning,
-            stacklevel=stacklevel,
-        )
-    return unidentified_count(u, n, offset=offset) if thin else 0
+    if not thin:
+        return 0, None
+    return unidentified_count(u, n, offset=offset), (
+        "; ".join(thin) + ". The model is fitted, but some directions of its "
+        "parameters are not identified by these data (NaN standard errors); it "
+        "predicts well only for inputs of the same spectrum"
+    )
 
 
 def _rolling_median_mad(x: np.ndarray, window: int):

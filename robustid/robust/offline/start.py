@@ -53,6 +53,7 @@ to make that equal to ``σ_e²``: :math:`\hat R = (σ_e^2 - nQ) / (1 + \lVert a\
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 from statsmodels.tools.sm_exceptions import SingularMatrixWarning
@@ -62,13 +63,14 @@ from ..._linalg import GRAM_RCOND
 from ...model import esr
 from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA
 from ._results import RANK_DEFICIENT
-from .arx import _rolling_median_mad, arx_regressors, as_inputs, check_excitation, gross_screen
+from .arx import ExcitationWarning, _rolling_median_mad, arx_regressors, as_inputs, excitation
+from .arx import gross_screen
 from .lts import SubsetError
 from .mm import METHODS, fit_robust
 from .screen import CLEAN_CUTOFF as CLEAN_CUTOFF
 from .screen import _clean, _robust_scale, _scale_floor, model_screen
 
-__all__ = ["InitialGuess", "initial_guess", "minimum_samples", "model_screen"]
+__all__ = ["Fallback", "InitialGuess", "initial_guess", "minimum_samples", "model_screen"]
 
 #: Lower bound on the parameter variances of ``P0`` (the regression covariance ignores the
 #: colour of the equation error and would make the PLID over-confident in its start).
@@ -85,6 +87,79 @@ FALLBACKS = ("lts", "mm", "huber")
 #: ``confidence`` of the LTS search (:meth:`robustid.robust.offline.LTS.fit`): its elemental
 #: starts stop, at most 500, once one of them is free of outliers with this probability.
 START_CONFIDENCE = 0.999
+
+
+#: How each stage's fallback reads in :attr:`InitialGuess.method`.
+_NOTES = {
+    "screen": "{reason}: {by}",
+    "regression": "{replaced} {reason}",
+    "candidates": "{replaced} fit {reason}",
+    "refit": "{by}",
+    "2sls": "{replaced} skipped ({reason})",
+}
+
+
+@dataclass(frozen=True)
+class Fallback:
+    """A step of :func:`initial_guess` that left its default path: at ``stage``, what the
+    default would have used (``replaced``), what was used instead (``by``), and why.
+
+    The stages, in the order of the module docstring: ``"screen"`` (the gross pre-screen
+    relaxed), ``"regression"`` (a regression method that failed, ``by`` the one used),
+    ``"candidates"`` (the robust fit replaced by 2SLS or least squares on all screened
+    rows, whose cleaner accepts clearly more samples), ``"refit"`` (the refit's 2SLS on
+    the cleaned signal, the unflagged rows being rank deficient) and ``"2sls"`` (the
+    refit's 2SLS skipped).
+
+    Examples
+    --------
+    >>> f = Fallback("regression", "lts", "mm", "found no nonsingular subset")
+    >>> f.note
+    'lts found no nonsingular subset'
+    """
+
+    stage: str
+    replaced: str
+    by: str
+    reason: str
+
+    def __post_init__(self):
+        if self.stage not in _NOTES:
+            raise ValueError(f"stage must be one of {tuple(_NOTES)}, got {self.stage!r}")
+
+    @property
+    def note(self) -> str:
+        """The fallback in the words of :attr:`InitialGuess.method`."""
+        return _NOTES[self.stage].format(replaced=self.replaced, by=self.by,
+                                         reason=self.reason)
+
+
+def fallback_warnings(fallbacks) -> list[str]:
+    """The ``UserWarning`` messages of :func:`initial_guess` for ``fallbacks`` (a tuple of
+    :class:`Fallback`), in their order: one for the relaxed pre-screen, one for the
+    regression methods replaced (all of them), one for a skipped 2SLS step; the other
+    fallbacks are only in :attr:`InitialGuess.method`.
+
+    Examples
+    --------
+    >>> fallback_warnings([Fallback("regression", "lts", "mm", "found no nonsingular subset"),
+    ...                    Fallback("refit", "2SLS on the unflagged rows",
+    ...                             "2SLS on the cleaned signal", "rank deficient")])
+    ['initial_guess: lts found no nonsingular subset; used mm']
+    """
+    messages = []
+    regressions = [f for f in fallbacks if f.stage == "regression"]
+    for f in fallbacks:
+        if f.stage == "screen":
+            messages.append(
+                f"initial_guess: too few usable ARX rows free of gross outliers; {f.by}")
+        elif f.stage == "regression" and f is regressions[0]:
+            messages.append(f"initial_guess: {'; '.join(r.note for r in regressions)}; "
+                            f"used {f.by}")
+        elif f.stage == "2sls":
+            messages.append("initial_guess: the 2SLS step was skipped: its instruments or "
+                            "regressors are rank deficient on the rows kept")
+    return messages
 
 
 class InitialGuess:
@@ -134,10 +209,18 @@ class InitialGuess:
         squares was used).
     rows : ndarray of int
         The ``k`` of the ARX rows (target ``y[k+1]``) of the final fit.
+    regression : str
+        The regression of the final fit: ``"lts"``, ``"lms"``, ``"mm"``, ``"huber"``, or
+        ``"ls"`` (least squares: every method failed, or the ``"candidates"`` fallback).
+    iv : bool
+        Whether the 2SLS step ran.
+    fallbacks : tuple of Fallback
+        Where the fit left its default path, in the order of the steps (empty: nowhere).
     method : str
-        What was used: the regression, ``"+iv"`` when the 2SLS step ran, and in
-        parentheses why a fallback was taken, e.g. ``"lts+iv"`` or
-        ``"huber+iv (lts found no nonsingular subset; mm failed: …)"``.
+        The label of the three above (read-only; the 0.1 form, kept in the model JSON):
+        the regression, ``"+iv"`` when the 2SLS step ran (``"iv"`` alone after least
+        squares), and in parentheses the :attr:`Fallback.note` of each fallback, e.g.
+        ``"lts+iv"`` or ``"huber+iv (lts found no nonsingular subset; mm failed: …)"``.
     start : int
         Index of the sample that :attr:`x0` belongs to (the window length).
     screen_window : int
@@ -152,8 +235,8 @@ class InitialGuess:
     >>> guess = initial_guess(data.u, data.z, 3, random_state=0)
     >>> bool(np.allclose(guess.a, [-1.8, 1.3, -0.4], atol=0.15)), guess.x0.shape
     (True, (9,))
-    >>> guess.method, bool(guess.outliers[data.outliers].all())
-    ('lts+iv', True)
+    >>> guess.method, guess.fallbacks, bool(guess.outliers[data.outliers].all())
+    ('lts+iv', (), True)
     """
 
     def __init__(
@@ -170,7 +253,9 @@ class InitialGuess:
         gross,
         result,
         rows,
-        method,
+        regression,
+        iv,
+        fallbacks=(),
         dt,
         screen,
         screened=True,
@@ -195,10 +280,21 @@ class InitialGuess:
         self.gross_outliers = gross
         self.result = result
         self.rows = rows
-        self.method = method
+        self.regression, self.iv = regression, bool(iv)
+        self.fallbacks = tuple(fallbacks)
         self.start = outliers.size
         self.screen_window = screen
         self.screened = bool(screened)
+
+    @property
+    def method(self) -> str:
+        """The label of :attr:`regression`, :attr:`iv` and :attr:`fallbacks` (class
+        docstring)."""
+        name = self.regression
+        label = "iv" if name == "ls" and self.iv else name + ("+iv" if self.iv else "")
+        if self.fallbacks:
+            label += f" ({'; '.join(f.note for f in self.fallbacks)})"
+        return label
 
     def __repr__(self) -> str:
         b = np.round(self.b, 4).tolist()
@@ -336,11 +432,12 @@ def _iv_fit(Z, phi, target, keep, thin: int = 0):
     return None if fitted is None else fitted[:3]
 
 
-def _reason(method: str, err: Exception) -> str:
+def _reason(err: Exception) -> str:
+    """Why a regression method failed, in :attr:`Fallback.reason`'s words."""
     if isinstance(err, SubsetError):
-        return f"{method} found no nonsingular subset"
+        return "found no nonsingular subset"
     msg = str(err).split("\n")[0]
-    return f"{method} failed: {msg[:80]}"
+    return f"failed: {msg[:80]}"
 
 
 def _leading_directions(phi: np.ndarray, rank: int) -> np.ndarray:
@@ -354,10 +451,12 @@ def _leading_directions(phi: np.ndarray, rank: int) -> np.ndarray:
 
 
 def _regression(target, phi, method, random_state, fit_options, thin: int = 0):
-    """The robust regression with fallbacks: ``(params, cov, inliers, result, used, why)``.
+    """The robust regression with fallbacks: ``(params, cov, inliers, result, used,
+    fallbacks)``.
 
     ``method`` first, then the others of :data:`FALLBACKS`, then least squares (minimum
-    norm, for a singular design); ``why`` lists the failures. With ``thin`` directions
+    norm, for a singular design); ``fallbacks`` holds a ``"regression"``
+    :class:`Fallback` per failure, ``by`` the method ``used``. With ``thin`` directions
     unidentified (a thin input, :func:`~robustid.robust.offline.arx.unidentified_count`) the
     regression is made on the leading directions of the rows (:func:`_leading_directions`):
     the noise makes the rows nonsingular, but the elemental fits of LTS along the
@@ -370,7 +469,11 @@ def _regression(target, phi, method, random_state, fit_options, thin: int = 0):
             target, phi @ basis, method, random_state, fit_options
         )
         return basis @ params, basis @ cov @ basis.T, keep, result, used, why
-    why: list[str] = []
+    failed: list[tuple[str, str]] = []  # (method, reason)
+
+    def fallbacks(used: str) -> list[Fallback]:
+        return [Fallback("regression", m, used, reason) for m, reason in failed]
+
     for m in (method, *(f for f in FALLBACKS if f != method)):
         try:
             with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -382,17 +485,17 @@ def _regression(target, phi, method, random_state, fit_options, thin: int = 0):
                     opts = {"confidence": START_CONFIDENCE, **opts}
                 res = fit_robust(target, phi, m, random_state=random_state, **opts)
         except (ValueError, np.linalg.LinAlgError) as err:
-            why.append(_reason(m, err))
+            failed.append((m, _reason(err)))
             continue
         cov = res.cov_params()
         if np.all(np.isfinite(res.params)) and np.all(np.isfinite(cov)):
-            return res.params, cov, ~res.outliers, res, m, why
-        why.append(f"{m} gave a non-finite fit")
+            return res.params, cov, ~res.outliers, res, m, fallbacks(m)
+        failed.append((m, "gave a non-finite fit"))
     params, *_ = np.linalg.lstsq(phi, target, rcond=None)
     resid = target - phi @ params
     dof = max(target.size - phi.shape[1], 1)
     cov = float(resid @ resid) / dof * np.linalg.pinv(phi.T @ phi)
-    return params, cov, np.ones(target.size, dtype=bool), None, "ls", why
+    return params, cov, np.ones(target.size, dtype=bool), None, "ls", fallbacks("ls")
 
 
 def _usable(phi: np.ndarray, p: int) -> bool:
@@ -622,6 +725,25 @@ def initial_guess(
     >>> bool(np.array_equal(whole.a, g.a))
     True
     """
+    guess, thin = _initial_guess(
+        u, y, order, method, delay=delay, offset=offset, window=window,
+        random_state=random_state, instruments=instruments, Q=Q,
+        screen_window=screen_window, dt=dt, gross=gross, **fit_options,
+    )
+    if thin is not None:
+        warnings.warn(thin, ExcitationWarning, stacklevel=2)
+    for message in fallback_warnings(guess.fallbacks):
+        warnings.warn(message, UserWarning, stacklevel=2)
+    return guess
+
+
+def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=None,
+                   random_state=None, instruments=None, Q=None, screen_window=51, dt=1.0,
+                   gross=None, **fit_options) -> tuple[InitialGuess, str | None]:
+    """:func:`initial_guess` without warnings: the guess, its fallbacks in
+    :attr:`InitialGuess.fallbacks` (:func:`fallback_warnings` words them), and the
+    window's excitation, the :class:`ExcitationWarning`'s message (None: persistently
+    exciting; :func:`~robustid.robust.offline.arx.excitation`)."""
     n = check_order(order.order if isinstance(order, esr.Structure) else order)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -654,7 +776,7 @@ def initial_guess(
         raise ValueError("u is all NaN")
     if np.all(np.isnan(y)):
         raise ValueError("y is all NaN")
-    thin = check_excitation(u, structure, stacklevel=3)
+    thin, thin_message = excitation(u, structure)
     screen_window = min(screen_window, max(3, size // 5))
     shared = None if gross is None else np.asarray(gross)
     if shared is not None and (shared.shape != (size,) or shared.dtype != bool):
@@ -668,7 +790,7 @@ def initial_guess(
         return gross_screen(y, screen_window, threshold)
 
     # 1. gross pre-screen, relaxed while too few usable rows remain
-    why: list[str] = []
+    why: list[Fallback] = []
     phi, target, rows, gross, threshold, mode = _screened_rows(u, y, structure, gross_flags)
     if threshold != GROSS_THRESHOLDS[0] or mode not in ("strict", "responses"):
         what = "fitting all rows" if threshold is None else f"screen at {threshold} sd"
@@ -676,21 +798,13 @@ def initial_guess(
             what += ", flagged samples interpolated in the regressors"
         elif mode == "all":
             what += ", flagged samples interpolated"
-        why.append(f"too few clean rows: {what}")
-        warnings.warn(
-            f"initial_guess: too few usable ARX rows free of gross outliers; {what}",
-            UserWarning,
-            stacklevel=2,
-        )
+        why.append(Fallback("screen", f"screen at {GROSS_THRESHOLDS[0]} sd", what,
+                            "too few clean rows"))
     # 2. robust regression with fallbacks
     params, cov, keep, result, used, failed = _regression(
         target, phi, method, random_state, fit_options, thin
     )
-    if failed:
-        why += failed
-        warnings.warn(
-            f"initial_guess: {'; '.join(failed)}; used {used}", UserWarning, stacklevel=2
-        )
+    why += failed
     # 3. candidates: the robust fit refined by 2SLS on the rows it kept, and 2SLS (least
     # squares without instruments) on all screened rows, trimmed iteratively
     ut = structure.regressors(u)
@@ -718,11 +832,9 @@ def initial_guess(
             for c in (cand1, fitted)
         ]
         if counts[0] - counts[1] > max(3, 0.01 * size):
-            why.append(
-                f"{used + '+iv' if iv else used} fit flagged {counts[0]} samples, "
-                f"{'2SLS' if Z is not None else 'least squares'} on the screened rows "
-                f"{counts[1]}"
-            )
+            other = f"{'2SLS' if Z is not None else 'least squares'} on the screened rows"
+            why.append(Fallback("candidates", used + "+iv" if iv else used, other,
+                                f"flagged {counts[0]} samples, {other} {counts[1]}"))
             cand1, iv, name = fitted[:2], Z is not None, "ls"
             result = None
     params, cov = cand1
@@ -740,16 +852,12 @@ def initial_guess(
             keep2 = np.ones(rows2.size, dtype=bool)
             refit = _iv_fit(Z2, phi2, target2, keep2, thin)
             if refit is not None:
-                why.append("2SLS on the cleaned signal")
+                why.append(Fallback("refit", "2SLS on the unflagged rows",
+                                    "2SLS on the cleaned signal",
+                                    "rank deficient without the flagged targets"))
         iv = refit is not None
         if not iv:
-            why.append("2SLS skipped (instruments unusable)")
-            warnings.warn(
-                "initial_guess: the 2SLS step was skipped: its instruments or regressors "
-                "are rank deficient on the rows kept",
-                UserWarning,
-                stacklevel=2,
-            )
+            why.append(Fallback("2sls", "2SLS", name, "instruments unusable"))
     elif name != "ls" and keep2.sum() > 2 * structure.n_theta:
         p2, c2, k2, res2, _, why2 = _regression(
             target2[keep2], phi2[keep2], used, random_state,
@@ -768,9 +876,6 @@ def initial_guess(
     else:
         rows_used = rows[keep]
     sigma_e = max(_robust_scale(err[~flags]), floor)
-    label = ("iv" if name == "ls" and iv else name) + ("+iv" if iv and name != "ls" else "")
-    if why:
-        label += f" ({'; '.join(why)})"
     idx = _esr_index(structure)
     theta_esr = params[idx]
     a = -params[:n]
@@ -798,11 +903,13 @@ def initial_guess(
         gross=gross,
         result=result,
         rows=rows_used,
-        method=label,
+        regression=name,
+        iv=iv,
+        fallbacks=why,
         dt=dt,
         screen=screen_window,
         screened=mode != "responses",
-    )
+    ), thin_message
 
 
 def _last_filled(v: np.ndarray, n: int) -> np.ndarray:
