@@ -20,6 +20,7 @@ from robustid.identification.pipeline import (
     Refined,
     run,
 )
+from robustid.robust.offline.start import Fallback
 
 #: Samples of each record in the agreement test (short: the test ranks 80 candidates twice).
 SHORT = 300
@@ -134,8 +135,12 @@ def test_the_start_reports_its_fallbacks_as_data():
         warnings.simplefilter("error")  # a stage never warns
         start = OfflineStart()(problem, Options(random_state=0), GrossScreen()(problem))
     assert (start.method, start.iv) == ("lts", True)
-    assert start.fallbacks == ("too few clean rows: screen at 4.0 sd, flagged samples "
-                               "interpolated in the regressors",)
+    assert start.fallbacks == (Fallback("screen", "screen at 4.0 sd", "screen at 4.0 sd, "
+                                        "flagged samples interpolated in the regressors",
+                                        "too few clean rows"),)
+    # the 0.1 label, derived from the records
+    assert start.guess.method == ("lts+iv (too few clean rows: screen at 4.0 sd, flagged "
+                                  "samples interpolated in the regressors)")
     assert [e.message[:33] for e in start.events] == ["initial_guess: too few usable ARX"]
     with pytest.warns(UserWarning, match="initial_guess: too few usable") as caught:
         warnings.simplefilter("ignore", robustid.OutlierWarning)  # 30 % are outliers

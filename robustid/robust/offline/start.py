@@ -63,8 +63,14 @@ from ..._linalg import GRAM_RCOND
 from ...model import esr
 from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA
 from ._results import RANK_DEFICIENT
-from .arx import ExcitationWarning, _rolling_median_mad, arx_regressors, as_inputs, excitation
-from .arx import gross_screen
+from .arx import (
+    ExcitationWarning,
+    _rolling_median_mad,
+    arx_regressors,
+    as_inputs,
+    excitation,
+    gross_screen,
+)
 from .lts import SubsetError
 from .mm import METHODS, fit_robust
 from .screen import CLEAN_CUTOFF as CLEAN_CUTOFF
