@@ -378,6 +378,28 @@ def test_non_convergence_keeps_theta0_with_a_warning():
     assert np.all(np.isfinite(fit.params))
 
 
+def test_auto_noise_warns_once_about_the_fit_it_returns():
+    """noise="auto" fits two forms; when neither converges refine warns once, about the
+    fit it returns, at the caller's line (it replayed both forms' warnings, the same
+    message twice); the quiet form warns nothing and carries the same facts."""
+    st, u, y = _record(8, N=400, kind="oe")
+    start = np.concatenate([A2, B2]) + 0.1
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit = refine(u, y, st, start, noise="auto", maxiter=1)
+    assert not fit.converged and set(fit.candidates) == {"innovations", "state"}
+    message = f"refine did not converge ({fit.message}); theta0 is kept"
+    assert [(w.category, str(w.message), w.filename) for w in caught] == [
+        (ConvergenceWarning, message, __file__)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the quiet form never warns
+        quiet = robustid.likelihood._estimate(u, y, st, start, noise="auto", maxiter=1)
+    assert robustid.likelihood.nonconvergence(quiet) == message
+    np.testing.assert_array_equal(quiet.params, fit.params)
+    converged = refine(u, y, st, start)
+    assert converged.converged and robustid.likelihood.nonconvergence(converged) is None
+
+
 def test_unstable_start_keeps_theta0_with_a_warning():
     st, u, y = _record(9, N=300, kind="oe")
     start = np.concatenate([A2, B2])

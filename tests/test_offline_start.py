@@ -11,7 +11,8 @@ from scipy.signal import lfilter
 
 from robustid.data.simulation import simulate, thesis_plant
 from robustid.robust.offline import LTS, arx_regressors, initial_guess
-from robustid.robust.offline.start import minimum_samples
+from robustid.robust.offline.arx import ExcitationWarning
+from robustid.robust.offline.start import Fallback, _initial_guess, minimum_samples
 
 
 def _square(seed: int, size: int = 2000):
@@ -104,8 +105,10 @@ def test_rank_deficient_reweighting_warns_in_robustids_words():
     x = np.r_[np.zeros(5), np.ones(5)]
     data = RegressionData(x + np.arange(10.0), np.column_stack([np.ones(10), x, np.arange(10.0)]))
     inliers = np.arange(10) < 5  # x is 0 on these rows: collinear with nothing left
-    with pytest.warns(UserWarning, match="LTS: the reweighted fit's rows are rank deficient"):
-        res = reweighted_fit(data, inliers, "LTS")
+    res, caught = _warnings_of(reweighted_fit, data, inliers, "LTS")
+    assert [(c[0], c[1][:49]) for c in caught] == [
+        (UserWarning, "LTS: the reweighted fit's rows are rank deficient")]  # only ours
+    assert not reweighted_fit(data, np.ones(10, bool), "LTS").model.rank < 3
     assert np.all(np.isfinite(res.params))
     u = np.repeat([1.0, -0.5, 0.8, -1.0, 0.2, 0.6], 67)[:400]
     y = 3.0 + lfilter([0.0, -0.3, 0.5], [1.0, -1.2, 0.36], u)
@@ -113,6 +116,61 @@ def test_rank_deficient_reweighting_warns_in_robustids_words():
     with warnings.catch_warnings():
         warnings.simplefilter("error", SingularMatrixWarning)
         initial_guess(u, y, 2, offset=True, random_state=0)
+
+
+def _warnings_of(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` and every warning it issued (category, message, file)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        value = fn(*args, **kwargs)
+    return value, [(w.category, str(w.message), w.filename) for w in caught]
+
+
+def test_a_fallback_is_a_record_of_the_guess_and_one_warning():
+    """A regression method that fails (LTS given a bad option) is a Fallback of the guess,
+    whose label is derived from it, and one UserWarning at the caller's line; the quiet
+    form that identify's stages call returns the same guess and warns nothing."""
+    d = simulate(thesis_plant(), 600, epsilon=0.1, magnitude=1000.0, random_state=0)
+    g, caught = _warnings_of(initial_guess, d.u, d.z, 3, "lts", random_state=0, n_starts=-1)
+    failed = Fallback("regression", "lts", "mm", "failed: n_starts must be >= 1, got -1")
+    assert g.fallbacks == (failed,) and (g.regression, g.iv) == ("mm", True)
+    assert g.method == "mm+iv (lts failed: n_starts must be >= 1, got -1)"
+    assert caught == [(UserWarning, "initial_guess: lts failed: n_starts must be >= 1, got "
+                       "-1; used mm", __file__)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quiet, thin = _initial_guess(d.u, d.z, 3, "lts", random_state=0, n_starts=-1)
+    assert quiet.fallbacks == g.fallbacks and thin is None
+    np.testing.assert_array_equal(quiet.theta, g.theta)
+    with pytest.raises(ValueError, match="stage must be one of"):
+        Fallback("2SLS", "lts", "ls", "why")
+
+
+def test_a_silent_fallback_is_in_the_label_only():
+    """On the staircase record, order 3, the LTS fit is replaced by 2SLS on all screened
+    rows (a consensus fallback): a record and a note of the label, no warning."""
+    u, y = _staircase()
+    g, caught = _warnings_of(initial_guess, u, y, 3, delay=2, offset=True, random_state=0)
+    assert caught == []
+    (f,) = g.fallbacks
+    assert (f.stage, f.replaced, f.by) == ("candidates", "lts", "2SLS on the screened rows")
+    assert (g.regression, g.iv) == ("ls", True)
+    assert g.method == f"iv ({f.note})" and f.note.startswith("lts fit flagged ")
+
+
+def test_a_thin_window_warns_its_excitation_once():
+    """A window of one sine is not persistently exciting of order 4: initial_guess warns
+    one ExcitationWarning; the quiet form returns the same message instead."""
+    t = np.arange(400)
+    u = np.sin(0.3 * t)
+    y = lfilter([0.0, 1.0], [1.0, -0.5], u) + 0.01 * np.random.default_rng(0).normal(size=400)
+    _, caught = _warnings_of(initial_guess, u, y, 2, random_state=0)
+    thin = [c for c in caught if c[0] is ExcitationWarning]
+    assert len(thin) == 1 and thin[0][2] == __file__
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, message = _initial_guess(u, y, 2, random_state=0)
+    assert message == thin[0][1]
 
 
 def test_lts_on_a_staircase_design_finds_nonsingular_subsets():

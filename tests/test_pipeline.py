@@ -149,6 +149,33 @@ def test_the_start_reports_its_fallbacks_as_data():
     assert len(mine) == 1 and mine[0].filename == __file__
 
 
+def test_identify_emits_each_warning_once_at_the_callers_line(monkeypatch):
+    """With every maximum-likelihood fit stopped after one evaluation, identify fits
+    several that do not converge (the noise forms, the starts, the refit after the
+    re-screen): the stages return that as data (``converged`` False, an event), and
+    identify warns one ConvergenceWarning per distinct message, at the caller's line."""
+    import robustid.likelihood as likelihood
+
+    quiet = likelihood._estimate
+    calls = []
+
+    def stopped(*args, **kwargs):
+        calls.append(kwargs.get("noise"))
+        return quiet(*args, **{**kwargs, "maxiter": 1})
+
+    monkeypatch.setattr(likelihood, "_estimate", stopped)
+    data = _record_with_spikes()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = identify(data.u, data.z, 3, offset=False, random_state=0)
+    assert len(calls) > 2 and not result.converged
+    keys = [(w.category, str(w.message)) for w in caught]
+    assert len(keys) == len(set(keys))
+    mine = [w for w in caught if w.category is robustid.ConvergenceWarning]
+    assert len(mine) == 1 and mine[0].filename == __file__
+    assert str(mine[0].message) == likelihood.nonconvergence(result.ml)
+
+
 class _CountingML(MaximumLikelihood):
     """A refinement plugged in: the maximum likelihood, counting its calls."""
 
