@@ -13,7 +13,7 @@ from .lms import LMS
 from .lts import LTS, ltscnp2, ltscnp2_rew
 from .mm import METHODS, fit_huber, fit_mm, fit_robust
 from .screen import model_screen
-from .start import InitialGuess, initial_guess
+from .start import Fallback, InitialGuess, initial_guess
 
 __all__ = [
     "LTS",
@@ -31,5 +31,6 @@ __all__ = [
     "ExcitationWarning",
     "initial_guess",
     "InitialGuess",
+    "Fallback",
     "model_screen",
 ]
