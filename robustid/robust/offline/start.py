@@ -53,7 +53,6 @@ to make that equal to ``σ_e²``: :math:`\hat R = (σ_e^2 - nQ) / (1 + \lVert a\
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 from statsmodels.tools.sm_exceptions import SingularMatrixWarning
@@ -62,6 +61,7 @@ from ..._checks import as_signal, check_nonnegative, check_order
 from ..._linalg import GRAM_RCOND
 from ...model import esr
 from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA
+from ._fallbacks import Fallback, fallback_warnings
 from ._results import RANK_DEFICIENT
 from .arx import (
     ExcitationWarning,
@@ -93,79 +93,6 @@ FALLBACKS = ("lts", "mm", "huber")
 #: ``confidence`` of the LTS search (:meth:`robustid.robust.offline.LTS.fit`): its elemental
 #: starts stop, at most 500, once one of them is free of outliers with this probability.
 START_CONFIDENCE = 0.999
-
-
-#: How each stage's fallback reads in :attr:`InitialGuess.method`.
-_NOTES = {
-    "screen": "{reason}: {by}",
-    "regression": "{replaced} {reason}",
-    "candidates": "{replaced} fit {reason}",
-    "refit": "{by}",
-    "2sls": "{replaced} skipped ({reason})",
-}
-
-
-@dataclass(frozen=True)
-class Fallback:
-    """A step of :func:`initial_guess` that left its default path: at ``stage``, what the
-    default would have used (``replaced``), what was used instead (``by``), and why.
-
-    The stages, in the order of the module docstring: ``"screen"`` (the gross pre-screen
-    relaxed), ``"regression"`` (a regression method that failed, ``by`` the one used),
-    ``"candidates"`` (the robust fit replaced by 2SLS or least squares on all screened
-    rows, whose cleaner accepts clearly more samples), ``"refit"`` (the refit's 2SLS on
-    the cleaned signal, the unflagged rows being rank deficient) and ``"2sls"`` (the
-    refit's 2SLS skipped).
-
-    Examples
-    --------
-    >>> f = Fallback("regression", "lts", "mm", "found no nonsingular subset")
-    >>> f.note
-    'lts found no nonsingular subset'
-    """
-
-    stage: str
-    replaced: str
-    by: str
-    reason: str
-
-    def __post_init__(self):
-        if self.stage not in _NOTES:
-            raise ValueError(f"stage must be one of {tuple(_NOTES)}, got {self.stage!r}")
-
-    @property
-    def note(self) -> str:
-        """The fallback in the words of :attr:`InitialGuess.method`."""
-        return _NOTES[self.stage].format(replaced=self.replaced, by=self.by,
-                                         reason=self.reason)
-
-
-def fallback_warnings(fallbacks) -> list[str]:
-    """The ``UserWarning`` messages of :func:`initial_guess` for ``fallbacks`` (a tuple of
-    :class:`Fallback`), in their order: one for the relaxed pre-screen, one for the
-    regression methods replaced (all of them), one for a skipped 2SLS step; the other
-    fallbacks are only in :attr:`InitialGuess.method`.
-
-    Examples
-    --------
-    >>> fallback_warnings([Fallback("regression", "lts", "mm", "found no nonsingular subset"),
-    ...                    Fallback("refit", "2SLS on the unflagged rows",
-    ...                             "2SLS on the cleaned signal", "rank deficient")])
-    ['initial_guess: lts found no nonsingular subset; used mm']
-    """
-    messages = []
-    regressions = [f for f in fallbacks if f.stage == "regression"]
-    for f in fallbacks:
-        if f.stage == "screen":
-            messages.append(
-                f"initial_guess: too few usable ARX rows free of gross outliers; {f.by}")
-        elif f.stage == "regression" and f is regressions[0]:
-            messages.append(f"initial_guess: {'; '.join(r.note for r in regressions)}; "
-                            f"used {f.by}")
-        elif f.stage == "2sls":
-            messages.append("initial_guess: the 2SLS step was skipped: its instruments or "
-                            "regressors are rank deficient on the rows kept")
-    return messages
 
 
 class InitialGuess:
