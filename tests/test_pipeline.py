@@ -4,6 +4,7 @@ select_structure and identify(order="auto", delay="auto")."""
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import numpy as np
@@ -144,9 +145,13 @@ def test_the_start_reports_its_fallbacks_as_data():
     assert [e.message[:33] for e in start.events] == ["initial_guess: too few usable ARX"]
     with pytest.warns(UserWarning, match="initial_guess: too few usable") as caught:
         warnings.simplefilter("ignore", robustid.OutlierWarning)  # 30 % are outliers
-        identify(data.u, data.z, 6, offset=False, random_state=0)
+        result = identify(data.u, data.z, 6, offset=False, random_state=0)
     mine = [w for w in caught if "initial_guess" in str(w.message)]
     assert len(mine) == 1 and mine[0].filename == __file__
+    # the model JSON keeps the label and the records (a 0.1 file has the label only)
+    saved = json.loads(json.dumps(result.to_dict()))["initial"]
+    assert saved["method"] == start.guess.method
+    assert [Fallback(**f) for f in saved["fallbacks"]] == list(start.fallbacks)
 
 
 def test_identify_emits_each_warning_once_at_the_callers_line(monkeypatch):

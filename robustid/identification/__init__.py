@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import asdict
 from types import MappingProxyType
 
 import numpy as np
@@ -268,7 +269,8 @@ class Identification(Model):
                 else np.flatnonzero(self.missing).tolist(),
                 "initial": self._saved_start
                 if ini is None
-                else {"method": ini.method, "theta": ini.theta.tolist(), "R": float(ini.R)},
+                else {"method": ini.method, "theta": ini.theta.tolist(), "R": float(ini.R),
+                      "fallbacks": [asdict(f) for f in ini.fallbacks]},
             }
         )
         return d
