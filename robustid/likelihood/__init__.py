@@ -198,7 +198,8 @@ def refine(
     -----
     ConvergenceWarning
         The optimiser did not converge (or would return non-finite values); ``theta0``
-        is kept and ``converged`` is False.
+        is kept and ``converged`` is False. With ``noise="auto"`` once, about the fit
+        returned (one that did not converge only when neither form did).
 
     See Also
     --------
