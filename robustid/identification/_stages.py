@@ -57,12 +57,33 @@ def collect(stage: str, fn: Callable, *args, **kwargs) -> tuple[object, tuple[Ev
     """``fn(*args, **kwargs)`` and the warnings it issued, as events of ``stage`` (none of
     them escapes). Not used by the stages of :mod:`robustid.identification.pipeline`; kept
     for :mod:`robustid.identification.selection`, which still calls public functions that
-    warn (``refine``: :func:`robustid.likelihood._estimate` and
-    :func:`robustid.likelihood.nonconvergence` are its quiet form)."""
+    warn (for ``refine``, :func:`ml_fit` is the form that records nothing)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         value = fn(*args, **kwargs)
     return value, tuple(Event(stage, w.category, str(w.message)) for w in caught)
+
+
+def ml_fit(stage: str, u, z, structure: esr.Structure, start, **options):
+    """The maximum-likelihood fit of ``start`` (:func:`robustid.likelihood.refine`'s quiet
+    form, ``options`` its keywords) and its events: the :class:`ConvergenceWarning
+    <robustid.ConvergenceWarning>` that ``refine`` would issue, as an event of ``stage``,
+    when the fit did not converge (its ``converged`` and ``message`` say so).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> u = np.random.default_rng(0).normal(size=200)
+    >>> y = np.convolve(u, [0.0, 1.0])[:200]
+    >>> ml, events = ml_fit("refine", u, y, esr.Structure(1), [-0.5, 1.0], maxiter=1)
+    >>> ml.converged, [(e.stage, e.category.__name__) for e in events]
+    (False, [('refine', 'ConvergenceWarning')])
+    """
+    from ..likelihood import ConvergenceWarning, _estimate, nonconvergence
+
+    ml = _estimate(u, z, structure, start, **options)
+    message = nonconvergence(ml)
+    return ml, () if message is None else (Event(stage, ConvergenceWarning, message),)
 
 
 def emit(events: Iterable[Event], stacklevel: int) -> None:
@@ -168,12 +189,8 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     output-error check are also fitted from ``alternative`` (the offline start), the
     converged fit of higher likelihood kept: their local optimisers can stay where a start
     biased by a wrong ``Q`` left them, and the output-error likelihood has local optima."""
-    from ..likelihood import ConvergenceWarning, _estimate, nonconvergence
-
     def fit(start, options):
-        ml = _estimate(u, z, structure, start, outliers=flagged, **options)
-        message = nonconvergence(ml)
-        return ml, () if message is None else (Event("refine", ConvergenceWarning, message),)
+        return ml_fit("refine", u, z, structure, start, outliers=flagged, **options)
 
     def kept(fits):
         """The converged fit of the highest likelihood, with its own events."""
