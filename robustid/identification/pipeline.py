@@ -127,8 +127,9 @@ class Start:
     """The start of the robust pass: ``theta`` and ``P_theta`` (ESR order), the noise
     variance ``R``, the samples it flagged (``outliers``, (N,)), the gross flags for the
     later screens (``gross``), the offline fit (``guess``; None with ``init=None``), and
-    the events of its fallbacks (one ``UserWarning`` each at the surface, as
-    :func:`~robustid.robust.offline.initial_guess` words them)."""
+    the events of its fallbacks (the ``UserWarning`` messages of
+    :func:`~robustid.robust.offline.initial_guess`, :func:`fallback_warnings
+    <robustid.robust.offline._fallbacks.fallback_warnings>`, emitted at the surface)."""
 
     theta: np.ndarray
     P_theta: np.ndarray
