@@ -35,7 +35,7 @@ def kalman_gain(structure, theta, Q, R) -> np.ndarray | None:
         APc = A @ P[:, n - 1]
         K_new = APc / (P[n - 1, n - 1] + R)
         P = A @ P @ A.T + Qm - np.outer(K_new, APc)
-        if np.allclose(K_new, K, rtol=1e-10, atol=1e-12):
+        if np.all(np.abs(K_new - K) <= 1e-12 + 1e-10 * np.abs(K)):  # np.allclose, lean
             return K_new
         K = K_new
     return None

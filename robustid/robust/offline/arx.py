@@ -9,6 +9,7 @@ unflagged samples.
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 
 import numpy as np
@@ -195,10 +196,31 @@ class ExcitationWarning(RobustIDWarning, UserWarning):
     """
 
 
+#: The last ranks :func:`_lagged_rank` computed, by a digest of their samples: one
+#: :func:`robustid.identify` asks for the same input's rank five times (its own check,
+#: the start's and each likelihood fit's).
+_RANKS: dict[tuple, int] = {}
+_RANKS_KEPT = 8
+
+
 def _lagged_rank(v: np.ndarray, L: int, offset: bool) -> int:
     """Rank of the ``L``-lag (Hankel) matrix of the finite samples ``v`` (plus a constant
     column with ``offset``), columns scaled to a unit maximum (no dependence on units);
-    from the Gram matrix: eigenvalues above ``EXCITATION_RCOND`` of the largest."""
+    from the Gram matrix: eigenvalues above ``EXCITATION_RCOND`` of the largest.
+    Remembered for the last ``_RANKS_KEPT`` inputs (:data:`_RANKS`)."""
+    v = np.ascontiguousarray(v, dtype=float)
+    key = (hashlib.blake2b(v.tobytes(), digest_size=16).digest(), v.size, L, offset)
+    rank = _RANKS.get(key)
+    if rank is None:
+        rank = _hankel_rank(v, L, offset)
+        if len(_RANKS) >= _RANKS_KEPT:
+            _RANKS.pop(next(iter(_RANKS)), None)
+        _RANKS[key] = rank
+    return rank
+
+
+def _hankel_rank(v: np.ndarray, L: int, offset: bool) -> int:
+    """:func:`_lagged_rank`, computed."""
     L = min(L, v.size)
     if L == 0:
         return 0

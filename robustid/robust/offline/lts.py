@@ -368,8 +368,14 @@ def required_starts(x, y, h: int, beta, confidence: float) -> float:
 def best_distinct(beta, obj, k: int = _N_BEST):
     """The ``k`` fits with the smallest objective, duplicates removed."""
     order = np.argsort(obj, kind="stable")
-    _, first = np.unique(np.round(beta[order], 10), axis=0, return_index=True)
-    return beta[order[np.sort(first)[:k]]]
+    kept, seen = [], set()
+    for i, row in zip(order, np.round(beta[order], 10).tolist(), strict=True):
+        if tuple(row) not in seen:  # rows equal to 10 decimals count once
+            seen.add(tuple(row))
+            kept.append(i)
+            if len(kept) == k:
+                break
+    return beta[kept]
 
 
 _NO_SUBSET = (

@@ -60,7 +60,7 @@ from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 from ..._checks import as_signal, check_nonnegative, check_order
 from ..._linalg import GRAM_RCOND
 from ...model import esr
-from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA
+from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA, median
 from ._results import RANK_DEFICIENT
 from .arx import _rolling_median_mad, arx_regressors, as_inputs, check_excitation, gross_screen
 from .lts import SubsetError
@@ -329,7 +329,7 @@ def _iv_fit(Z, phi, target, keep, thin: int = 0):
             break
         fitted = step
         r = target - phi @ step[0]
-        new = np.abs(r - np.median(r)) <= IV_CUTOFF * _robust_scale(step[2])
+        new = np.abs(r - median(r)) <= IV_CUTOFF * _robust_scale(step[2])
         if np.array_equal(new, keep):  # the same rows again: the same fit
             break
         keep = new
