@@ -726,7 +726,7 @@ def identify(
         # fair judge of the fit (clean samples flagged with the spikes: 3 of the full
         # sweep's 780 runs warned falsely), and the OutlierWarning has said so already
         warn_no_fit(*estimation_fit(structure, fit.theta, problem.held, problem.z,
-                                    fit.outliers),
+                                    fit.outliers, known=fit.free_run_fit),
                     f"the model (order {order}, delay {delay})", stacklevel=3)
     missing = problem.missing
     psi_name = psi if psi is None or isinstance(psi, str) else repr(psi)

@@ -15,7 +15,8 @@ from ..exceptions import NoFitWarning
 CHANCE_QUANTILE = 0.99
 
 
-def estimation_fit(structure, theta, u, y, flags) -> tuple[float, float]:
+def estimation_fit(structure, theta, u, y, flags, known: float | None = None
+                   ) -> tuple[float, float]:
     r"""NRMSE fit (%) of the free-run simulation on the estimation record itself, and the
     fit it must exceed to explain more than chance.
 
@@ -40,6 +41,9 @@ def estimation_fit(structure, theta, u, y, flags) -> tuple[float, float]:
         The estimation output (NaN: missing).
     flags : ndarray of bool (N,)
         The samples flagged as outliers (left out).
+    known : float, optional
+        The fit itself when already computed (``compare(structure, theta, u, y with
+        the flags NaN).fit``, as the refinement's focus check does): not simulated again.
 
     Returns
     -------
@@ -63,6 +67,8 @@ def estimation_fit(structure, theta, u, y, flags) -> tuple[float, float]:
     chance = chance_fit(structure.n_theta + structure.order, int(np.sum(np.isfinite(y_scored))))
     if math.isnan(chance):
         return math.nan, chance
+    if known is not None:
+        return float(known), chance
     try:
         return float(validation.compare(structure, theta, u, y_scored).fit), chance
     except ValueError:  # too few (or constant) samples left to score

@@ -164,7 +164,10 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     noise ``Q ∝ R`` or a free innovations gain), checked against the output-error model for
     the simulation ``focus`` (module docstring of :mod:`robustid.identification`).
     Returns the result, the refine options it used (``form``: repeat those instead of
-    choosing again) and the events of the fit returned. A given noise model and the
+    choosing again), the events of the fit returned and the free-run fit (%) on the
+    unflagged samples of each model it scored (``compare(…).fit``, keyed by
+    ``params.tobytes()``: :func:`~robustid.identification._fitcheck.estimation_fit` of
+    the one returned need not simulate it again). A given noise model and the
     output-error check are also fitted from ``alternative`` (the offline start), the
     converged fit of higher likelihood kept: their local optimisers can stay where a start
     biased by a wrong ``Q`` left them, and the output-error likelihood has local optima."""
@@ -182,15 +185,16 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
         form = {"noise": "state", "R": noise[0], "Q": noise[1]}
     if form is None and focus == "simulation":
         form = OUTPUT_ERROR
+    scores: dict[bytes, float] = {}
     if form is not None:
         ml, events = kept([fit(start, form) for start in (theta0, alternative)
                            if start is not None])
-        return ml, form, events
+        return ml, form, events, scores
     ml, events = fit(theta0, {"noise": "auto"})
     # the form chosen, to repeat: the state-noise candidate of "auto" has Q = R (relative)
     chosen = {"noise": "state", "Q": 1.0} if ml.noise == "state" else {"noise": ml.noise}
     if focus == "prediction":
-        return ml, chosen, events
+        return ml, chosen, events, scores
     from ..validation import compare
 
     z_used = np.where(flagged, np.nan, z)
@@ -198,9 +202,11 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
     def simulation_error(params) -> float:
         with np.errstate(all="ignore"):
             try:
-                error = 100.0 - compare(structure, params, u_held, z_used).fit
+                score = compare(structure, params, u_held, z_used).fit
             except ValueError:  # too few unflagged samples, or constant ones: no score
                 return math.inf
+        scores[params.tobytes()] = score
+        error = 100.0 - score
         return error if math.isfinite(error) else math.inf
 
     fits = [fit(ml.params, OUTPUT_ERROR)]
@@ -212,8 +218,8 @@ def _refine(structure, u, u_held, z, theta0, flagged, noise, focus: str, form=No
             fits.append(fit(start, OUTPUT_ERROR))
     oe, oe_events = kept(fits)
     if not oe.converged:
-        return ml, chosen, events
+        return ml, chosen, events, scores
     e_oe = first if oe is fits[0][0] else simulation_error(oe.params)
     if FOCUS_RATIO * e_oe < simulation_error(ml.params):
-        return oe, OUTPUT_ERROR, oe_events
-    return ml, chosen, events
+        return oe, OUTPUT_ERROR, oe_events, scores
+    return ml, chosen, events, scores

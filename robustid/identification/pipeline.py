@@ -266,7 +266,8 @@ class Refined:
     predictor gain ``K`` (None: none), the noise variance ``R``, the final ``outliers``,
     the pass that :attr:`Identification.theta_history <robustid.Identification>` shows
     (``plid``, ``history``), the maximum-likelihood result (``ml``, or None), its
-    divergence events by pass, and its events."""
+    divergence events by pass, its events, and the free-run fit (%) of ``theta`` on the
+    unflagged samples when the refinement computed it (``free_run_fit``; None: not)."""
 
     theta: np.ndarray
     cov: np.ndarray
@@ -278,6 +279,7 @@ class Refined:
     ml: Any = None
     divergence: Mapping[str, list] = field(default_factory=dict)
     events: tuple[Event, ...] = ()
+    free_run_fit: float | None = None
 
 
 class Refinement(Protocol):
@@ -307,15 +309,15 @@ class MaximumLikelihood:
             return _refine(st, problem.u, problem.held, problem.z, theta, flagged, noise,
                            options.focus, form, alternative=alternative if form is None else None)
 
-        ml, form, events = fit(robust.plid.theta, flags)
+        ml, form, events, scores = fit(robust.plid.theta, flags)
         new = screen(problem, ml.params, flags, start.gross)
         if not np.array_equal(new, flags):
             flags = new
-            ml, _, events = fit(ml.params, flags, form)
+            ml, _, events, scores = fit(ml.params, flags, form)
         K = ml.K if ml.K is not None else kalman_gain(st, ml.params, ml.Q, ml.R)
         return Refined(ml.params, ml.cov_params(mask=False), K, ml.R, flags, robust.plid,
                        robust.history, ml, {"robust": list(robust.plid.divergence_events)},
-                       events)
+                       events, scores.get(ml.params.tobytes()))
 
 
 class LeastSquaresPass:
