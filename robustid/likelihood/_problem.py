@@ -148,6 +148,32 @@ def _schur_stable(kappa: np.ndarray) -> bool:
     return True
 
 
+_FAILED = (False, None, None, None, None)
+
+
+def _normalised(nu, s, dnu, ds, jac: bool, unit_variance: bool):
+    """``(ok, e, ∂e, ν, s)`` of :meth:`_Problem.residuals`: ``e = ν √(s̄ / s)``, ``s̄``
+    the geometric mean of ``s``, and its Jacobian (``jac``). With ``unit_variance``
+    (every ``s`` exactly 1 and ``∂s`` 0) that is ``e = ν``, ``∂e = ∂ν``, taken as such."""
+    if unit_variance:
+        if not jac:
+            return True, nu, None, nu, s
+        return (True, nu, dnu, nu, s) if np.all(np.isfinite(dnu)) else _FAILED
+    sq = np.sqrt(s)
+    rg = math.sqrt(math.exp(float(np.mean(np.log(s)))))
+    e = nu / sq * rg
+    if not np.all(np.isfinite(e)):
+        return _FAILED
+    if not jac:
+        return True, e, None, nu, s
+    inv_s = 1.0 / s
+    dlog = (inv_s @ ds) / s.size  # mean of ∂s/s
+    J = dnu * (rg / sq)[:, None]
+    J -= ds * (0.5 * e * inv_s)[:, None]
+    J += (0.5 * e)[:, None] * dlog[None, :]
+    return (True, e, J, nu, s) if np.all(np.isfinite(J)) else _FAILED
+
+
 class _Problem:
     """The data, the index map of ``φ = [θ_esr, (K), x0]`` and the kernel calls."""
 
@@ -171,6 +197,9 @@ class _Problem:
         # innovations form with K = 0, which skips the P recursion: the same ν, s and
         # derivatives, the K columns dropped (half the time of the state-noise kernel)
         self._oe = not innov and not np.any(self.Q)
+        # concentrated, the output-error model's variances are exactly s = 0 + R = 1 and
+        # their derivatives 0: its residuals are the innovations, its Jacobian theirs
+        self._unit_variance = self._oe and self.concentrated
         width = self.npar + (self.n if self._oe else 0)
         self._cols = np.r_[: self.nt, self.nt + self.n : width] if self._oe else slice(None)
         self._nu = np.empty(N)
@@ -227,22 +256,7 @@ class _Problem:
         # a wild trial point can overflow the predictor or its variance (the kernel stops
         # at s_k <= 0)
         ok = ok and bool(np.all(np.isfinite(nu)) and np.all(np.isfinite(s)))
-        out = (False, None, None, None, None)
-        if ok:
-            sq = np.sqrt(s)
-            rg = math.sqrt(math.exp(float(np.mean(np.log(s)))))
-            e = nu / sq * rg
-            ok = bool(np.all(np.isfinite(e)))
-        if ok and not jac:
-            out = (True, e, None, nu, s)
-        elif ok:
-            inv_s = 1.0 / s
-            dlog = (inv_s @ ds) / s.size  # mean of ∂s/s
-            J = dnu * (rg / sq)[:, None]
-            J -= ds * (0.5 * e * inv_s)[:, None]
-            J += (0.5 * e)[:, None] * dlog[None, :]
-            if np.all(np.isfinite(J)):
-                out = (True, e, J, nu, s)
+        out = _normalised(nu, s, dnu, ds, jac, self._unit_variance) if ok else _FAILED
         if len(cache) >= 2:
             cache.pop(next(iter(cache)))
         cache[key] = out

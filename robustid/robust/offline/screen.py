@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._scale import CLEAN_SIGMAS, mad_scale
+from .._scale import CLEAN_SIGMAS, mad_scale, median
 from ._kernels import raw_errors, sequential_clean
 from .arx import arx_regressors, gross_screen
 
@@ -92,7 +92,7 @@ def _clean(structure, params, y, ut, gross, first, sigma):
     # this (an unmodelled transient) is withdrawn, one it misses by far is not
     raw = raw_errors(y, ut, gross, alpha, beta, c0, first + 1, y.size - 1)
     raw = raw[np.isfinite(raw)]
-    follow = (float(np.median(raw)) if raw.size else 0.0,
+    follow = (median(raw) if raw.size else 0.0,
               max(float(sigma), _robust_scale(raw)))
     return sequential_clean(
         y, ut, gross, alpha, beta, c0, first, float(sigma), CLEAN_CUTOFF, max_run, follow
