@@ -467,3 +467,23 @@ def test_the_refinement_is_damped_along_the_unidentified_directions(monkeypatch)
     monkeypatch.setattr(problem_module, "RIDGE", 0.0)
     free, ll_free = drift()
     assert damped < 0.8 * free and ll_damped > ll_free - 1.0
+
+
+def test_unit_variance_residuals_are_the_general_normalisation_exactly():
+    """The output-error model's shortcut (e = ν, ∂e = ∂ν at s = 1, ∂s = 0) gives the
+    general formulas' values bit for bit, and fails where they fail."""
+    from robustid.likelihood._problem import _normalised
+
+    rng = np.random.default_rng(0)
+    nu, dnu = rng.normal(size=50), rng.normal(size=(50, 6))
+    s, ds = np.ones(50), np.zeros((50, 6))
+    for jac in (False, True):
+        fast = _normalised(nu, s, dnu, ds, jac, True)
+        general = _normalised(nu, s, dnu, ds, jac, False)
+        assert fast[0] and general[0]
+        np.testing.assert_array_equal(fast[1], general[1])
+        if jac:
+            np.testing.assert_array_equal(fast[2], general[2])
+    dnu[3, 2] = np.inf
+    assert not _normalised(nu, s, dnu, ds, True, True)[0]
+    assert not _normalised(nu, s, dnu, ds, True, False)[0]

@@ -129,3 +129,22 @@ def test_the_state_space_family_is_silent_on_a_record_that_fits():
     _, found = _no_fit_warnings(lambda: robustid.identify(est.u, est.y, 3, delay=3,
                                                           model="ss"))
     assert not found
+
+
+def test_the_refinements_free_run_fit_is_the_one_the_check_would_compute():
+    """The fit the refinement's focus check computed for the model it returns, reused by
+    the no-fit check, is compare()'s fit of that model on the unflagged samples."""
+    from robustid.data.simulation import simulate, thesis_plant
+    from robustid.identification.pipeline import Options, Problem, run
+    from robustid.validation import compare
+
+    data = simulate(thesis_plant(), 800, epsilon=0.1, magnitude=1000.0, random_state=3)
+    problem = Problem.of(esr.Structure(3, offset=True), data.u, data.z)
+    refined = run(problem, Options(random_state=0)).refined
+    assert refined.free_run_fit is not None
+    scored = np.where(refined.outliers, np.nan, problem.z)
+    assert refined.free_run_fit == compare(problem.structure, refined.theta, problem.held,
+                                           scored).fit
+    assert estimation_fit(problem.structure, refined.theta, problem.held, problem.z,
+                          refined.outliers, known=refined.free_run_fit) == estimation_fit(
+        problem.structure, refined.theta, problem.held, problem.z, refined.outliers)

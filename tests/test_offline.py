@@ -15,10 +15,12 @@ from scipy.signal import lfilter
 from statsmodels.datasets import stackloss
 from statsmodels.robust.norms import HuberT
 
+from robustid.robust._scale import mad_scale, median
 from robustid.robust.offline import (
     LMS,
     LTS,
     ExcitationWarning,
+    arx,
     arx_regressors,
     fit_huber,
     fit_mm,
@@ -32,6 +34,7 @@ from robustid.robust.offline.arx import (
     excitation_ranks,
     unidentified_count,
 )
+from robustid.robust.offline.lts import best_distinct
 
 PLANT_A = [1.0, -1.8, 1.3, -0.4]  # ALGORITHMS.md section 7: z^2 / (z^3 - 1.8 z^2 + 1.3 z - 0.4)
 
@@ -317,3 +320,45 @@ def test_the_start_on_a_thin_input_is_a_minimum_norm_2sls_fit():
         assert guess.method == "lts+iv" and np.all(np.isfinite(guess.theta))
         ok = np.isfinite(guess.P0).all() and np.all(np.linalg.eigvalsh(guess.P0) > 0)
         assert ok
+
+
+# ------------------------------------------------------------------ cheap pieces of identify
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.one_of(st.floats(-1e6, 1e6), st.just(np.nan), st.just(0.5)),
+                min_size=1, max_size=60))
+def test_median_is_numpy_median_bit_for_bit(x):
+    """The partial-sort median of the robust scales is np.median exactly (NaN included),
+    and mad_scale is the MAD of the finite entries computed with np.median."""
+    x = np.array(x)
+    want = np.median(x)
+    got = median(x)
+    assert (np.isnan(got) and np.isnan(want)) or got == want
+    finite = x[np.isfinite(x)]
+    if finite.size:
+        assert mad_scale(x) == 1.4826 * np.median(np.abs(finite - np.median(finite)))
+
+
+def test_best_distinct_keeps_the_first_of_rows_equal_to_ten_decimals():
+    """Ordered by the objective (ties: in input order), a row equal to a kept one within
+    10 decimals is dropped, and at most k are kept."""
+    beta = np.array([[1.0, 2.0], [1.0 + 1e-12, 2.0], [0.0, 1.0], [3.0, 3.0], [-0.0, 1.0]])
+    obj = np.array([0.5, 0.1, 0.2, 0.2, 0.0])
+    np.testing.assert_array_equal(best_distinct(beta, obj),
+                                  [[-0.0, 1.0], [1.0 + 1e-12, 2.0], [3.0, 3.0]])
+    np.testing.assert_array_equal(best_distinct(beta, obj, k=2), [[-0.0, 1.0], [1.0 + 1e-12, 2.0]])
+
+
+def test_excitation_ranks_remembered_by_content():
+    """A rank asked for again is the one computed; another input of the same size gets its
+    own; the memory keeps a bounded number of inputs."""
+    k = np.arange(400)
+    rich = np.random.default_rng(0).normal(size=400)
+    thin = np.cos(2.0 * np.pi * k / 40.0)
+    for _ in range(2):
+        assert excitation_ranks(rich, 3, offset=True).tolist() == [7]
+        assert excitation_ranks(thin, 3, offset=True).tolist() == [3]
+    thin[:] = rich  # the same array, new content: not the remembered rank
+    assert excitation_ranks(thin, 3, offset=True).tolist() == [7]
+    for shift in range(2 * arx._RANKS_KEPT):
+        excitation_ranks(np.roll(rich, shift), 2)
+    assert len(arx._RANKS) <= arx._RANKS_KEPT
