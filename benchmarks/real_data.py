@@ -29,7 +29,8 @@ contamination level and seed on the raw data and counts the exceptions (there mu
 none), printing each failure with the last line of its traceback.
 
 ``--auto`` compares ``identify(u, y, "auto", delay="auto")`` with the best fixed
-structure on every single-output shared record (clean and with 15 % spikes, seed 0):
+structure on every single-output shared record (spikes 0, 15 and 30 %, ``--levels``;
+seed 0; ``--records`` picks labels):
 orders 1–10, the README's delays and 0 (one delay for every input), printing per record
 the chosen structure and its fit, the best fixed ``(order, delay)`` and its fit, and the
 gap (:func:`auto`).
@@ -53,7 +54,7 @@ Usage::
     python benchmarks/real_data.py [--out FILE] [--data DIR]
     python benchmarks/real_data.py --sweep [--out FILE]
     python benchmarks/real_data.py --corpus [--out FILE]
-    python benchmarks/real_data.py --auto [--out FILE]
+    python benchmarks/real_data.py --auto [--records LABEL ...] [--levels 0 15 30]
     python benchmarks/real_data.py --full-sweep [--records LABEL ...] [--levels 0 15 30]
 """
 
@@ -333,7 +334,6 @@ def _fits_ss(label, est, val, n, d, failures) -> list[str]:
 
 
 AUTO_ORDERS = range(1, 11)
-AUTO_LEVELS = (0, 15)
 
 
 def auto_records():
@@ -357,9 +357,11 @@ def _auto_fit(u, y, order, delay, seed):
     return model, model.structure
 
 
-def auto(data_dir: Path, seed: int = 0) -> tuple[list[str], int]:
+def auto(data_dir: Path, seed: int = 0, records=None,
+         levels=CORPUS_LEVELS) -> tuple[list[str], int]:
     """``identify(u, y, "auto", delay="auto")`` against the best fixed structure (orders
-    :data:`AUTO_ORDERS`, the README's delays and 0) per record and spike level."""
+    :data:`AUTO_ORDERS`, the README's delays and 0) per record (``records``: only these
+    labels) and spike level (``levels``, %)."""
     lines = [
         "| record | spikes % | auto (order, delay) | auto fit | best fixed (order, delay) "
         "| best fixed fit | gap | best fixed, orders 1–8 | its fit | gap |",
@@ -367,8 +369,10 @@ def auto(data_dir: Path, seed: int = 0) -> tuple[list[str], int]:
     ]
     failures = []
     for label, file, columns, delays in auto_records():
+        if records and label not in records:
+            continue
         est, val = robustid.load_daisy(data_dir / f"{file}.dat", columns=columns).split(2 / 3)
-        for level in AUTO_LEVELS:
+        for level in levels:
             y_c = contaminate(est.y, level, seed)
             fixed = {}
             for n, d in itertools.product(AUTO_ORDERS, delays):
@@ -608,9 +612,10 @@ def main(argv=None) -> int:
                         help='identify("auto", delay="auto") against the best fixed order')
     parser.add_argument("--full-sweep", action="store_true",
                         help="every shared record, orders 1-10, both families (issue 23)")
-    parser.add_argument("--records", nargs="+", help="--full-sweep: only these labels")
+    parser.add_argument("--records", nargs="+",
+                        help="--full-sweep, --auto: only these labels")
     parser.add_argument("--levels", nargs="+", type=int, default=list(CORPUS_LEVELS),
-                        help="--full-sweep: spike levels, %% (default 0 15 30)")
+                        help="--full-sweep, --auto: spike levels, %% (default 0 15 30)")
     parser.add_argument("--out", type=Path, help="also write the table (markdown) here")
     parser.add_argument("--data", type=Path, default=DATA, help=f"DaISy files (default {DATA})")
     args = parser.parse_args(argv)
@@ -632,7 +637,8 @@ def main(argv=None) -> int:
             f"robustid {robustid.__version__}; identify(u, y, \"auto\", delay=\"auto\") "
             "against the best fixed structure (orders 1–10, the README's delays and 0; "
             "and among auto's candidate orders 1–8), the protocol's validation fit, %; "
-            "gap: best fixed − auto.", ""], auto(args.data)
+            "gap: best fixed − auto.", ""], auto(args.data, records=args.records,
+                                                    levels=args.levels)
     else:
         records = load(args.data)
         native = identify_supports_delay()
