@@ -88,9 +88,10 @@ def test_select_structure_and_auto_identify_choose_the_same_structure(name):
 
 def test_the_dryer_delay_is_its_dead_time():
     """On the dryer's estimation part order 3 with delay 2 has the best BIC of the grid (a
-    free leading coefficient soaks up the dead time), 4.6 below delay 3, a near-tie: the
-    longer delay, the record's 3 samples of dead time, is chosen (identify's delay-first
-    search found 3, select_structure 2: they now agree)."""
+    free leading coefficient soaks up the dead time), 4.6 below delay 3; the delay of the
+    chosen order is the one whose free run fits the record best: 3, the record's 3 samples
+    of dead time (identify's delay-first search found 3, select_structure 2: they now
+    agree)."""
     rec = daisy("dryer")
     n_est = 2 * rec.y.size // 3
     with warnings.catch_warnings():
@@ -98,9 +99,33 @@ def test_the_dryer_delay_is_its_dead_time():
         sel = select_structure(rec.u[:n_est], rec.y[:n_est], random_state=0)
     best = sel.table.iloc[0]
     assert (int(best["order"]), int(best["delay"])) == (3, 2)
-    gap = sel.table.set_index(["order", "delay"])["bic"]
-    assert 2.0 < gap[(3, 3)] - gap[(3, 2)] < robustid.identification.selection.IC_TIE
+    table = sel.table.set_index(["order", "delay"])
+    assert 2.0 < table["bic"][(3, 3)] - table["bic"][(3, 2)] < 6.0
+    assert table.loc[3, "estimation_fit"].idxmax() == 3
     assert (sel.order, sel.delay) == (3, 3)
+
+
+def test_the_delay_of_the_chosen_order_is_the_best_free_run():
+    """Ballbeam (open-loop unstable: its output's past predicts it, the one-step
+    likelihood is nearly flat in the delay) with 15 % spikes: BIC ranks order 3 with
+    delay 8 first (8.6 below delay 0), although its free run on the record is the worst of
+    order 3's (66 % against 68–70 % for delays 0–3); the chosen delay is order 3's best
+    free run."""
+    rec = daisy("ballbeam")
+    n_est = 2 * rec.y.size // 3
+    y = rec.y[:n_est].copy()  # benchmarks/real_data.py's spikes (15 %, seed 0)
+    rng = np.random.default_rng([0, 15])
+    bad = rng.choice(n_est, round(0.15 * n_est), replace=False)
+    y[bad] = y.mean() + rng.choice([-1.0, 1.0], bad.size) * 10.0 * y.std()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sel = select_structure(rec.u[:n_est], y, orders=[2, 3], delays=[0, 1, 2, 3, 8],
+                               random_state=0)
+    assert (int(sel.table["order"][0]), int(sel.table["delay"][0])) == (3, 8)
+    at = sel.table[sel.table["order"] == 3].set_index("delay")
+    assert at["estimation_fit"].idxmin() == 8
+    assert (sel.order, sel.delay) == (3, int(at["estimation_fit"].idxmax()))
+    assert sel.delay <= 3
 
 
 def _record_with_spikes(n=600):

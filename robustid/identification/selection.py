@@ -7,10 +7,13 @@ criterion of its maximum-likelihood fit (:ref:`theory-ml`),
 
     \mathrm{AIC} = -2\ell + 2p, \qquad \mathrm{BIC} = -2\ell + p \log N_C,
 
-or by the fit on a held-out part of the record; near-ties (ΔIC < ``IC_TIE``) of the best
-order go to the longest delay (a shorter delay with a free leading coefficient mimics
-it). :func:`robustid.identify` with ``order="auto"``, ``delay="auto"`` fits the structure
-this function chooses with its default candidates.
+or by the fit on a held-out part of the record. By an information criterion the order is
+that of the best candidate, and its delay the one whose free-run simulation fits the
+record best among that order's candidates (by the output-error BIC, :func:`_best`: delay
+0 has one coefficient more): the one-step predictor that the likelihood scores hardly
+depends on the delay where the output's own past predicts it well (a slow or
+integrating plant), while the simulation depends on the delay only through the input. :func:`robustid.identify` with ``order="auto"``, ``delay="auto"``
+fits the structure this function chooses with its default candidates.
 
 The criterion is made robust by computing it for every candidate on one common set ``C``
 of samples: those not flagged as outliers by one robust identification of a moderate
@@ -38,11 +41,6 @@ from .pipeline import Options, Problem, run
 __all__ = ["StructureSelection", "select_structure"]
 
 CRITERIA = ("bic", "aic", "validation")
-#: Information-criterion differences below this count as near-ties (Kass & Raftery: at most
-#: "positive" evidence); among the best order's near-ties the longest delay is chosen: a
-#: shorter delay with free leading coefficients fits a dead time almost as well (the
-#: dryer's estimation part: order 3 with delay 2 is 4.6 below delay 3, its dead time).
-IC_TIE = 6.0
 #: Order of the robust identification that flags the outliers shared by all candidates.
 FLAG_ORDER = 4
 #: Innovations smaller than this share of the output's spread are rounding error, not
@@ -325,7 +323,7 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
     key = "fit" if criterion == "validation" else criterion
     table = table.sort_values(key, ascending=criterion != "validation", kind="stable")
     table = table.reset_index(drop=True)
-    best = _best(table, key, criterion != "validation")
+    best = _best(table, key, criterion != "validation", int(common.sum()))
     delay = int(best["delay"]) if m == 1 else tuple(int(d) for d in best["delay"])
     return StructureSelection(table, int(best["order"]), delay, criterion, flags,
                               int(common.sum()), events, limit, offset)
@@ -351,15 +349,37 @@ def _default_delays(u, y, m: int, orders, offset: bool, random_state):
     return [tuple(delay)], events
 
 
-def _best(table, key: str, ascending: bool):
-    """The best row of ``table`` (sorted by ``key``); by an information criterion, among
-    the best order's near-ties (ΔIC < IC_TIE: a shorter delay with a free leading
-    coefficient fits a longer one almost as well) the longest delay."""
+def _best(table, key: str, ascending: bool, nobs: int):
+    r"""The best row of ``table`` (sorted by ``key``); by an information criterion, the
+    best row's order with, among that order's candidates, the delay of the best
+    output-error BIC: the free-run fit ``F`` (%, ``estimation_fit``, flagged samples
+    left out) of the record's ``nobs`` common samples, with the candidate's ``p``
+    parameters,
+
+    .. math::
+
+        \mathrm{BIC}_{OE} = 2 N_C \log(1 - F / 100) + p \log N_C,
+
+    i.e. the best free run among the delays ``nk >= 1`` (they have as many parameters),
+    and delay 0 (one more, its ``b0``) only if it is better by more than its parameter's
+    price.
+
+    The order is the likelihood's to rank; the delay is not: the one-step predictor
+    depends on the delay only through the input's share of the prediction, which is small
+    where the output's own past predicts it well (a slow or an integrating plant), so that
+    the likelihoods of the delays differ by little more than the flags' noise. Ballbeam
+    with 15 % spikes: order 3 with delay 8 had the best BIC, 30 below delay 0's, and a
+    free run of 66 % against 68–70 % for delays 0–3 (identify's validation fit at
+    ``(3, 8)``: 68 %, at ``(3, 3)``: 89 %); on the dryer the free run picks its dead
+    time, 3, where BIC preferred delay 2 by 4.6 (a free leading coefficient mimics one
+    sample of dead time)."""
     best = table.iloc[0]
     if not ascending:
         return best
-    tied = table[(table["order"] == best["order"]) & (table[key] < best[key] + IC_TIE)]
-    return tied.iloc[int(np.argmax([np.sum(d) for d in tied["delay"]]))]
+    same = table[table["order"] == best["order"]]
+    miss = np.clip(1.0 - same["estimation_fit"].to_numpy(dtype=float) / 100.0, 1e-300, None)
+    oe = 2.0 * nobs * np.log(miss) + same["n_params"].to_numpy(dtype=float) * math.log(nobs)
+    return same.iloc[int(np.nanargmin(oe))] if np.isfinite(oe).any() else best
 
 
 def _criteria(structure, u, y, start, flags, common):
