@@ -832,9 +832,10 @@ def test_every_other_sample_missing_runs_without_the_offline_start():
 
 
 def test_auto_delay_at_the_longest_delay_tried_warns():
+    """A dead time of 12 samples: at order 3 only delay 10 (lags 10–12) reaches it."""
     u, y = _general_plant(600, 34, [-0.6], [1.0], 12)
     with pytest.warns(UserWarning, match="chose 10, the longest delay it tries") as caught:
-        result = identify(u, y, 1, delay="auto", random_state=0)
+        result = identify(u, y, 3, delay="auto", random_state=0)
     assert result.delay == (10,)
     assert caught[0].filename == __file__
 
