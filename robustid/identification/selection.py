@@ -12,8 +12,9 @@ that of the best candidate, and its delay the one whose free-run simulation fits
 record best among that order's candidates (by the output-error BIC, :func:`_best`: delay
 0 has one coefficient more): the one-step predictor that the likelihood scores hardly
 depends on the delay where the output's own past predicts it well (a slow or
-integrating plant), while the simulation depends on the delay only through the input. :func:`robustid.identify` with ``order="auto"``, ``delay="auto"``
-fits the structure this function chooses with its default candidates.
+integrating plant), while the simulation is driven by the input alone.
+:func:`robustid.identify` with ``order="auto"``, ``delay="auto"`` fits the structure this
+function chooses with its default candidates.
 
 The criterion is made robust by computing it for every candidate on one common set ``C``
 of samples: those not flagged as outliers by one robust identification of a moderate
