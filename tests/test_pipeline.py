@@ -105,12 +105,12 @@ def test_the_dryer_delay_is_its_dead_time():
     assert (sel.order, sel.delay) == (3, 3)
 
 
-def test_the_delay_of_the_chosen_order_is_the_best_free_run():
+def test_each_order_is_ranked_at_its_best_free_run_delay():
     """Ballbeam (open-loop unstable: its output's past predicts it, the one-step
     likelihood is nearly flat in the delay) with 15 % spikes: BIC ranks order 3 with
     delay 8 first (8.6 below delay 0), although its free run on the record is the worst of
-    order 3's (66 % against 68–70 % for delays 0–3); the chosen delay is order 3's best
-    free run."""
+    order 3's (66 % against 68–70 % for delays 0–3); each order is represented by its
+    best free run (delays 1–3 here, as many parameters), and BIC ranks those."""
     rec = daisy("ballbeam")
     n_est = 2 * rec.y.size // 3
     y = rec.y[:n_est].copy()  # benchmarks/real_data.py's spikes (15 %, seed 0)
@@ -121,11 +121,14 @@ def test_the_delay_of_the_chosen_order_is_the_best_free_run():
         warnings.simplefilter("ignore")
         sel = select_structure(rec.u[:n_est], y, orders=[2, 3], delays=[0, 1, 2, 3, 8],
                                random_state=0)
-    assert (int(sel.table["order"][0]), int(sel.table["delay"][0])) == (3, 8)
-    at = sel.table[sel.table["order"] == 3].set_index("delay")
-    assert at["estimation_fit"].idxmin() == 8
-    assert (sel.order, sel.delay) == (3, int(at["estimation_fit"].idxmax()))
-    assert sel.delay <= 3
+    table = sel.table
+    assert (int(table["order"][0]), int(table["delay"][0])) == (3, 8)
+    fits = table.set_index(["order", "delay"])["estimation_fit"]
+    assert fits[3].idxmin() == 8
+    best = {n: fits[n].drop(0).idxmax() for n in (2, 3)}  # delays 1-3 and 8
+    bic = table.set_index(["order", "delay"])["bic"]
+    assert sel.order == min(best, key=lambda n: bic[(n, best[n])])
+    assert sel.delay == best[sel.order]
 
 
 def _record_with_spikes(n=600):

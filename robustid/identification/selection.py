@@ -7,10 +7,10 @@ criterion of its maximum-likelihood fit (:ref:`theory-ml`),
 
     \mathrm{AIC} = -2\ell + 2p, \qquad \mathrm{BIC} = -2\ell + p \log N_C,
 
-or by the fit on a held-out part of the record. By an information criterion the order is
-that of the best candidate, and its delay the one whose free-run simulation fits the
-record best among that order's candidates (by the output-error BIC, :func:`_best`: delay
-0 has one coefficient more): the one-step predictor that the likelihood scores hardly
+or by the fit on a held-out part of the record. By an information criterion each order
+is represented by its delay whose free-run simulation fits the record best (by the
+output-error BIC, :func:`_best`: delay 0 has one coefficient more), and the criterion
+ranks these orders: the one-step predictor that the likelihood scores hardly
 depends on the delay where the output's own past predicts it well (a slow or
 integrating plant), while the simulation is driven by the input alone.
 :func:`robustid.identify` with ``order="auto"``, ``delay="auto"`` fits the structure this
@@ -351,36 +351,39 @@ def _default_delays(u, y, m: int, orders, offset: bool, random_state):
 
 
 def _best(table, key: str, ascending: bool, nobs: int):
-    r"""The best row of ``table`` (sorted by ``key``); by an information criterion, the
-    best row's order with, among that order's candidates, the delay of the best
-    output-error BIC: the free-run fit ``F`` (%, ``estimation_fit``, flagged samples
-    left out) of the record's ``nobs`` common samples, with the candidate's ``p``
-    parameters,
+    r"""The best row of ``table`` (sorted by ``key``); by an information criterion, each
+    order with its delay of the best output-error BIC, and of these the order with the
+    best ``key``. The output-error BIC of a candidate with ``p`` parameters whose free run
+    fits the record's ``nobs`` common samples by ``F`` % (``estimation_fit``, flagged
+    samples left out) is
 
     .. math::
 
-        \mathrm{BIC}_{OE} = 2 N_C \log(1 - F / 100) + p \log N_C,
+        \mathrm{BIC}_{OE} = 2 N_C \log(1 - F / 100) + p \log N_C:
 
-    i.e. the best free run among the delays ``nk >= 1`` (they have as many parameters),
-    and delay 0 (one more, its ``b0``) only if it is better by more than its parameter's
-    price.
+    the best free run among the delays ``nk >= 1`` of an order (they have as many
+    parameters), and delay 0 (one more, its ``b0``) only if it is better by more than its
+    parameter's price.
 
-    The order is the likelihood's to rank; the delay is not: the one-step predictor
+    The orders are the likelihood's to rank; the delays are not: the one-step predictor
     depends on the delay only through the input's share of the prediction, which is small
     where the output's own past predicts it well (a slow or an integrating plant), so that
     the likelihoods of the delays differ by little more than the flags' noise. Ballbeam
     with 15 % spikes: order 3 with delay 8 had the best BIC, 30 below delay 0's, and a
     free run of 66 % against 68–70 % for delays 0–3 (identify's validation fit at
-    ``(3, 8)``: 68 %, at ``(3, 3)``: 89 %); on the dryer the free run picks its dead
-    time, 3, where BIC preferred delay 2 by 4.6 (a free leading coefficient mimics one
-    sample of dead time)."""
+    ``(3, 8)``: 68 %, at ``(2, 2)``, the choice: 88 %); on the dryer the free run picks
+    its dead time, 3, where BIC preferred delay 2 by 4.6 (a free leading coefficient
+    mimics one sample of dead time)."""
     best = table.iloc[0]
     if not ascending:
         return best
-    same = table[table["order"] == best["order"]]
-    miss = np.clip(1.0 - same["estimation_fit"].to_numpy(dtype=float) / 100.0, 1e-300, None)
-    oe = 2.0 * nobs * np.log(miss) + same["n_params"].to_numpy(dtype=float) * math.log(nobs)
-    return same.iloc[int(np.nanargmin(oe))] if np.isfinite(oe).any() else best
+    miss = np.clip(1.0 - table["estimation_fit"].to_numpy(dtype=float) / 100.0, 1e-300, None)
+    oe = 2.0 * nobs * np.log(miss) + table["n_params"].to_numpy(dtype=float) * math.log(nobs)
+    if not np.isfinite(oe).any():
+        return best
+    oe = np.where(np.isfinite(oe), oe, np.inf)
+    rows = [idx[np.argmin(oe[idx])] for idx in table.groupby("order").indices.values()]
+    return table.iloc[min(rows, key=lambda i: table[key].iloc[i])]
 
 
 def _criteria(structure, u, y, start, flags, common):
