@@ -39,7 +39,7 @@ __all__ = [
 ]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _insert(buf, c, v):
     """Insert ``v`` into the sorted ``buf[:c]`` (returns the new count)."""
     i = c
@@ -50,7 +50,7 @@ def _insert(buf, c, v):
     return c + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _delete(buf, c, v):
     """Remove one copy of ``v`` from the sorted ``buf[:c]`` (returns the new count)."""
     lo, hi = 0, c  # first index with buf[i] >= v (a binary search; compiles faster than
@@ -65,12 +65,12 @@ def _delete(buf, c, v):
     return c - 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _mid(lo, hi):
     return (lo + hi) / 2.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _sorted_median(s, c):
     h = c // 2
     return _mid(s[h - 1 + c % 2], s[h])
@@ -286,7 +286,7 @@ def _select(a, n, k, guess):
     return a[k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _select_three_way(a, lo, hi, k):
     """The ``k``-th smallest of ``a[lo:hi + 1]``: quickselect with a three-way partition
     (``<``, ``==``, ``>`` the pivot), linear however many values are equal."""
