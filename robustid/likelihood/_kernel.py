@@ -66,7 +66,7 @@ def _times_at(ta, X, out):
             out[r, j] = X[r, j - 1] + ta[j] * last
 
 
-@numba.njit(cache=True, error_model="numpy")  # every divisor is checked > 0
+@numba.njit(cache=True)
 def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds, x0_only=False):
     """One Kalman pass; fills ``nu``, ``s`` (and ``dnu``, ``ds`` with ``jac``) in place.
 
