@@ -39,6 +39,10 @@ __all__ = [
 ]
 
 
+# The small helpers of the sorted window (and _select_three_way) are inlined into their
+# callers: compiled on their own, each was compiled twice on a first call, for the literal
+# 0 that starts a count and again for int64 (about 0.9 s of the cold first identify:
+# rolling_median_mad 2.9 -> 2.5 s, concentrate 7.3 -> 6.8 s, run time unchanged).
 @numba.njit(cache=True, inline="always")
 def _insert(buf, c, v):
     """Insert ``v`` into the sorted ``buf[:c]`` (returns the new count)."""
