@@ -42,7 +42,11 @@ __all__ = [
 # The small helpers of the sorted window (and _select_three_way) are inlined into their
 # callers: compiled on their own, each was compiled twice on a first call, for the literal
 # 0 that starts a count and again for int64 (about 0.9 s of the cold first identify:
-# rolling_median_mad 2.9 -> 2.5 s, concentrate 7.3 -> 6.8 s, run time unchanged).
+# rolling_median_mad 2.9 -> 2.5 s, concentrate 7.3 -> 6.8 s, run time unchanged). So are the
+# two tests of sequential_clean's rare frozen-run branch (4.4 -> 3.7 s: two libraries fewer,
+# each optimised and turned into machine code on its own and again inside its caller).
+# Inlining larger or hot helpers (the PLID update and time update, the likelihood's
+# companion products, _subset_hashes) compiled slower, not faster.
 @numba.njit(cache=True, inline="always")
 def _insert(buf, c, v):
     """Insert ``v`` into the sorted ``buf[:c]`` (returns the new count)."""
@@ -596,7 +600,7 @@ def raw_errors(y, ut, gross, alpha, beta, c0, lo, hi):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _follows_model(y, ut, gross, alpha, beta, c0, lo, hi, center, bound):
     """Whether at least half of the testable ``y[lo..hi]`` have a one-step error from the
     measured past (:func:`raw_errors`) within ``bound`` of ``center`` (True if none is)."""
@@ -611,7 +615,7 @@ def _follows_model(y, ut, gross, alpha, beta, c0, lo, hi, center, bound):
     return tested == 0 or 2 * near >= tested
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _frozen_off_model(y, ut, gross, alpha, beta, c0, lo, hi, follow, cutoff):
     """Whether ``y[lo..hi]`` is a frozen reading (a sensor dropout to a constant): its
     finite values are all equal, and the model does not follow it from the measured past
