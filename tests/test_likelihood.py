@@ -19,7 +19,7 @@ from _helpers import periodic_record
 
 import robustid
 from robustid import ConvergenceWarning, MLResult, loglike, refine
-from robustid.identification.selection import _start
+from robustid.identification._stages import iv_start as _start
 from robustid.likelihood import _Problem, _samples
 from robustid.model.esr import Structure
 

@@ -55,9 +55,10 @@ class Event:
 
 def collect(stage: str, fn: Callable, *args, **kwargs) -> tuple[object, tuple[Event, ...]]:
     """``fn(*args, **kwargs)`` and the warnings it issued, as events of ``stage`` (none of
-    them escapes). Not used by the stages of :mod:`robustid.identification.pipeline`; kept
-    for :mod:`robustid.identification.selection`, which still calls public functions that
-    warn (for ``refine``, :func:`ml_fit` is the form that records nothing)."""
+    them escapes). Used once: :mod:`robustid.identification.selection` estimates the
+    delays of several inputs with :func:`robustid.estimate_delay`, whose robust
+    regressions (statsmodels' included) warn; the refinement's quiet form is
+    :func:`ml_fit`, the excitation check's :func:`~robustid.robust.offline.arx.excitation`."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         value = fn(*args, **kwargs)

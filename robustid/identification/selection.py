@@ -35,8 +35,7 @@ from .._checks import as_real_array, check_positive
 from ..model import esr
 from ..robust.offline.arx import ExcitationWarning
 from ._fitcheck import estimation_fit, warn_no_fit
-from ._stages import collect, emit, iv_start
-from ._stages import iv_start as _start  # noqa: F401  (the candidate start's former name)
+from ._stages import Event, collect, emit, iv_start, ml_fit
 from .pipeline import Options, Problem, run
 
 __all__ = ["StructureSelection", "select_structure"]
@@ -241,7 +240,7 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
     :attr:`~StructureSelection.events`."""
     import pandas as pd
 
-    from ..robust.offline.arx import check_excitation, unidentified_count
+    from ..robust.offline.arx import excitation, unidentified_count
     from ..robust.offline.start import minimum_samples
     from ..validation._compare import fewest_scored
 
@@ -290,8 +289,8 @@ def select_candidates(u, y, *, orders, delays, criterion, offset, random_state,
     # a rich input, orders up to 2s); if none, the lowest is fitted with a warning
     orders = [n for n in feasible if not unidentified_count(u, n, offset=offset)]
     if not orders:
-        _, thin = collect("selection", check_excitation, u, feasible[0], offset=offset)
-        events += thin  # (or a constant u: ValueError)
+        _, thin = excitation(u, feasible[0], offset=offset)  # (a constant u: ValueError)
+        events.append(Event("selection", ExcitationWarning, thin))
         orders = feasible[:1]
     # one robust fit of a moderate model flags the outliers for all candidates
     flags, missing, found = common_flags(
@@ -390,9 +389,7 @@ def _criteria(structure, u, y, start, flags, common):
     """The candidate's ``n_params``, ``loglike``, ``aic`` and ``bic``: of its
     maximum-likelihood fit (innovations form), the likelihood on the common samples only
     (None if no common sample has a finite innovation); and the fit's events."""
-    from ..likelihood import refine
-
-    ml, events = collect("selection", refine, u, y, structure, start, outliers=flags)
+    ml, events = ml_fit("selection", u, y, structure, start, outliers=flags)
     nu = np.asarray(ml.innovations)[common]
     nu = nu[np.isfinite(nu)]
     if not nu.size:
@@ -431,14 +428,13 @@ def _holdout_fit(structure, u, y, flags, fit_size) -> tuple[float, tuple]:
     """Fit % on the held-out tail of a model refined on the head (flagged samples out),
     and the refinement's events."""
     from .. import validation
-    from ..likelihood import refine
 
     y_est = np.where(flags, np.nan, y)
     start = iv_start(structure, u[:fit_size], y[:fit_size], flags[:fit_size])
     if start is None:
         return -math.inf, ()
-    ml, events = collect("selection", refine, u[:fit_size], y[:fit_size], structure, start,
-                         outliers=flags[:fit_size])
+    ml, events = ml_fit("selection", u[:fit_size], y[:fit_size], structure, start,
+                        outliers=flags[:fit_size])
     try:
         tail = validation.compare(structure, ml.params, u[fit_size:], y_est[fit_size:])
     except ValueError:  # the flags leave too few (or constant) held-out samples
