@@ -727,7 +727,7 @@ def test_candidate_start_is_consistent_on_output_error_data():
     """select_structure starts each candidate from an instrumental-variable ARX fit: on
     output-error data (white noise added to the output) least squares is biased, the IV
     estimate is not, so the refinement does not start far from the optimum."""
-    from robustid.identification.selection import _start
+    from robustid.identification._stages import iv_start as _start
     from robustid.robust.offline import arx_regressors
     from robustid.validation import simulate
 
