@@ -54,7 +54,8 @@ from ._model import StateSpaceModel
 from ._n4sid import n4sid
 from ._predictor import Patterns, innovations
 
-__all__ = ["ROUNDS", "OUTER", "gross_flags", "local_coordinates", "refine_ss", "robust_start"]
+__all__ = ["ROUNDS", "OUTER", "gross_flags", "local_coordinates", "refine", "refine_ss",
+           "robust_start", "warn_unconverged"]
 
 #: Re-flag-and-refit rounds of the robust start after the first N4SID.
 ROUNDS = 2
@@ -304,13 +305,32 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
     -------
     StateSpaceModel
         ``stage="ml"``; a round whose innovations diverge is dropped (the previous
-        round's model, or the start, is returned).
+        round's model, or the start, is returned). Its ``converged`` is False (and its
+        ``message`` says why) when the last round stopped at ``maxiter`` evaluations
+        before the criterion settled.
 
     Warns
     -----
     robustid.ConvergenceWarning
-        The last round stopped at ``maxiter`` evaluations before the criterion settled.
+        The result's ``message``, when it did not converge (:func:`warn_unconverged`).
     """
+    result = refine(model, u, y, offset=offset, huber=huber, maxiter=maxiter,
+                    outliers=outliers, output_error=output_error)
+    warn_unconverged(result, stacklevel=4)  # warn_unconverged, refine_ss, its wrapper
+    return result
+
+
+def warn_unconverged(model: StateSpaceModel, stacklevel: int) -> None:
+    """The :class:`~robustid.ConvergenceWarning` of a refinement that did not converge
+    (``model.message``); nothing when ``model.converged``."""
+    if not model.converged:
+        warnings.warn(model.message, ConvergenceWarning, stacklevel=stacklevel)
+
+
+def refine(model: StateSpaceModel, u, y, *, offset: bool, huber: float | None, maxiter: int,
+           outliers=None, output_error: bool = False) -> StateSpaceModel:
+    """:func:`refine_ss` without the warning: what happened is on the result
+    (``converged``, ``message``), for the caller to report once."""
     n, (p, m) = model.order, model.shape
     packing = _Packing(n, m, p, model.delay == 0, offset, gain=not output_error)
     fixed = {"D": model.D, "y0": model.y0, "K": np.zeros((n, p))}
@@ -350,11 +370,11 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
                        flags, v["x0"], model.dt, "ml", model.delay)
         best.cov = _plant_cov(packing, Q, res, huber)
     if capped:
-        warnings.warn(
+        best.converged = False
+        best.message = (
             f"refine_ss: the state-space refinement stopped at maxiter={maxiter} function "
             "evaluations before its criterion settled (the model is the last iterate); "
-            "raise maxiter", ConvergenceWarning, stacklevel=3,
-        )
+            "raise maxiter")
     return best
 
 

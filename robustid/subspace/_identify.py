@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
 from .._blas import one_blas_thread
 from .._checks import check_order
 from ..identification._stages import FOCUS_RATIO
-from ._fit import refine_ss, robust_start
+from ._fit import refine, robust_start, warn_unconverged
 from ._model import StateSpaceModel, as_delay, as_io
 from ._n4sid import block_rows
 
@@ -131,29 +130,29 @@ def identify_ss(
     if refine is not None:
         options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
         if focus == "simulation":
-            model = refine_ss(model, u_arr, y_arr, output_error=True, **options)
+            model = refine(model, u_arr, y_arr, output_error=True, **options)
         elif focus == "prediction":
-            model = refine_ss(model, u_arr, y_arr, **options)
+            model = refine(model, u_arr, y_arr, **options)
         else:
             model = _either_focus(model, u_arr, y_arr, options)
+        # the kept refinement's, once: warn_unconverged, identify_ss, its wrapper
+        warn_unconverged(model, stacklevel=4)
     _warn_no_fit(model, u_arr, y_arr)
     return model
 
 
 def _either_focus(model, u_arr, y_arr, options):
     """``focus="auto"``: the prediction-error refinement of ``model``, or the output-error
-    one where it simulates the record better by :data:`FOCUS_RATIO`; the kept model's
-    warnings are re-emitted at the caller's line."""
-    ml, caught = _quiet(refine_ss, model, u_arr, y_arr, **options)
+    one where it simulates the record better by :data:`FOCUS_RATIO` (the kept model carries
+    its own ``converged`` and ``message``)."""
+    ml = refine(model, u_arr, y_arr, **options)
     # as the transfer-function route: the output-error model from the same start, kept
     # when it simulates the estimation data FOCUS_RATIO times better (not only when the
     # innovations form lost against the start: with spikes the start is poorer, and that
     # test would miss a noise model that absorbs misfit)
-    oe, oe_caught = _quiet(refine_ss, model, u_arr, y_arr, output_error=True, **options)
+    oe = refine(model, u_arr, y_arr, output_error=True, **options)
     if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < simulation_error(ml, u_arr, y_arr):
-        ml, caught = oe, oe_caught
-    for w in caught:  # the kept model's only; _either_focus, identify_ss, its wrapper
-        warnings.warn(w.message, w.category, stacklevel=4)
+        return oe
     return ml
 
 
@@ -178,13 +177,6 @@ def _warn_no_fit(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> None:
         # warn_no_fit, _warn_no_fit, identify_ss, its BLAS-thread wrapper: the caller
         warn_no_fit(fits[j], chances[j], f"the state-space model (order {n}{which})",
                     stacklevel=4)
-
-
-def _quiet(fn, *args, **kwargs):
-    """``fn(*args, **kwargs)`` and the warnings it raised (held back)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        return fn(*args, **kwargs), caught
 
 
 def simulation_error(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> float:

@@ -125,6 +125,13 @@ class StateSpaceModel(LikelihoodStatistics):
     cov : ndarray (n² + n m + p n + p m, same) or None
         Covariance of ``[vec A, vec B, vec C, vec D]`` after the refinement (singular: a
         change of state basis is not identified), None for a subspace start.
+    converged : bool
+        False when the refinement's last round stopped at its evaluation cap before its
+        criterion settled (:func:`~robustid.subspace.refine_ss`); True for a start.
+    message : str
+        What the refinement reports when it did not converge (the text of the
+        :class:`~robustid.ConvergenceWarning` that :func:`~robustid.subspace.identify_ss`
+        emits); empty otherwise.
     n_params : int
         Free parameters: ``n (m + 2p) + p m`` (``A, B, C, K, D`` up to a change of state
         basis), ``p`` operating-point outputs and ``p (p + 1) / 2`` of ``Λ``.
@@ -160,6 +167,7 @@ class StateSpaceModel(LikelihoodStatistics):
         self.stage = stage
         self.x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
         self.cov = None
+        self.converged, self.message = True, ""
         self.delay = as_delay(delay, m)
         self.n_params = n * (m + 2 * p) + p * m + p + p * (p + 1) // 2
 
