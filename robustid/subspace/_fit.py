@@ -54,7 +54,7 @@ from ._model import StateSpaceModel
 from ._n4sid import n4sid
 from ._predictor import Patterns, innovations
 
-__all__ = ["ROUNDS", "OUTER", "gross_flags", "local_coordinates", "refine", "refine_ss",
+__all__ = ["ROUNDS", "OUTER", "gross_flags", "local_coordinates", "refine_ss", "refinement",
            "robust_start", "warn_unconverged"]
 
 #: Re-flag-and-refit rounds of the robust start after the first N4SID.
@@ -314,7 +314,7 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
     robustid.ConvergenceWarning
         The result's ``message``, when it did not converge (:func:`warn_unconverged`).
     """
-    result = refine(model, u, y, offset=offset, huber=huber, maxiter=maxiter,
+    result = refinement(model, u, y, offset=offset, huber=huber, maxiter=maxiter,
                     outliers=outliers, output_error=output_error)
     warn_unconverged(result, stacklevel=4)  # warn_unconverged, refine_ss, its wrapper
     return result
@@ -327,8 +327,8 @@ def warn_unconverged(model: StateSpaceModel, stacklevel: int) -> None:
         warnings.warn(model.message, ConvergenceWarning, stacklevel=stacklevel)
 
 
-def refine(model: StateSpaceModel, u, y, *, offset: bool, huber: float | None, maxiter: int,
-           outliers=None, output_error: bool = False) -> StateSpaceModel:
+def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | None,
+               maxiter: int, outliers=None, output_error: bool = False) -> StateSpaceModel:
     """:func:`refine_ss` without the warning: what happened is on the result
     (``converged``, ``message``), for the caller to report once."""
     n, (p, m) = model.order, model.shape

@@ -9,7 +9,7 @@ import numpy as np
 from .._blas import one_blas_thread
 from .._checks import check_order
 from ..identification._stages import FOCUS_RATIO
-from ._fit import refine, robust_start, warn_unconverged
+from ._fit import refinement, robust_start, warn_unconverged
 from ._model import StateSpaceModel, as_delay, as_io
 from ._n4sid import block_rows
 
@@ -130,9 +130,9 @@ def identify_ss(
     if refine is not None:
         options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
         if focus == "simulation":
-            model = refine(model, u_arr, y_arr, output_error=True, **options)
+            model = refinement(model, u_arr, y_arr, output_error=True, **options)
         elif focus == "prediction":
-            model = refine(model, u_arr, y_arr, **options)
+            model = refinement(model, u_arr, y_arr, **options)
         else:
             model = _either_focus(model, u_arr, y_arr, options)
         # the kept refinement's, once: warn_unconverged, identify_ss, its wrapper
@@ -145,12 +145,12 @@ def _either_focus(model, u_arr, y_arr, options):
     """``focus="auto"``: the prediction-error refinement of ``model``, or the output-error
     one where it simulates the record better by :data:`FOCUS_RATIO` (the kept model carries
     its own ``converged`` and ``message``)."""
-    ml = refine(model, u_arr, y_arr, **options)
+    ml = refinement(model, u_arr, y_arr, **options)
     # as the transfer-function route: the output-error model from the same start, kept
     # when it simulates the estimation data FOCUS_RATIO times better (not only when the
     # innovations form lost against the start: with spikes the start is poorer, and that
     # test would miss a noise model that absorbs misfit)
-    oe = refine(model, u_arr, y_arr, output_error=True, **options)
+    oe = refinement(model, u_arr, y_arr, output_error=True, **options)
     if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < simulation_error(ml, u_arr, y_arr):
         return oe
     return ml
