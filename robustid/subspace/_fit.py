@@ -23,7 +23,11 @@ Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
     scipy's ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
     ``φ = (A, B, C, D, K, y0, x0)``, then ``Λ`` is re-estimated from the innovations and
     the flags from the refined model (``OUTER`` times). ``output_error=True`` fixes
-    ``K = 0``: the criterion is then the free-run simulation error.
+    ``K = 0``: the criterion is then the free-run simulation error. The first round's
+    ``Λ`` is the covariance of the criterion's own residuals at the start (for the
+    output-error model its simulation errors, not the start's innovations, which would
+    put most whitened errors beyond the Huber bound), unless the start's predictor
+    ``A − K C`` is unstable.
 
     Data-driven local coordinates (McKelvey, Helmersson & Ribarits 2004): a change of
     state basis ``T = I + X`` moves ``φ`` along the ``n²`` tangent directions
@@ -341,7 +345,15 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
         flags = model_flags(model.residuals, model.flags)
     else:
         flags = np.asarray(outliers, dtype=bool).reshape(y.shape) | ~np.isfinite(y)
-    Lam, best, capped = model.Lam, model, False
+    # Λ of the criterion's own residuals at the start (the output-error model's are
+    # simulation errors, larger than the start's innovations: whitened by the innovations'
+    # Λ, most would lie beyond the Huber bound and the criterion would be nearly L1), where
+    # its predictor A − K C is stable (else those residuals diverge: the start's Λ stays)
+    start = {k: a[0] for k, a in packing.unpack(packing.pack(values)[None], fixed).items()}
+    Lam = model.Lam
+    if np.max(np.abs(np.linalg.eigvals(start["A"] - start["K"] @ start["C"]))) < 1.0:
+        Lam = _residual_cov(_residuals(start, model, u, y, flags), flags, Lam)
+    best, capped = model, False
     for _ in range(OUTER):
         obs = ~flags
         pat = Patterns(obs, Lam)
@@ -355,14 +367,10 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
             max_nfev=maxiter, x_scale="jac", ftol=FTOL,
         )
         v = {k: a[0] for k, a in packing.unpack((phi0 + Q @ res.x)[None], fixed).items()}
-        trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,
-                                v["y0"], dt=model.dt, delay=model.delay)
-        e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
+        e = _residuals(v, model, u, y, flags)
         if not np.all(np.isfinite(e[obs])):
             break
-        complete = np.all(obs, axis=1)
-        if complete.sum() > 2 * p:  # else Λ of the previous round stays
-            Lam = np.cov(e[complete], rowvar=False).reshape(p, p)
+        Lam = _residual_cov(e, flags, Lam)
         if screen:
             flags = model_flags(e, flags)
         values, capped = v, res.status == 0
@@ -376,6 +384,25 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
             "evaluations before its criterion settled (the model is the last iterate); "
             "raise maxiter")
     return best
+
+
+def _residuals(v: dict, model: StateSpaceModel, u, y, flags) -> np.ndarray:
+    """Innovations (N, p) of the model ``v`` (``A, B, C, D, K, y0, x0``; ``model``'s
+    operating input and delays) with the ``flags`` missing."""
+    trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], model.Lam, model.u0,
+                            v["y0"], dt=model.dt, delay=model.delay)
+    e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
+    return e
+
+
+def _residual_cov(e: np.ndarray, flags: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """``Λ``: the covariance of the residuals ``e`` on the rows without flags, or
+    ``fallback`` where there are too few of them (``2 p``) or they are not finite."""
+    p = e.shape[1]
+    rows = e[~np.any(flags, axis=1)]
+    if rows.shape[0] <= 2 * p or not np.all(np.isfinite(rows)):
+        return fallback
+    return np.cov(rows, rowvar=False).reshape(p, p)
 
 
 def _plant_cov(packing: _Packing, Q: np.ndarray, res, huber) -> np.ndarray:

@@ -13,7 +13,7 @@ from ._fit import refinement, robust_start, warn_unconverged
 from ._model import StateSpaceModel, as_delay, as_io
 from ._n4sid import block_rows
 
-__all__ = ["FOCUS", "identify_ss", "simulation_error"]
+__all__ = ["FOCUS", "focus_margin", "identify_ss", "simulation_error"]
 
 #: The ``focus`` values of :func:`identify_ss` (those of :func:`robustid.identify`).
 FOCUS = ("auto", "prediction", "simulation")
@@ -73,12 +73,14 @@ def identify_ss(
         What the refinement is for, as in :func:`robustid.identify`: ``"prediction"``
         refines the innovations form (free ``K``: the efficient estimate when the
         structure is right); ``"simulation"`` the output-error model (``K = 0``: the best
-        free run); ``"auto"`` (default) refines both from the subspace start and keeps the
-        output-error model when its free-run simulation error on the estimation data
-        (:func:`simulation_error`, each model's flagged entries left out) is
-        ``FOCUS_RATIO`` (1.25) times smaller than the innovations form's (the noise model
-        absorbs misfit: the sign of a structure too simple for the plant), as
-        :func:`robustid.identify`'s transfer-function route.
+        free run), refined from the innovations form's estimate; ``"auto"`` (default)
+        refines both and keeps the output-error model when its free-run simulation error
+        on the estimation data (:func:`simulation_error`, each model's flagged entries
+        left out) is :func:`focus_margin` times smaller than the innovations form's (the
+        noise model absorbs misfit: the sign of a structure too simple for the plant), as
+        :func:`robustid.identify`'s transfer-function route (``FOCUS_RATIO``, 1.25, on a
+        record without flags; less where flagged entries make the prediction-error
+        criterion partly multi-step).
 
     Returns
     -------
@@ -129,31 +131,63 @@ def identify_ss(
                          robust=robust, dt=dt)
     if refine is not None:
         options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
-        if focus == "simulation":
-            model = refinement(model, u_arr, y_arr, output_error=True, **options)
-        elif focus == "prediction":
-            model = refinement(model, u_arr, y_arr, **options)
-        else:
-            model = _either_focus(model, u_arr, y_arr, options)
+        model = refinement(model, u_arr, y_arr, **options)
+        if focus != "prediction":
+            model = _either_focus(model, u_arr, y_arr, focus, options)
         # the kept refinement's, once: warn_unconverged, identify_ss, its wrapper
         warn_unconverged(model, stacklevel=4)
     _warn_no_fit(model, u_arr, y_arr)
     return model
 
 
-def _either_focus(model, u_arr, y_arr, options):
-    """``focus="auto"``: the prediction-error refinement of ``model``, or the output-error
-    one where it simulates the record better by :data:`FOCUS_RATIO` (the kept model carries
-    its own ``converged`` and ``message``)."""
-    ml = refinement(model, u_arr, y_arr, **options)
-    # as the transfer-function route: the output-error model from the same start, kept
-    # when it simulates the estimation data FOCUS_RATIO times better (not only when the
-    # innovations form lost against the start: with spikes the start is poorer, and that
-    # test would miss a noise model that absorbs misfit)
-    oe = refinement(model, u_arr, y_arr, output_error=True, **options)
-    if FOCUS_RATIO * simulation_error(oe, u_arr, y_arr) < simulation_error(ml, u_arr, y_arr):
+def _either_focus(ml, u_arr, y_arr, focus, options):
+    """The output-error refinement from the prediction-error estimate ``ml`` (a stable
+    predictor: the subspace start's ``A`` may be unstable, and its free run diverge — on
+    the clean CD-player arm at order 5 a pole at 1.013), returned for
+    ``focus="simulation"``; for ``"auto"`` only where it simulates the record better by
+    :func:`focus_margin` (the kept model carries its own ``converged`` and ``message``)."""
+    oe = refinement(ml, u_arr, y_arr, output_error=True, **options)
+    if focus == "simulation":
+        return oe
+    margin = focus_margin(ml.flags)
+    if margin * simulation_error(oe, u_arr, y_arr) < simulation_error(ml, u_arr, y_arr):
         return oe
     return ml
+
+
+def focus_margin(flags: np.ndarray) -> float:
+    r"""The ratio of free-run simulation errors (innovations form over output-error model)
+    above which ``focus="auto"`` keeps the output-error model: ``1 + (FOCUS_RATIO − 1) s``.
+
+    ``s`` is the share of the prediction-error criterion's terms (the unflagged entries
+    ``(k, j)``) that are one-step predictions, those after a row ``k − 1`` with no flagged
+    entry. After a flagged entry the predictor runs partly open loop: its errors are
+    multi-step, like the output-error model's, so the prediction-error estimate moves
+    toward the output-error one and the simulation error a noise model gains by
+    absorbing misfit shrinks in proportion (on the CD-player arm with 30 % spikes per
+    output, ``s ≈ 0.45``: the ratio fell from 1.46 clean to 1.18–1.23 while the
+    output-error model still validated 3.5–5 points better). Without flags ``s = 1``: the
+    margin of :func:`robustid.identify`'s transfer-function route.
+
+    Parameters
+    ----------
+    flags : ndarray of bool, shape (N, p)
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> flags = np.zeros((4, 1), dtype=bool)
+    >>> focus_margin(flags), focus_margin(np.array([[False], [True], [False], [False]]))
+    (1.25, 1.125)
+    """
+    measured = ~flags[1:]
+    complete = ~np.any(flags[:-1], axis=1)
+    share = np.sum(measured & complete[:, None]) / max(int(measured.sum()), 1)
+    return 1.0 + (FOCUS_RATIO - 1.0) * float(share)
 
 
 def _warn_no_fit(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> None:
