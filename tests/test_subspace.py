@@ -17,7 +17,7 @@ from _daisy import DAISY, has_record
 import robustid
 from robustid.subspace import StateSpaceModel, identify_ss, n4sid, refine_ss, robust_start
 from robustid.subspace._family import BLOCKS, choose_family
-from robustid.subspace._fit import _Packing, local_coordinates
+from robustid.subspace._fit import _Packing, local_coordinates, refinement
 from robustid.subspace._predictor import Patterns
 
 # a 2-output, 2-input plant of order 4 with direct feedthrough: modes z² − 1.2 z + 0.6
@@ -108,28 +108,35 @@ def test_refinement_does_not_lose_against_its_start_on_the_cd_player_arm():
     assert np.all(score(refined) >= [70.8, 80.4])
 
 
-def test_spiked_cd_player_arm_keeps_its_clean_fit():
-    """15 % spikes at mean ± 10 sd in each output (the spikes of real_data.py's seed 4):
-    the innovations form simulates the estimation data better than its (poorer) start, so
-    only comparing it with the output-error model finds the latter; the fit per output is
-    then within 2 points of the clean fit (73.1 / 83.9, real_data.py --corpus)."""
+@pytest.mark.parametrize("seed, percent", [(4, 15), (0, 30)])
+def test_spiked_cd_player_arm_keeps_its_clean_fit(seed, percent):
+    """15 or 30 % spikes at mean ± 10 sd in each output (the spikes of real_data.py's
+    seeds 4 and 0): the innovations form simulates the estimation data better than its
+    (poorer) start, so only comparing it with the output-error model finds the latter
+    (at 30 % with the margin of ``focus_margin``: flagged entries make the prediction
+    criterion partly multi-step); the fit per output is then within 2 points of the
+    clean fit."""
     if not has_record("CD_player_arm"):
         pytest.skip("CD_player_arm.dat is absent")
     rec = np.loadtxt(DAISY / "CD_player_arm.dat")
     cut = int(round(rec.shape[0] * 2 / 3))
     y_est = rec[:cut, 2:].copy()
     for j in range(2):
-        rng = np.random.default_rng([400 + j, 15])
-        idx = rng.choice(cut, int(round(0.15 * cut)), replace=False)
+        rng = np.random.default_rng([100 * seed + j, percent])
+        idx = rng.choice(cut, int(round(percent / 100 * cut)), replace=False)
         sign = rng.choice([-1.0, 1.0], idx.size)
         y_est[idx, j] = rec[:cut, 2 + j].mean() + sign * 10.0 * rec[:cut, 2 + j].std()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", robustid.ConvergenceWarning)
-        model = identify_ss(rec[:cut, :2], y_est, 5)
     u, y = rec[cut:, :2], rec[cut:, 2:]
-    dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam)
-    fit = dev.compare(u - u.mean(axis=0), y - y.mean(axis=0)).fit
-    assert np.all(fit >= np.array([73.1, 83.9]) - 2.0), fit
+
+    def fit(y_fit):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", robustid.ConvergenceWarning)
+            model = identify_ss(rec[:cut, :2], y_fit, 5)
+        dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam)
+        return dev.compare(u - u.mean(axis=0), y - y.mean(axis=0)).fit, model
+
+    (spiked, model), (clean, _) = fit(y_est), fit(rec[:cut, 2:])
+    assert np.all(spiked >= clean - 2.0), (spiked, clean)
     assert not np.any(model.K)  # the output-error model
 
 
@@ -449,9 +456,21 @@ def test_local_coordinates_are_orthogonal_to_a_change_of_basis():
 
 
 def test_refinement_at_its_cap_warns_and_output_error_focus():
+    """At its cap the refinement says so on its result (no warning below the surface);
+    identify_ss warns once, for the kept model, and refine_ss warns too."""
     u, y, _ = record(1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        capped = refinement(robust_start(u, y, 4), u, y, offset=True, huber=3.0, maxiter=2)
+    assert not caught and not capped.converged and "maxiter=2" in capped.message
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = identify_ss(u, y, 4, maxiter=2)
+    assert [w.category for w in caught] == [robustid.ConvergenceWarning], caught
+    assert str(caught[0].message) == model.message and caught[0].filename == __file__
     with pytest.warns(robustid.ConvergenceWarning, match="maxiter=2"):
-        identify_ss(u, y, 4, maxiter=2)
+        refine_ss(robust_start(u, y, 4), u, y, maxiter=2)
+    assert identify_ss(u, y, 4).converged
     oe = identify_ss(u, y, 4, focus="simulation")
     assert np.all(oe.K == 0.0) and oe.stage == "ml"
     assert np.all(fr_error(oe.frequency_response(OMEGA)) <= 0.05)
