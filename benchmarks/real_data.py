@@ -37,7 +37,7 @@ gap (:func:`auto`).
 ``--full-sweep`` (issue 23) runs identify over every shared record (dryer, heating,
 ballbeam, the CD-player arm per output and 2 → 2, the thermic wall), orders 1–10, the
 README's delays and 0, both families (``model="tf"`` where the record has one output, and
-``model="ss"``), spikes 0, 15 and 30 % (``--levels``), one seed (0) per level, and counts
+``model="ss"``), spikes 0, 15 and 30 % (``--levels``), seed 0 (``--seeds``) per level, and counts
 the exceptions (a ``ValueError`` apart, as refused with a clear error), the non-finite
 fits and the runs that warn :class:`~robustid.NoFitWarning` (``--records`` picks labels).
 
@@ -55,6 +55,7 @@ Usage::
     python benchmarks/real_data.py --corpus [--out FILE]
     python benchmarks/real_data.py --auto [--out FILE]
     python benchmarks/real_data.py --full-sweep [--records LABEL ...] [--levels 0 15 30]
+                                                [--seeds 0 1 2 3 4] [--families tf ss]
 """
 
 from __future__ import annotations
@@ -520,7 +521,7 @@ def sweep(records, native: bool) -> tuple[list[str], int]:
 
 # --full-sweep (issue 23): every shared record (label, file, columns, the README's
 # delays), orders 1–10, those delays and 0, both families (the transfer-function family
-# where the record has one output), spikes 0/15/30 %, one seed per level.
+# where the record has one output), spikes 0/15/30 %, seed 0 (--seeds) per level.
 FULL_RECORDS = [
     ("dryer", "dryer", {"u": 0, "y": 1}, (3,)),
     ("heating", "heating_system", {"u": 1, "y": 2}, (2,)),
@@ -542,9 +543,12 @@ def _contaminate_outputs(y: np.ndarray, level: int, seed: int) -> np.ndarray:
                             for j in range(y.shape[1])])
 
 
-def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list[str], int]:
+def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS,
+               seeds=(FULL_SEED,), families=("tf", "ss")) -> tuple[list[str], int]:
     """Every run of :data:`FULL_RECORDS` (or the labels ``records``) × :data:`FULL_ORDERS`
-    × (the README's delays and 0) × families × ``levels`` with seed :data:`FULL_SEED`:
+    × (the README's delays and 0) × families × ``levels`` × ``seeds`` (the spikes and
+    ``random_state``; default :data:`FULL_SEED`), of ``families`` (``"tf"`` only where
+    the record has one output):
     the exceptions (a ``ValueError`` counted apart as "refused with a clear error"),
     each with the last line of its traceback, the non-finite validation fits and the
     runs that warned :class:`~robustid.NoFitWarning`."""
@@ -554,20 +558,20 @@ def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list
         if records is not None and label not in records:
             continue
         est, val = robustid.load_daisy(data_dir / f"{file}.dat", columns=columns).split(2 / 3)
-        families = ("tf", "ss") if est.y.ndim == 1 else ("ss",)
+        fitted = [f for f in families if f == "ss" or est.y.ndim == 1]
         for n in FULL_ORDERS:
             t0 = time.perf_counter()
             for d in sorted({0, *delays}):
-                for family in families:
-                    for level in levels:
+                for family in fitted:
+                    for level, seed in itertools.product(levels, seeds):
                         runs += 1
-                        where = f"{label} order {n} delay {d} {family} {level}%"
-                        y_c = _contaminate_outputs(est.y, level, FULL_SEED)
+                        where = f"{label} order {n} delay {d} {family} {level}% seed {seed}"
+                        y_c = _contaminate_outputs(est.y, level, seed)
                         try:
                             with warnings.catch_warnings(record=True) as caught:
                                 warnings.simplefilter("always")
                                 model = robustid.identify(est.u, y_c, n, delay=d,
-                                                          model=family, random_state=FULL_SEED)
+                                                          model=family, random_state=seed)
                             nofit += [(where, str(w.message).split(":")[0]) for w in caught
                                       if issubclass(w.category, robustid.NoFitWarning)]
                             fit = (score(model, val.u, val.y) if family == "tf"
@@ -587,8 +591,10 @@ def full_sweep(data_dir: Path, records=None, levels=CORPUS_LEVELS) -> tuple[list
     lines = [
         f"Full sweep: {runs} identify runs ({', '.join(labels)}; "
         f"orders {FULL_ORDERS.start}–{FULL_ORDERS.stop - 1}; the README's delays and 0; "
-        f"model=\"tf\" (one output) and \"ss\"; spikes {', '.join(map(str, levels))} %; "
-        f"seed {FULL_SEED}): exceptions {len(failures)}, refused with a clear ValueError "
+        f"model={' and '.join(map(repr, families))} (\"tf\": one output); "
+        f"spikes {', '.join(map(str, levels))} %; "
+        f"seeds {', '.join(map(str, seeds))}): exceptions {len(failures)}, refused with a "
+        f"clear ValueError "
         f"{len(refused)}, non-finite validation fits {nonfinite}, runs with a NoFitWarning "
         f"{len(nofit)}.",
         "",
@@ -611,6 +617,10 @@ def main(argv=None) -> int:
     parser.add_argument("--records", nargs="+", help="--full-sweep: only these labels")
     parser.add_argument("--levels", nargs="+", type=int, default=list(CORPUS_LEVELS),
                         help="--full-sweep: spike levels, %% (default 0 15 30)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[FULL_SEED],
+                        help="--full-sweep: seeds of the spikes (default 0)")
+    parser.add_argument("--families", nargs="+", choices=("tf", "ss"), default=["tf", "ss"],
+                        help="--full-sweep: the families fitted (default both)")
     parser.add_argument("--out", type=Path, help="also write the table (markdown) here")
     parser.add_argument("--data", type=Path, default=DATA, help=f"DaISy files (default {DATA})")
     args = parser.parse_args(argv)
@@ -624,7 +634,8 @@ def main(argv=None) -> int:
     print(f"robustid imported from {Path(robustid.__file__).parent}", file=sys.stderr)
     t0 = time.perf_counter()
     if args.full_sweep:
-        head, (lines, errors) = [], full_sweep(args.data, args.records, args.levels)
+        head, (lines, errors) = [], full_sweep(args.data, args.records, args.levels,
+                                                   args.seeds, args.families)
     elif args.corpus:
         head, (lines, errors) = corpus_header(), corpus(args.data)
     elif args.auto:
