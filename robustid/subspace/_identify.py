@@ -167,8 +167,7 @@ def focus_margin(flags: np.ndarray) -> float:
     absorbing misfit shrinks in proportion (on the CD-player arm with 30 % spikes per
     output, ``s ≈ 0.45``: the ratio fell from 1.46 clean to 1.18–1.23 while the
     output-error model still validated 3.5–4.5 points better on the first output). Without
-    flags ``s = 1``: the
-    margin of :func:`robustid.identify`'s transfer-function route.
+    flags ``s = 1``: the margin of :func:`robustid.identify`'s transfer-function route.
 
     Parameters
     ----------
