@@ -319,7 +319,7 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
         The result's ``message``, when it did not converge (:func:`warn_unconverged`).
     """
     result = refinement(model, u, y, offset=offset, huber=huber, maxiter=maxiter,
-                    outliers=outliers, output_error=output_error)
+                        outliers=outliers, output_error=output_error)
     warn_unconverged(result, stacklevel=4)  # warn_unconverged, refine_ss, its wrapper
     return result
 
@@ -352,7 +352,7 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
     start = {k: a[0] for k, a in packing.unpack(packing.pack(values)[None], fixed).items()}
     Lam = model.Lam
     if np.max(np.abs(np.linalg.eigvals(start["A"] - start["K"] @ start["C"]))) < 1.0:
-        Lam = _residual_cov(_residuals(start, model, u, y, flags), flags, Lam)
+        Lam = _residual_cov(_residuals(start, Lam, model, u, y, flags), flags, Lam)
     best, capped = model, False
     for _ in range(OUTER):
         obs = ~flags
@@ -367,7 +367,7 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
             max_nfev=maxiter, x_scale="jac", ftol=FTOL,
         )
         v = {k: a[0] for k, a in packing.unpack((phi0 + Q @ res.x)[None], fixed).items()}
-        e = _residuals(v, model, u, y, flags)
+        e = _residuals(v, Lam, model, u, y, flags)
         if not np.all(np.isfinite(e[obs])):
             break
         Lam = _residual_cov(e, flags, Lam)
@@ -386,10 +386,11 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
     return best
 
 
-def _residuals(v: dict, model: StateSpaceModel, u, y, flags) -> np.ndarray:
+def _residuals(v: dict, Lam, model: StateSpaceModel, u, y, flags) -> np.ndarray:
     """Innovations (N, p) of the model ``v`` (``A, B, C, D, K, y0, x0``; ``model``'s
-    operating input and delays) with the ``flags`` missing."""
-    trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], model.Lam, model.u0,
+    operating input and delays) with the ``flags`` missing (``Lam``: the covariance that
+    fills a row's missing innovations from its measured ones)."""
+    trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,
                             v["y0"], dt=model.dt, delay=model.delay)
     e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
     return e
