@@ -457,19 +457,24 @@ def test_local_coordinates_are_orthogonal_to_a_change_of_basis():
 
 def test_refinement_at_its_cap_warns_and_output_error_focus():
     """At its cap the refinement says so on its result (no warning below the surface);
-    identify_ss warns once, for the kept model, and refine_ss warns too."""
+    identify_ss warns once, for the kept model, and refine_ss warns too. One Gauss-Newton
+    step from the subspace start (two evaluations) already lands within a tenth of a
+    standard error of the optimum on this plant: settled, though at the cap."""
     u, y, _ = record(1)
+    start = robust_start(u, y, 4)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        capped = refinement(robust_start(u, y, 4), u, y, offset=True, huber=3.0, maxiter=2)
-    assert not caught and not capped.converged and "maxiter=2" in capped.message
+        capped = refinement(start, u, y, offset=True, huber=3.0, maxiter=1)
+        settled = refinement(start, u, y, offset=True, huber=3.0, maxiter=2)
+    assert not caught and not capped.converged and "maxiter=1" in capped.message
+    assert settled.converged and settled.message == ""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        model = identify_ss(u, y, 4, maxiter=2)
+        model = identify_ss(u, y, 4, maxiter=1)
     assert [w.category for w in caught] == [robustid.ConvergenceWarning], caught
     assert str(caught[0].message) == model.message and caught[0].filename == __file__
-    with pytest.warns(robustid.ConvergenceWarning, match="maxiter=2"):
-        refine_ss(robust_start(u, y, 4), u, y, maxiter=2)
+    with pytest.warns(robustid.ConvergenceWarning, match="maxiter=1"):
+        refine_ss(start, u, y, maxiter=1)
     assert identify_ss(u, y, 4).converged
     oe = identify_ss(u, y, 4, focus="simulation")
     assert np.all(oe.K == 0.0) and oe.stage == "ml"

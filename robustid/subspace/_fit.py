@@ -58,8 +58,8 @@ from ._model import StateSpaceModel
 from ._n4sid import n4sid
 from ._predictor import Patterns, innovations
 
-__all__ = ["ROUNDS", "OUTER", "gross_flags", "local_coordinates", "refine_ss", "refinement",
-           "robust_start", "warn_unconverged"]
+__all__ = ["ROUNDS", "OUTER", "SETTLED", "gross_flags", "local_coordinates", "refine_ss",
+           "refinement", "remaining_decrease", "robust_start", "warn_unconverged"]
 
 #: Re-flag-and-refit rounds of the robust start after the first N4SID.
 ROUNDS = 2
@@ -68,6 +68,14 @@ OUTER = 2
 #: Relative decrease of the criterion that ends a round: 1e-6 of ``Σ ρ`` (about ``N`` at
 #: the optimum) is a change of the log-likelihood far below its sampling spread (~1).
 FTOL = 1e-6
+#: A round that stops at its evaluation cap has still converged when the Gauss-Newton step
+#: left (:func:`remaining_decrease`) would lower the criterion by less than this: a step of
+#: a tenth of the estimate's standard error (the criterion is the negative log-likelihood
+#: of whitened innovations up to a constant, so a step of ``s`` standard errors lowers it
+#: by ``s² / 2``). The step test of ``FTOL`` alone misses it both ways: at the optimum,
+#: forward-difference noise has the solver reject its tiny steps until the cap, and after
+#: a run of rejected steps (an unstable predictor) an accepted tiny one passes it early.
+SETTLED = 0.5 * 0.1**2
 #: Window of the gross screen (that of :func:`robustid.robust.offline.screen.model_screen`).
 SCREEN_WINDOW = 51
 
@@ -311,7 +319,8 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
         ``stage="ml"``; a round whose innovations diverge is dropped (the previous
         round's model, or the start, is returned). Its ``converged`` is False (and its
         ``message`` says why) when the last round stopped at ``maxiter`` evaluations
-        before the criterion settled.
+        before the criterion settled (the Gauss-Newton step left would still lower it by
+        more than ``SETTLED``).
 
     Warns
     -----
@@ -373,7 +382,7 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
         Lam = _residual_cov(e, flags, Lam)
         if screen:
             flags = model_flags(e, flags)
-        values, capped = v, res.status == 0
+        values, capped = v, res.status == 0 and remaining_decrease(res) > SETTLED
         best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
                        flags, v["x0"], model.dt, "ml", model.delay)
         best.cov = _plant_cov(packing, Q, res, huber)
@@ -404,6 +413,28 @@ def _residual_cov(e: np.ndarray, flags: np.ndarray, fallback: np.ndarray) -> np.
     if rows.shape[0] <= 2 * p or not np.all(np.isfinite(rows)):
         return fallback
     return np.cov(rows, rowvar=False).reshape(p, p)
+
+
+def remaining_decrease(res) -> float:
+    r"""The decrease of the criterion that the Gauss-Newton step from the solver's result
+    ``res`` (scipy's ``least_squares``) predicts: ``½ gᵀ (JᵀJ)⁺ g``, ``g`` the gradient of
+    the cost and ``J`` its (loss-weighted) Jacobian.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.optimize
+    >>> res = scipy.optimize.least_squares(lambda x: x - [1.0, 2.0], [0.0, 0.0], max_nfev=1)
+    >>> res.nfev, round(remaining_decrease(res), 9)  # stopped at its start: linear, the
+    (1, 2.5)
+    >>> float(res.cost)                              # step left would remove the whole cost
+    2.5
+    """
+    g = res.grad
+    return float(0.5 * g @ np.linalg.pinv(res.jac.T @ res.jac, hermitian=True) @ g)
 
 
 def _plant_cov(packing: _Packing, Q: np.ndarray, res, huber) -> np.ndarray:
