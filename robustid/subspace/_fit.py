@@ -23,11 +23,11 @@ Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
     scipy's ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
     ``φ = (A, B, C, D, K, y0, x0)``, then ``Λ`` is re-estimated from the innovations and
     the flags from the refined model (``OUTER`` times). ``output_error=True`` fixes
-    ``K = 0``: the criterion is then the free-run simulation error. The first round's
-    ``Λ`` is the covariance of the criterion's own residuals at the start (for the
-    output-error model its simulation errors, not the start's innovations, which would
-    put most whitened errors beyond the Huber bound), unless the start's predictor
-    ``A − K C`` is unstable.
+    ``K = 0``: the criterion is then the free-run simulation error, and its first round's
+    ``Λ`` the covariance of the start's simulation errors (not of its innovations, which
+    would put most whitened errors beyond the Huber bound), unless the start's ``A`` is
+    unstable. A round whose residuals diverge (not finite, or a ``Λ`` that is not
+    positive definite) is dropped.
 
     Data-driven local coordinates (McKelvey, Helmersson & Ribarits 2004): a change of
     state basis ``T = I + X`` moves ``φ`` along the ``n²`` tangent directions
@@ -354,14 +354,15 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
         flags = model_flags(model.residuals, model.flags)
     else:
         flags = np.asarray(outliers, dtype=bool).reshape(y.shape) | ~np.isfinite(y)
-    # Λ of the criterion's own residuals at the start (the output-error model's are
-    # simulation errors, larger than the start's innovations: whitened by the innovations'
-    # Λ, most would lie beyond the Huber bound and the criterion would be nearly L1), where
-    # its predictor A − K C is stable (else those residuals diverge: the start's Λ stays)
+    # the output-error criterion's Λ from its own residuals at the start, the simulation
+    # errors (larger than the start's innovations: whitened by the innovations' Λ, most
+    # would lie beyond the Huber bound and the criterion would be nearly L1), where its
+    # free run is stable (else those errors diverge: the start's Λ stays)
     start = {k: a[0] for k, a in packing.unpack(packing.pack(values)[None], fixed).items()}
     Lam = model.Lam
-    if np.max(np.abs(np.linalg.eigvals(start["A"] - start["K"] @ start["C"]))) < 1.0:
-        Lam = _residual_cov(_residuals(start, Lam, model, u, y, flags), flags, Lam)
+    if output_error and np.max(np.abs(np.linalg.eigvals(start["A"]))) < 1.0:
+        start_cov = _residual_cov(_residuals(start, Lam, model, u, y, flags), flags, Lam)
+        Lam = Lam if start_cov is None else start_cov
     best, capped = model, False
     for _ in range(OUTER):
         obs = ~flags
@@ -377,9 +378,10 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
         )
         v = {k: a[0] for k, a in packing.unpack((phi0 + Q @ res.x)[None], fixed).items()}
         e = _residuals(v, Lam, model, u, y, flags)
-        if not np.all(np.isfinite(e[obs])):
+        next_cov = _residual_cov(e, flags, Lam)
+        if not np.all(np.isfinite(e[obs])) or next_cov is None:
             break
-        Lam = _residual_cov(e, flags, Lam)
+        Lam = next_cov
         if screen:
             flags = model_flags(e, flags)
         values, capped = v, res.status == 0 and remaining_decrease(res) > SETTLED
@@ -405,14 +407,21 @@ def _residuals(v: dict, Lam, model: StateSpaceModel, u, y, flags) -> np.ndarray:
     return e
 
 
-def _residual_cov(e: np.ndarray, flags: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+def _residual_cov(e: np.ndarray, flags: np.ndarray, fallback: np.ndarray) -> np.ndarray | None:
     """``Λ``: the covariance of the residuals ``e`` on the rows without flags, or
-    ``fallback`` where there are too few of them (``2 p``) or they are not finite."""
+    ``fallback`` where there are too few of them (``2 p``) or they are not finite; None
+    where that covariance is not positive definite to rounding (residuals that diverged:
+    a free run of an unstable ``A``, whose Cholesky factor fails)."""
     p = e.shape[1]
     rows = e[~np.any(flags, axis=1)]
     if rows.shape[0] <= 2 * p or not np.all(np.isfinite(rows)):
         return fallback
-    return np.cov(rows, rowvar=False).reshape(p, p)
+    cov = np.cov(rows, rowvar=False).reshape(p, p)
+    try:
+        np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return None
+    return cov
 
 
 def remaining_decrease(res) -> float:
