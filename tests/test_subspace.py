@@ -108,36 +108,40 @@ def test_refinement_does_not_lose_against_its_start_on_the_cd_player_arm():
     assert np.all(score(refined) >= [70.8, 80.4])
 
 
-@pytest.mark.parametrize("seed, percent", [(4, 15), (0, 30)])
-def test_spiked_cd_player_arm_keeps_its_clean_fit(seed, percent):
+@pytest.mark.parametrize("seeds, percent", [((4,), 15), ((0, 1, 2), 30)])
+def test_spiked_cd_player_arm_keeps_its_clean_fit(seeds, percent):
     """15 or 30 % spikes at mean ± 10 sd in each output (the spikes of real_data.py's
-    seeds 4 and 0): the innovations form simulates the estimation data better than its
-    (poorer) start, so only comparing it with the output-error model finds the latter
-    (at 30 % with the margin of ``focus_margin``: flagged entries make the prediction
-    criterion partly multi-step); the fit per output is then within 2 points of the
-    clean fit."""
+    seeds): the innovations form simulates the estimation data better than its (poorer)
+    start, so only comparing it with the output-error model finds the latter (at 30 % with
+    the margin of ``focus_margin``: flagged entries make the prediction criterion partly
+    multi-step); the fit per output, the median over the seeds as in the corpus table, is
+    then within 2 points of the clean fit."""
     if not has_record("CD_player_arm"):
         pytest.skip("CD_player_arm.dat is absent")
     rec = np.loadtxt(DAISY / "CD_player_arm.dat")
     cut = int(round(rec.shape[0] * 2 / 3))
-    y_est = rec[:cut, 2:].copy()
-    for j in range(2):
-        rng = np.random.default_rng([100 * seed + j, percent])
-        idx = rng.choice(cut, int(round(percent / 100 * cut)), replace=False)
-        sign = rng.choice([-1.0, 1.0], idx.size)
-        y_est[idx, j] = rec[:cut, 2 + j].mean() + sign * 10.0 * rec[:cut, 2 + j].std()
     u, y = rec[cut:, :2], rec[cut:, 2:]
+
+    def spiked(seed):
+        y_est = rec[:cut, 2:].copy()
+        for j in range(2):
+            rng = np.random.default_rng([100 * seed + j, percent])
+            idx = rng.choice(cut, int(round(percent / 100 * cut)), replace=False)
+            sign = rng.choice([-1.0, 1.0], idx.size)
+            y_est[idx, j] = rec[:cut, 2 + j].mean() + sign * 10.0 * rec[:cut, 2 + j].std()
+        return y_est
 
     def fit(y_fit):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", robustid.ConvergenceWarning)
             model = identify_ss(rec[:cut, :2], y_fit, 5)
+        assert not np.any(model.K)  # the output-error model
         dev = StateSpaceModel(model.A, model.B, model.C, model.D, model.K, model.Lam)
-        return dev.compare(u - u.mean(axis=0), y - y.mean(axis=0)).fit, model
+        return dev.compare(u - u.mean(axis=0), y - y.mean(axis=0)).fit
 
-    (spiked, model), (clean, _) = fit(y_est), fit(rec[:cut, 2:])
-    assert np.all(spiked >= clean - 2.0), (spiked, clean)
-    assert not np.any(model.K)  # the output-error model
+    median = np.median([fit(spiked(seed)) for seed in seeds], axis=0)
+    clean = fit(rec[:cut, 2:])
+    assert np.all(median >= clean - 2.0), (median, clean)
 
 
 def test_start_agrees_with_nfoursid_on_the_cd_player_arm():
