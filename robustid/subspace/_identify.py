@@ -165,8 +165,8 @@ def focus_margin(flags: np.ndarray) -> float:
     multi-step, like the output-error model's, so the prediction-error estimate moves
     toward the output-error one and the simulation error a noise model gains by
     absorbing misfit shrinks in proportion (on the CD-player arm with 30 % spikes per
-    output, ``s ≈ 0.45``: the ratio fell from 1.46 clean to 1.17–1.22 while the
-    output-error model still validated 3.3–4.2 points better on the first output). Without
+    output, ``s ≈ 0.45``: the ratio fell from 1.46 clean to 1.17–1.19 while the
+    output-error model still validated 3.4–3.8 points better on the first output). Without
     flags ``s = 1``: the margin of :func:`robustid.identify`'s transfer-function route.
 
     Parameters
