@@ -73,7 +73,8 @@ def identify_ss(
         What the refinement is for, as in :func:`robustid.identify`: ``"prediction"``
         refines the innovations form (free ``K``: the efficient estimate when the
         structure is right); ``"simulation"`` the output-error model (``K = 0``: the best
-        free run), refined from the innovations form's estimate; ``"auto"`` (default)
+        free run), refined from the innovations form's estimate or the subspace start,
+        whichever simulates the record better; ``"auto"`` (default)
         refines both and keeps the output-error model when its free-run simulation error
         on the estimation data (:func:`simulation_error`, each model's flagged entries
         left out) is :func:`focus_margin` times smaller than the innovations form's (the
@@ -131,22 +132,25 @@ def identify_ss(
                          robust=robust, dt=dt)
     if refine is not None:
         options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
-        model = refinement(model, u_arr, y_arr, **options)
+        start, model = model, refinement(model, u_arr, y_arr, **options)
         if focus != "prediction":
-            model = _either_focus(model, u_arr, y_arr, focus, options)
+            model = _either_focus(model, start, u_arr, y_arr, focus, options)
         # the kept refinement's, once: warn_unconverged, identify_ss, its wrapper
         warn_unconverged(model, stacklevel=4)
     _warn_no_fit(model, u_arr, y_arr)
     return model
 
 
-def _either_focus(ml, u_arr, y_arr, focus, options):
-    """The output-error refinement from the prediction-error estimate ``ml`` (a stable
-    predictor: the subspace start's ``A`` may be unstable, and its free run diverge — on
-    the clean CD-player arm at order 5 a pole at 1.013), returned for
-    ``focus="simulation"``; for ``"auto"`` only where it simulates the record better by
-    :func:`focus_margin` (the kept model carries its own ``converged`` and ``message``)."""
-    oe = refinement(ml, u_arr, y_arr, output_error=True, **options)
+def _either_focus(ml, start, u_arr, y_arr, focus, options):
+    """The output-error refinement from whichever of the prediction-error estimate ``ml``
+    and the subspace ``start`` simulates the record better (either ``A`` may be unstable,
+    the innovations form's too, and a free run from it diverge: on the clean CD-player arm
+    the start's at order 5, a pole at 1.013, the innovations form's at order 8, 1.18),
+    returned for ``focus="simulation"``; for ``"auto"`` only where it simulates the record
+    better by :func:`focus_margin` (the kept model carries its own ``converged`` and
+    ``message``)."""
+    first = min((ml, start), key=lambda m: simulation_error(m, u_arr, y_arr))
+    oe = refinement(first, u_arr, y_arr, output_error=True, **options)
     if focus == "simulation":
         return oe
     margin = focus_margin(ml.flags)
