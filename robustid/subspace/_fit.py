@@ -23,7 +23,11 @@ Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
     scipy's ``least_squares(loss="huber", f_scale=c)`` minimises ``Σ ρ_H(W_k e_k)`` over
     ``φ = (A, B, C, D, K, y0, x0)``, then ``Λ`` is re-estimated from the innovations and
     the flags from the refined model (``OUTER`` times). ``output_error=True`` fixes
-    ``K = 0``: the criterion is then the free-run simulation error.
+    ``K = 0``: the criterion is then the free-run simulation error, and its first round's
+    ``Λ`` the covariance of the start's simulation errors (not of its innovations, which
+    would put most whitened errors beyond the Huber bound), unless the start's ``A`` is
+    unstable. A round whose residuals diverge (not finite, or a ``Λ`` that is not
+    positive definite) is dropped.
 
     Data-driven local coordinates (McKelvey, Helmersson & Ribarits 2004): a change of
     state basis ``T = I + X`` moves ``φ`` along the ``n²`` tangent directions
@@ -54,7 +58,8 @@ from ._model import StateSpaceModel
 from ._n4sid import n4sid
 from ._predictor import Patterns, innovations
 
-__all__ = ["ROUNDS", "OUTER", "gross_flags", "local_coordinates", "refine_ss", "robust_start"]
+__all__ = ["ROUNDS", "OUTER", "SETTLED", "gross_flags", "local_coordinates", "refine_ss",
+           "refinement", "remaining_decrease", "robust_start", "warn_unconverged"]
 
 #: Re-flag-and-refit rounds of the robust start after the first N4SID.
 ROUNDS = 2
@@ -63,6 +68,14 @@ OUTER = 2
 #: Relative decrease of the criterion that ends a round: 1e-6 of ``Σ ρ`` (about ``N`` at
 #: the optimum) is a change of the log-likelihood far below its sampling spread (~1).
 FTOL = 1e-6
+#: A round that stops at its evaluation cap has still converged when the Gauss-Newton step
+#: left (:func:`remaining_decrease`) would lower the criterion by less than this: a step of
+#: a tenth of the estimate's standard error (the criterion is the negative log-likelihood
+#: of whitened innovations up to a constant, so a step of ``s`` standard errors lowers it
+#: by ``s² / 2``). The step test of ``FTOL`` alone misses it both ways: at the optimum,
+#: forward-difference noise has the solver reject its tiny steps until the cap, and after
+#: a run of rejected steps (an unstable predictor) an accepted tiny one passes it early.
+SETTLED = 0.5 * 0.1**2
 #: Window of the gross screen (that of :func:`robustid.robust.offline.screen.model_screen`).
 SCREEN_WINDOW = 51
 
@@ -304,13 +317,33 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
     -------
     StateSpaceModel
         ``stage="ml"``; a round whose innovations diverge is dropped (the previous
-        round's model, or the start, is returned).
+        round's model, or the start, is returned). Its ``converged`` is False (and its
+        ``message`` says why) when the last round stopped at ``maxiter`` evaluations
+        before the criterion settled (the Gauss-Newton step left would still lower it by
+        more than ``SETTLED``).
 
     Warns
     -----
     robustid.ConvergenceWarning
-        The last round stopped at ``maxiter`` evaluations before the criterion settled.
+        The result's ``message``, when it did not converge (:func:`warn_unconverged`).
     """
+    result = refinement(model, u, y, offset=offset, huber=huber, maxiter=maxiter,
+                        outliers=outliers, output_error=output_error)
+    warn_unconverged(result, stacklevel=4)  # warn_unconverged, refine_ss, its wrapper
+    return result
+
+
+def warn_unconverged(model: StateSpaceModel, stacklevel: int) -> None:
+    """The :class:`~robustid.ConvergenceWarning` of a refinement that did not converge
+    (``model.message``); nothing when ``model.converged``."""
+    if not model.converged:
+        warnings.warn(model.message, ConvergenceWarning, stacklevel=stacklevel)
+
+
+def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | None,
+               maxiter: int, outliers=None, output_error: bool = False) -> StateSpaceModel:
+    """:func:`refine_ss` without the warning: what happened is on the result
+    (``converged``, ``message``), for the caller to report once."""
     n, (p, m) = model.order, model.shape
     packing = _Packing(n, m, p, model.delay == 0, offset, gain=not output_error)
     fixed = {"D": model.D, "y0": model.y0, "K": np.zeros((n, p))}
@@ -321,7 +354,16 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
         flags = model_flags(model.residuals, model.flags)
     else:
         flags = np.asarray(outliers, dtype=bool).reshape(y.shape) | ~np.isfinite(y)
-    Lam, best, capped = model.Lam, model, False
+    # the output-error criterion's Λ from its own residuals at the start, the simulation
+    # errors (larger than the start's innovations: whitened by the innovations' Λ, most
+    # would lie beyond the Huber bound and the criterion would be nearly L1), where its
+    # free run is stable (else those errors diverge: the start's Λ stays)
+    start = {k: a[0] for k, a in packing.unpack(packing.pack(values)[None], fixed).items()}
+    Lam = model.Lam
+    if output_error and np.max(np.abs(np.linalg.eigvals(start["A"]))) < 1.0:
+        start_cov = _residual_cov(_residuals(start, Lam, model, u, y, flags), flags, Lam)
+        Lam = Lam if start_cov is None else start_cov
+    best, capped = model, False
     for _ in range(OUTER):
         obs = ~flags
         pat = Patterns(obs, Lam)
@@ -335,27 +377,73 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
             max_nfev=maxiter, x_scale="jac", ftol=FTOL,
         )
         v = {k: a[0] for k, a in packing.unpack((phi0 + Q @ res.x)[None], fixed).items()}
-        trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,
-                                v["y0"], dt=model.dt, delay=model.delay)
-        e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
-        if not np.all(np.isfinite(e[obs])):
+        e = _residuals(v, Lam, model, u, y, flags)
+        next_cov = _residual_cov(e, flags, Lam)
+        if not np.all(np.isfinite(e[obs])) or next_cov is None:
             break
-        complete = np.all(obs, axis=1)
-        if complete.sum() > 2 * p:  # else Λ of the previous round stays
-            Lam = np.cov(e[complete], rowvar=False).reshape(p, p)
+        Lam = next_cov
         if screen:
             flags = model_flags(e, flags)
-        values, capped = v, res.status == 0
+        values, capped = v, res.status == 0 and remaining_decrease(res) > SETTLED
         best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
                        flags, v["x0"], model.dt, "ml", model.delay)
         best.cov = _plant_cov(packing, Q, res, huber)
     if capped:
-        warnings.warn(
+        best.converged = False
+        best.message = (
             f"refine_ss: the state-space refinement stopped at maxiter={maxiter} function "
             "evaluations before its criterion settled (the model is the last iterate); "
-            "raise maxiter", ConvergenceWarning, stacklevel=3,
-        )
+            "raise maxiter")
     return best
+
+
+def _residuals(v: dict, Lam, model: StateSpaceModel, u, y, flags) -> np.ndarray:
+    """Innovations (N, p) of the model ``v`` (``A, B, C, D, K, y0, x0``; ``model``'s
+    operating input and delays) with the ``flags`` missing (``Lam``: the covariance that
+    fills a row's missing innovations from its measured ones)."""
+    trial = StateSpaceModel(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0,
+                            v["y0"], dt=model.dt, delay=model.delay)
+    e, _, _, _ = trial._one_step(u, y, flags, v["x0"])
+    return e
+
+
+def _residual_cov(e: np.ndarray, flags: np.ndarray, fallback: np.ndarray) -> np.ndarray | None:
+    """``Λ``: the covariance of the residuals ``e`` on the rows without flags, or
+    ``fallback`` where there are too few of them (``2 p``) or they are not finite; None
+    where that covariance is not positive definite to rounding (residuals that diverged:
+    a free run of an unstable ``A``, whose Cholesky factor fails)."""
+    p = e.shape[1]
+    rows = e[~np.any(flags, axis=1)]
+    if rows.shape[0] <= 2 * p or not np.all(np.isfinite(rows)):
+        return fallback
+    cov = np.cov(rows, rowvar=False).reshape(p, p)
+    try:
+        np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return None
+    return cov
+
+
+def remaining_decrease(res) -> float:
+    r"""The decrease of the criterion that the Gauss-Newton step from the solver's result
+    ``res`` (scipy's ``least_squares``) predicts: ``½ gᵀ (JᵀJ)⁺ g``, ``g`` the gradient of
+    the cost and ``J`` its (loss-weighted) Jacobian.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.optimize
+    >>> res = scipy.optimize.least_squares(lambda x: x - [1.0, 2.0], [0.0, 0.0], max_nfev=1)
+    >>> res.nfev, round(remaining_decrease(res), 9)  # stopped at its start: linear, the
+    (1, 2.5)
+    >>> float(res.cost)                              # step left would remove the whole cost
+    2.5
+    """
+    g = res.grad
+    return float(0.5 * g @ np.linalg.pinv(res.jac.T @ res.jac, hermitian=True) @ g)
 
 
 def _plant_cov(packing: _Packing, Q: np.ndarray, res, huber) -> np.ndarray:
