@@ -22,15 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..data._record import hold_inputs
+from ..likelihood import FOCUS_RATIO
 from ..model import esr
 from ..robust._scale import GROSS_SIGMAS, mad_scale
 
 #: A sample is flagged when its prediction error exceeds this many robust standard
 #: deviations of the prediction errors.
 FLAG_SIGMAS = GROSS_SIGMAS
-#: ``focus="auto"``: the output-error model replaces the noise model when the noise
-#: model's free-run simulation error on the estimation data is this many times larger.
-FOCUS_RATIO = 1.25
 #: refine options of the output-error model (no state noise, ``R`` estimated)
 OUTPUT_ERROR = {"noise": "state", "Q": 0.0}
 #: Instrumental-variable iterations of a candidate's start (:func:`iv_start`).

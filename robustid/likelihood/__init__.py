@@ -100,6 +100,10 @@ from ._riccati import kalman_gain
 __all__ = ["refine", "loglike", "MLResult", "ConvergenceWarning", "NOISE_MODELS"]
 
 NOISE_MODELS = ("innovations", "state", "auto")
+#: ``focus="auto"`` of :func:`robustid.identify` and of the state-space family: the
+#: output-error model replaces the noise model when the noise model's free-run simulation
+#: error on the estimation data is this many times larger.
+FOCUS_RATIO = 1.25
 
 
 class ConvergenceWarning(RobustIDWarning, sm_exceptions.ConvergenceWarning):

@@ -8,7 +8,7 @@ import numpy as np
 
 from .._blas import one_blas_thread
 from .._checks import check_order
-from ..identification._stages import FOCUS_RATIO
+from ..likelihood import FOCUS_RATIO
 from ._fit import refinement, robust_start, warn_unconverged
 from ._model import StateSpaceModel, as_delay, as_io
 from ._n4sid import block_rows
