@@ -416,6 +416,33 @@ def test_identify_model_bad_input():
         identify_ss(u, y, 4, focus="fast")
 
 
+def test_identify_model_ss_refuses_the_transfer_function_options():
+    """An option the state-space family has no use for is an error that names it, never
+    ignored; options at their defaults (given or not) are accepted."""
+    u, y, _ = record(0)
+    for option in ({"psi": "huber"}, {"R": 0.1}, {"window": 200}, {"criterion": "aic"},
+                   {"instruments": 0}, {"norm": "huber"}):
+        name = next(iter(option))
+        with pytest.raises(ValueError, match=rf"^{name}: option\(s\) of the "
+                           r"transfer-function family \(model='tf'\), not of the state-space"):
+            robustid.identify(u, y, 4, model="ss", delay=0, **option)
+    fit = robustid.identify(u, y, 4, model="ss", delay=0, psi="hampel_tanh", init="lts",
+                            R=None, criterion="bic")
+    assert isinstance(fit, StateSpaceModel)
+
+
+def test_identify_model_auto_checks_the_options_before_any_fit():
+    """``model="auto"`` fits both families and keeps the one that fits; a bad option must
+    be its ValueError, not a failed transfer-function fit that leaves the state space."""
+    u, y, _ = record(0)
+    u1, y1 = u[:, 0], y[:, 0]
+    for option, message in (({"R": -1.0}, "R must be"), ({"window": -3}, "window must be"),
+                            ({"instruments": -1}, "instruments must be"),
+                            ({"focus": "fast"}, "focus must be one of")):
+        with pytest.raises(ValueError, match=message):
+            robustid.identify(u1, y1, 2, model="auto", **option)
+
+
 def test_model_auto_on_one_output_fits_the_plant():
     """A SISO plant both families contain: ``model="auto"`` returns a model of either
     family within 3 % of the plant, its choice from the per-stretch hold-out fits."""

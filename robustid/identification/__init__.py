@@ -495,7 +495,16 @@ class Identification(Model):
         return fig
 
 
-def _check_options(init, psi, refine, dt, R, Q):
+def _check_options(init, psi, refine, dt, R, Q, focus, window, instruments):
+    """identify's options that do not depend on the data, checked before any fit (the
+    family choice of ``model="auto"`` fits both families and must not take a bad option
+    for a failed fit); returns ``init`` (``"none"`` read as None)."""
+    if focus not in FOCUS:
+        raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
+    if window is not None:
+        check_order(window, "window")
+    if instruments is not None and not (instruments == 0 and not isinstance(instruments, bool)):
+        check_order(instruments, "instruments")
     if isinstance(init, str) and init.lower() == "none":
         init = None
     if init is not None and init not in METHODS:
@@ -608,9 +617,14 @@ def identify(
         The model family: ``"tf"`` (default) the transfer function of this page, one
         output; ``"ss"`` the state-space family with several outputs,
         :func:`~robustid.identify_ss` (``order``, ``delay``, ``offset``, ``dt``, ``focus``
-        are passed on; it returns a :class:`~robustid.subspace.StateSpaceModel`);
+        are passed on; it returns a :class:`~robustid.subspace.StateSpaceModel`; the
+        options of this family alone, ``psi``, ``init``, ``window``, ``R``, ``Q``,
+        ``instruments``, ``criterion`` and ``**plid_options``, raise a ``ValueError``
+        naming them unless left at their defaults);
         ``"auto"`` the family of the better hold-out fit on the estimation data
-        (:mod:`robustid.subspace._family`; several outputs: ``"ss"``).
+        (:mod:`robustid.subspace._family`; several outputs: ``"ss"``); its
+        transfer-function fits take every option. Every option is checked before any
+        fit, for each family.
     **plid_options
         Passed to the :class:`~robustid.RobustPLID` passes (``stochastic``,
         ``open_loop_correction``, ``fading``, ``Q_theta``, ``R_u``; ``x0`` and ``P0``
@@ -683,16 +697,15 @@ def identify(
     if whole is not None:  # the structure whole: its parts, those given as well agreeing
         esr.as_structure(whole, None, delay, offset, defaults={"delay": 1, "offset": True})
         order, delay, offset = whole.order, list(whole.delay), whole.offset
+    checked_init = _check_options(init, psi, refine, dt, R, Q, focus, window, instruments)
     if model != "tf" or np.ndim(y) == 2 and np.shape(y)[1] > 1:  # the state-space family
         from ..subspace._family import dispatch
 
         return dispatch(model, data, y, order, fit_tf=identify, u=u, delay=delay,
                         offset=offset, dt=dt, focus=focus, random_state=random_state,
-                        psi=psi, init=init, refine=refine, criterion=criterion,
-                        **plid_options)
-    init = _check_options(init, psi, refine, dt, R, Q)
-    if focus not in FOCUS:
-        raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
+                        psi=psi, init=init, refine=refine, window=window, R=R, Q=Q,
+                        instruments=instruments, criterion=criterion, **plid_options)
+    init = checked_init
     if data is not None and hasattr(data, "columns") and (u is not None or isinstance(y, str)):
         rec = as_record(data, u, y, dt)
     else:  # arrays, Series, or the inputs as a DataFrame: identify(df[["u1", "u2"]], df.y)

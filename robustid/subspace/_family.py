@@ -32,6 +32,8 @@ the state-space family 8.4.
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from ._fit import gross_flags
@@ -138,6 +140,30 @@ def choose_family(u, y, order: int, *, fit_tf, delay=1, offset: bool = True,
     return ("ss" if np.mean(diff) > se else "tf"), fits
 
 
+def _check_tf_only(fit_tf, options: dict) -> None:
+    """A ValueError naming the options of ``fit_tf`` (the transfer-function family's
+    ``identify``) that ``options`` sets away from their defaults: the state-space family
+    has none of them (its robustness is its own Huber refinement and flags), and an option
+    a fit does not use must not be ignored in silence."""
+    defaults = {name: p.default for name, p in inspect.signature(fit_tf).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    # identify's own further keywords (**plid_options) have no default: any value is set
+    given = sorted(name for name, value in options.items()
+                   if name not in defaults or not _same(value, defaults[name]))
+    if given:
+        raise ValueError(
+            f"{', '.join(given)}: option(s) of the transfer-function family (model='tf'), "
+            "not of the state-space family (model='ss'); leave them at their defaults, or "
+            "use model='tf' or model='auto' (which passes them to its transfer-function fit)"
+        )
+
+
+def _same(value, default) -> bool:
+    """``value`` is ``default`` (None, a string, a number) and not an array or an object."""
+    return value is default or (isinstance(value, (str, int, float)) and
+                                isinstance(default, (str, int, float)) and value == default)
+
+
 def dispatch(model: str, data, y, order, *, fit_tf, u=None, delay=1, offset: bool = True,
              dt=None, focus: str = "auto", refine: str | None = "ml", random_state=None,
              **options):
@@ -149,6 +175,8 @@ def dispatch(model: str, data, y, order, *, fit_tf, u=None, delay=1, offset: boo
     StateSpaceModel or Identification
     """
     check_model(model, y)
+    if model == "ss":
+        _check_tf_only(fit_tf, options)
     u_obj, y_obj = _io(data, y, u)
     if isinstance(order, str) or isinstance(delay, str):
         raise ValueError(f"model={model!r} needs an integer order and delay (order='auto' "
