@@ -421,7 +421,7 @@ def test_identify_model_ss_refuses_the_transfer_function_options():
     ignored; options at their defaults (given or not) are accepted."""
     u, y, _ = record(0)
     for option in ({"psi": "huber"}, {"R": 0.1}, {"window": 200}, {"criterion": "aic"},
-                   {"instruments": 0}, {"norm": "huber"}):
+                   {"instruments": 0}, {"norm": "huber"}, {"init": None}):
         name = next(iter(option))
         with pytest.raises(ValueError, match=rf"^{name}: option\(s\) of the "
                            r"transfer-function family \(model='tf'\), not of the state-space"):
@@ -438,6 +438,7 @@ def test_identify_model_auto_checks_the_options_before_any_fit():
     u1, y1 = u[:, 0], y[:, 0]
     for option, message in (({"R": -1.0}, "R must be"), ({"window": -3}, "window must be"),
                             ({"instruments": -1}, "instruments must be"),
+                            ({"instruments": 3}, r"instruments must be 0 or >= 2 \* order = 4"),
                             ({"focus": "fast"}, "focus must be one of")):
         with pytest.raises(ValueError, match=message):
             robustid.identify(u1, y1, 2, model="auto", **option)

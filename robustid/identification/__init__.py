@@ -50,6 +50,7 @@ from ..exceptions import RobustIDWarning
 from ..model import esr
 from ..robust.offline import METHODS
 from ..robust.offline.arx import check_excitation
+from ..robust.offline.start import instrument_lags
 from ..robust.psi import as_norm
 from ._fitcheck import estimation_fit, warn_no_fit
 from ._stages import FLAG_SIGMAS as FLAG_SIGMAS
@@ -495,16 +496,17 @@ class Identification(Model):
         return fig
 
 
-def _check_options(init, psi, refine, dt, R, Q, focus, window, instruments):
+def _check_options(order, model, init, psi, refine, dt, R, Q, focus, window, instruments):
     """identify's options that do not depend on the data, checked before any fit (the
     family choice of ``model="auto"`` fits both families and must not take a bad option
-    for a failed fit); returns ``init`` (``"none"`` read as None)."""
+    for a failed fit; the RobustPLID keywords are checked by the fit); returns ``init``
+    (``"none"`` read as None)."""
     if focus not in FOCUS:
         raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
     if window is not None:
         check_order(window, "window")
-    if instruments is not None and not (instruments == 0 and not isinstance(instruments, bool)):
-        check_order(instruments, "instruments")
+    if instruments is not None:
+        instrument_lags(instruments, order if isinstance(order, int) else 1)
     if isinstance(init, str) and init.lower() == "none":
         init = None
     if init is not None and init not in METHODS:
@@ -518,7 +520,7 @@ def _check_options(init, psi, refine, dt, R, Q, focus, window, instruments):
         check_positive(R, "R")
     if Q is not None:
         check_nonnegative(Q, "Q")
-    if init is None and R is None:
+    if init is None and R is None and model != "ss":  # (for "ss", init is refused itself)
         raise ValueError("R must be given when init is None (it is estimated by the start)")
     return init
 
@@ -623,8 +625,8 @@ def identify(
         naming them unless left at their defaults);
         ``"auto"`` the family of the better hold-out fit on the estimation data
         (:mod:`robustid.subspace._family`; several outputs: ``"ss"``); its
-        transfer-function fits take every option. Every option is checked before any
-        fit, for each family.
+        transfer-function fits take every option. identify's own options are checked
+        before any fit, for each family (the RobustPLID keywords by the fit).
     **plid_options
         Passed to the :class:`~robustid.RobustPLID` passes (``stochastic``,
         ``open_loop_correction``, ``fading``, ``Q_theta``, ``R_u``; ``x0`` and ``P0``
@@ -697,7 +699,8 @@ def identify(
     if whole is not None:  # the structure whole: its parts, those given as well agreeing
         esr.as_structure(whole, None, delay, offset, defaults={"delay": 1, "offset": True})
         order, delay, offset = whole.order, list(whole.delay), whole.offset
-    checked_init = _check_options(init, psi, refine, dt, R, Q, focus, window, instruments)
+    checked_init = _check_options(order, model, init, psi, refine, dt, R, Q, focus, window,
+                                  instruments)
     if model != "tf" or np.ndim(y) == 2 and np.shape(y)[1] > 1:  # the state-space family
         from ..subspace._family import dispatch
 

@@ -100,9 +100,10 @@ from ._riccati import kalman_gain
 __all__ = ["refine", "loglike", "MLResult", "ConvergenceWarning", "NOISE_MODELS"]
 
 NOISE_MODELS = ("innovations", "state", "auto")
-#: ``focus="auto"`` of :func:`robustid.identify` and of the state-space family: the
-#: output-error model replaces the noise model when the noise model's free-run simulation
-#: error on the estimation data is this many times larger.
+#: ``focus="auto"`` of :func:`robustid.identify`: the output-error model replaces the
+#: noise model when the noise model's free-run simulation error on the estimation data is
+#: this many times larger (the state-space family's margin,
+#: :func:`robustid.subspace._identify.focus_margin`, is this without flagged samples).
 FOCUS_RATIO = 1.25
 
 

@@ -10,6 +10,7 @@ unflagged samples.
 from __future__ import annotations
 
 import hashlib
+import threading
 import warnings
 
 import numpy as np
@@ -201,6 +202,7 @@ class ExcitationWarning(RobustIDWarning, UserWarning):
 #: the start's and each likelihood fit's).
 _RANKS: dict[tuple, int] = {}
 _RANKS_KEPT = 8
+_RANKS_LOCK = threading.Lock()  # identify_many may run in threads
 
 
 def _lagged_rank(v: np.ndarray, L: int, offset: bool) -> int:
@@ -210,12 +212,14 @@ def _lagged_rank(v: np.ndarray, L: int, offset: bool) -> int:
     Remembered for the last ``_RANKS_KEPT`` inputs (:data:`_RANKS`)."""
     v = np.ascontiguousarray(v, dtype=float)
     key = (hashlib.blake2b(v.tobytes(), digest_size=16).digest(), v.size, L, offset)
-    rank = _RANKS.get(key)
+    with _RANKS_LOCK:
+        rank = _RANKS.get(key)
     if rank is None:
         rank = _hankel_rank(v, L, offset)
-        if len(_RANKS) >= _RANKS_KEPT:
-            _RANKS.pop(next(iter(_RANKS)), None)
-        _RANKS[key] = rank
+        with _RANKS_LOCK:
+            if len(_RANKS) >= _RANKS_KEPT:
+                _RANKS.pop(next(iter(_RANKS)))
+            _RANKS[key] = rank
     return rank
 
 

@@ -670,6 +670,26 @@ def initial_guess(
     return guess
 
 
+def instrument_lags(instruments: int | None, order: int) -> int:
+    """The instruments' lags of the 2SLS step at ``order``: ``4 n`` for None, 0 (no 2SLS)
+    or ``instruments >= 2 n``; otherwise a ValueError.
+
+    Examples
+    --------
+    >>> instrument_lags(None, 3), instrument_lags(0, 3), instrument_lags(8, 3)
+    (12, 0, 8)
+    """
+    if instruments is None:
+        return 4 * order
+    if instruments == 0 and not isinstance(instruments, bool):
+        return 0
+    if check_order(instruments, "instruments") < 2 * order:
+        raise ValueError(
+            f"instruments must be 0 or >= 2 * order = {2 * order}, got {instruments}"
+        )
+    return int(instruments)
+
+
 def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=None,
                    random_state=None, instruments=None, Q=None, screen_window=51, dt=1.0,
                    gross=None, **fit_options) -> tuple[InitialGuess, str | None]:
@@ -680,14 +700,7 @@ def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=N
     n = check_order(order.order if isinstance(order, esr.Structure) else order)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if instruments is None:
-        lags = 4 * n
-    elif instruments == 0 and not isinstance(instruments, bool):
-        lags = 0
-    elif check_order(instruments, "instruments") < 2 * n:
-        raise ValueError(f"instruments must be 0 or >= 2 * order = {2 * n}, got {instruments}")
-    else:
-        lags = int(instruments)
+    lags = instrument_lags(instruments, n)
     u = as_inputs(u)
     y = as_signal(y, "y")
     if u.shape[0] != y.size:
