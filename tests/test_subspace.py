@@ -511,3 +511,18 @@ def test_refinement_at_its_cap_warns_and_output_error_focus():
     oe = identify_ss(u, y, 4, focus="simulation")
     assert np.all(oe.K == 0.0) and oe.stage == "ml"
     assert np.all(fr_error(oe.frequency_response(OMEGA)) <= 0.05)
+
+
+def test_refinement_that_keeps_no_round_says_so(monkeypatch):
+    """A first round whose innovations' covariance fails returns a copy of the start with
+    ``converged=False`` and a warning, and leaves the caller's model as it was."""
+    import robustid.subspace._fit as fit
+
+    u, y, _ = record(0)
+    start = robust_start(u, y, 4)
+    monkeypatch.setattr(fit, "_residual_cov", lambda e, flags, fallback: None)
+    with pytest.warns(robustid.ConvergenceWarning, match="no refinement round was kept"):
+        kept = refine_ss(start, u, y)
+    assert kept is not start and not kept.converged
+    assert start.converged and start.message == ""
+    assert np.array_equal(kept.A, start.A)

@@ -44,6 +44,7 @@ Maximum likelihood (:func:`refine_ss`, spec §9 in innovations form)
 
 from __future__ import annotations
 
+import copy
 import warnings
 
 import numpy as np
@@ -388,7 +389,13 @@ def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | Non
         best = _finish(v["A"], v["B"], v["C"], v["D"], v["K"], Lam, model.u0, v["y0"], u, y,
                        flags, v["x0"], model.dt, "ml", model.delay)
         best.cov = _plant_cov(packing, Q, res, huber)
-    if capped:
+    if best is model:  # the first round diverged: the start, said so (not the input)
+        best = copy.copy(model)
+        best.converged = False
+        best.message = (
+            "refine_ss: no refinement round was kept (the first one's innovations diverged "
+            "or their covariance is not positive definite); the start is returned")
+    elif capped:
         best.converged = False
         best.message = (
             f"refine_ss: the state-space refinement stopped at maxiter={maxiter} function "
