@@ -87,3 +87,36 @@ def test_full_sweep_counts_what_it_ran(monkeypatch):
     assert failures == 0
     assert lines[0].startswith("Full sweep: 4 identify runs (thermic wall;")
     assert "exceptions 0, refused with a clear ValueError 0" in lines[0]
+
+
+@pytest.mark.skipif(not has_record("dryer"), reason=f"the DaISy records are not in {DAISY}")
+def test_one_auto_choice_of_the_auto_table_is_regenerated():
+    """The structure ``identify("auto", delay="auto")`` chooses on the clean dryer, and its
+    validation fit, are the committed ``--auto`` table's (``docs/_static/real_data_auto.md``,
+    shown on the Real data page), through the benchmark's own calls."""
+    real_data = _benchmark("real_data")
+    label, file, columns, _ = next(r for r in real_data.auto_records() if r[0] == "dryer")
+    est, val = real_data.robustid.load_daisy(DAISY / f"{file}.dat", columns=columns).split(2 / 3)
+    model, structure = real_data._auto_fit(est.u, est.y, "auto", "auto", 0)
+    chosen = f"({structure.order}, {real_data._delay_label(structure.delay)})"
+    fit = f"{real_data.score(model, val.u, val.y):.1f}"
+    rows = md_rows((STATIC / "real_data_auto.md").read_text(encoding="utf-8"))
+    committed = next(r for r in rows[1:] if r[:2] == [label, "0"])
+    assert [chosen, fit] == committed[2:4]
+
+
+@pytest.mark.skipif(not has_record("CD_player_arm"),
+                    reason=f"DaISy CD_player_arm is not in {DAISY}")
+def test_the_clean_state_space_cell_of_the_corpus_table_is_regenerated():
+    """The CD-player arm's two-output row of the corpus table (``real_data.md`` of the
+    further records, ``--corpus``): its clean cell, ``identify(model="ss")`` at the row's
+    order and delay scored per output, is the committed one."""
+    real_data = _benchmark("real_data")
+    label, file, columns, orders, delays, _ = real_data.CORPUS[-1]
+    est, val = real_data.robustid.load_daisy(DAISY / f"{file}.dat", columns=columns).split(2 / 3)
+    model = real_data.robustid.identify(est.u, est.y, orders[0], delay=delays[0], model="ss")
+    cell = " / ".join(f"{v:.1f}" for v in real_data.score_ss(model, val.u, val.y))
+    rows = md_rows((STATIC / "real_data_corpus.md").read_text(encoding="utf-8"))
+    committed = next(r for r in rows[1:] if r[0] == label)
+    assert committed[1:3] == [str(orders[0]), str(delays[0])]
+    assert cell == committed[4]
