@@ -66,7 +66,7 @@ STAGES = (
     ("robust pass (RobustPass)", pipeline.RobustPass, "__call__"),
     ("flags (ModelScreen)", pipeline.ModelScreen, "__call__"),
     ("refinement (MaximumLikelihood)", pipeline.MaximumLikelihood, "__call__"),
-    ("  of which likelihood fits", likelihood, "refine"),
+    ("  of which likelihood fits", likelihood, "_estimate"),  # refine's quiet form
 )
 
 
@@ -111,6 +111,9 @@ def stage_split(data, repeats: int) -> None:
         for _ in range(repeats):
             identify(data.u, data.z, 3, random_state=0)
         total = (time.process_time() - t0) / repeats
+    never = [label.strip() for label, _, _ in STAGES if not calls[label]]
+    if never:  # a stage renamed or no longer called that way: the split would lie
+        raise RuntimeError(f"stage timers never called: {never} (STAGES is out of date)")
     print(f"  stage split (CPU per identify, {repeats} calls):")
     for label in dict.fromkeys(label for label, _, _ in STAGES):
         t = cpu[label] / repeats
