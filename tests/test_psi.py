@@ -15,6 +15,7 @@ from statsmodels.robust import norms
 
 from robustid import IMQ, HampelTanh, HardRejection, Huber, as_norm
 from robustid.online.checkpoint import norm_from_dict, norm_to_dict
+from robustid.robust import _registry as registry
 from robustid.robust import psi as psi_module
 from robustid.robust._kernels import psi_weight_kernel
 from robustid.robust.psi import as_kernel_spec, psi_weight
@@ -319,9 +320,9 @@ def test_tuning_constants_are_validated(make, match, error):
 @pytest.fixture
 def scratch_registry():
     """The registry as it is, restored after the test (which may register a ψ)."""
-    saved = (dict(psi_module._REGISTRY), dict(psi_module._NAMES), dict(psi_module._ALIASES))
+    saved = (dict(registry._REGISTRY), dict(registry._NAMES), dict(registry._ALIASES))
     yield
-    live = (psi_module._REGISTRY, psi_module._NAMES, psi_module._ALIASES)
+    live = (registry._REGISTRY, registry._NAMES, registry._ALIASES)
     for now, copy in zip(live, saved, strict=True):
         now.clear()
         now.update(copy)
@@ -362,7 +363,7 @@ def test_registry_covers_every_builtin_and_rejects_duplicates(scratch_registry):
         assert entry.cls is type(norm)
         assert as_kernel_spec(norm)[0] in range(1, 5)  # every built-in ψ runs compiled
         assert set(entry.tuning) <= set(vars(norm))
-    named = {name: cls for name, cls in psi_module._NAMES.items() if cls is not None}
+    named = {name: cls for name, cls in registry._NAMES.items() if cls is not None}
     assert named == {"huber": Huber, "hampel_tanh": HampelTanh, "reject": HardRejection, "imq": IMQ}
     with pytest.raises(ValueError, match="registered already"):
         psi_module.register(type("Huber", (norms.RobustNorm,), {}))
