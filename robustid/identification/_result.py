@@ -12,7 +12,8 @@ import numpy as np
 from .._checks import check_order
 from .._statistics import deprecated_alias
 from ..model import esr
-from .results import Model, new_figure
+from ._frequency import new_figure
+from .results import Model
 
 __all__ = ["Identification"]
 

@@ -28,66 +28,18 @@ import numbers
 
 import numpy as np
 
-from .._checks import as_real_array, as_signal, as_square, as_vector, check_order, check_positive
-from .._statistics import ParameterStatistics, check_alpha, deprecated_alias, summary
+from .._checks import as_real_array, as_square, as_vector, check_order, check_positive
+from .._statistics import ParameterStatistics, deprecated_alias, summary
 from ..model import esr
 from ..model._coefficients import PublicCoefficients
-from ..model._identifiability import RESPONSE_SHARE, masked_covariance, unidentified_share
+from ..model._identifiability import masked_covariance
+from ._frequency import FrequencyMethods, FrequencyResponse
+from ._validation_methods import ValidationMethods
 
 __all__ = ["Model", "FrequencyResponse", "MODEL_FORMAT"]
 
 #: ``format`` key of :meth:`Model.to_dict`; :meth:`Model.from_dict` accepts only this one.
 MODEL_FORMAT = "robustid.model/1"
-#: The magnitude axis of :meth:`Model.plot_bode` shows at most this much (dB) of the band
-#: beyond the curves: a band that wide (near a zero of ``G``) says only that the magnitude
-#: there is unknown, and would squeeze the curves into a sliver of the axis.
-BAND_MARGIN_DB = 40.0
-
-
-class FrequencyResponse:
-    """Frequency response of each input channel with its confidence band.
-
-    Attributes
-    ----------
-    omega : ndarray (W,)
-        Frequencies in rad/s (rad/sample when the sample time is unknown), up to the
-        Nyquist frequency ``π / dt``.
-    response : ndarray (m, W), complex
-        ``G_j(e^{iω dt})``.
-    magnitude, phase : ndarray (m, W)
-        ``|G_j|`` and its unwrapped phase in radians.
-    magnitude_bounds, phase_bounds : ndarray (2, m, W) or None
-        Lower and upper ``(1 - alpha)`` bounds (delta method; of ``log |G|`` for the
-        magnitude, so the band stays above 0), None without a covariance.
-    alpha : float
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from robustid import esr
-    >>> m = Model(esr.Structure(1), [-0.5, 1.0], cov=np.diag([1e-4, 1e-4]))
-    >>> fr = m.frequency_response(omega=[0.0, np.pi])
-    >>> fr.magnitude.round(3).tolist(), fr.magnitude_bounds.shape
-    ([[2.0, 0.667]], (2, 1, 2))
-    """
-
-    def __init__(self, omega, response, mag_bounds, phase_bounds, alpha):
-        self.omega = omega
-        self.response = response
-        self.magnitude = np.abs(response)
-        self.phase = np.unwrap(np.angle(response), axis=-1)
-        self.magnitude_bounds = mag_bounds
-        self.phase_bounds = phase_bounds
-        self.alpha = alpha
-
-
-def new_figure(fig, size: tuple[float, float]):
-    """``fig``, or a new pyplot-managed figure of ``size`` inches (constrained layout)."""
-    if fig is not None:
-        return fig
-    import matplotlib.pyplot as plt
-
-    return plt.figure(figsize=size, layout="constrained")
 
 
 def _same_numbers(given, expected) -> bool:
@@ -124,7 +76,7 @@ def _as_basis(value, n_theta: int) -> np.ndarray | None:
     return basis if basis.shape[1] else None
 
 
-class Model(PublicCoefficients, ParameterStatistics):
+class Model(PublicCoefficients, ParameterStatistics, ValidationMethods, FrequencyMethods):
     """A model of the general structure (:ref:`theory-real-plant`) with its statistics.
 
     Parameters
@@ -245,162 +197,6 @@ class Model(PublicCoefficients, ParameterStatistics):
         tf.input_labels, tf.output_labels = list(self.u_names), [self.y_name]
         return tf
 
-    # --------------------------------------------------------------- validation
-    def _theta_esr(self):
-        return self.structure.from_public(self.params)
-
-    def simulate(self, u, *, x0=None) -> np.ndarray:
-        """Free-run output for the input ``u`` ``(N,)`` / ``(N, m)``, operating point included.
-
-        ``x0`` (n,) is the initial plant state (zeros by default; see
-        :func:`robustid.validation.estimate_initial_state`).
-        """
-        from .. import validation
-
-        return validation.simulate(self.structure, self.params, u, x0=x0)
-
-    def _data(self, u, y, hold: bool = True, *, start: bool = False):
-        """``(u, y)`` of the validation methods as :func:`~robustid.identify` reads them:
-        pandas time indexes on their regular grid (gaps: missing samples; an irregular
-        index is an error; a sample time other than the model's is warned about), missing
-        inputs held at their last value (``hold``); with ``start`` also the time of the
-        first sample (:attr:`robustid.data._record.Record.start`)."""
-        import warnings
-
-        from ..data._record import as_record, hold_inputs
-
-        rec = as_record(None, u, y)
-        if rec.dt is not None and not math.isclose(rec.dt, self.dt, rel_tol=1e-6):
-            warnings.warn(
-                f"the data are sampled every {rec.dt:g} s, the model every {self.dt:g} s",
-                UserWarning,
-                stacklevel=3,  # _data, the method: its caller
-            )
-        v = rec.u.reshape(rec.y.size, -1)
-        v = hold_inputs(v) if hold else v
-        arrays = (v[:, 0] if v.shape[1] == 1 else v), rec.y
-        return (*arrays, rec.start) if start else arrays
-
-    def predict(
-        self, u, y, *, horizon: int | None = 1, x0="estimate", offset: str = "estimate"
-    ) -> np.ndarray:
-        """``horizon``-step-ahead prediction of ``y`` (NaN samples of ``y`` are missing).
-
-        ``x0``: the initial state, least squares by default (like :meth:`compare`), None
-        for zeros, or an array ``(n,)``. ``offset``: the operating point, as in
-        :meth:`compare` (by default the record's own, fitted with ``x0``).
-        """
-        from .. import validation
-
-        u, y = self._data(u, y)
-        return validation.predict(
-            self.structure, self.params, u, y, horizon=horizon, K=self.K, x0=x0, offset=offset
-        )
-
-    def compare(self, u, y, *, horizon: int | None = None, offset: str = "estimate",
-                plot: bool = False, ax=None):
-        """MATLAB's ``compare``: NRMSE fit % on ``(u, y)``, initial state by least squares.
-
-        Returns the :func:`robustid.validation.compare` result (``.fit``, ``.y_hat``,
-        ``.c``, ``.plot()``); ``plot=True`` (or an ``ax``) draws it. pandas data with
-        a time index are put on their regular grid. Where the input is missing (a gap) the
-        data are separate experiments, as MATLAB's merged ``iddata``: each stretch of known
-        input gets its own initial state (and operating point), and the fit is taken over
-        all of them (``x0`` and ``offset`` of the result are the first stretch's).
-
-        ``offset`` says where the operating point of ``(u, y)`` comes from:
-
-        * ``"estimate"`` (default): raw data of their own experiment. The constant ``c`` of
-          ``A(q) y = Σ B_j(q) u_j + c`` is fitted to ``(u, y)`` by least squares with the
-          initial state, in place of the model's: it takes up the level of the output
-          and, through the DC gain, that of the inputs, as detrending each experiment
-          does in MATLAB. Use it for a validation record whose levels differ from the
-          estimation data's (a model is judged on its dynamics, not on a level that drifted).
-        * ``"model"``: the model's own operating point (its estimated ``c``), for data at
-          the levels it was estimated at (the same experiment, a hold-out part of it),
-          when the level is part of what is judged.
-        * ``"none"``: no operating point (``c = 0``), for data already in deviations
-          (mean or trend removed, :func:`robustid.detrend`) and models identified on such.
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from robustid import esr, validation
-        >>> s = esr.Structure(2, delay=2, offset=True)
-        >>> m = Model(s, [-1.5, 0.7, 1.0, 0.5, 0.3])
-        >>> u = np.random.default_rng(0).normal(size=200)
-        >>> y = validation.simulate(s, m.params, u + 2.0) + 5.0   # other levels of u and y
-        >>> res = m.compare(u, y)
-        >>> round(res.fit, 6), round(res.c, 6)                # c + A(1) 5 + B(1) 2
-        (100.0, 4.3)
-        >>> m.compare(u, y, offset="model").fit < 0
-        True
-        """
-        from .. import validation
-        from ..validation._compare import _compare, check_scorable, fewest_scored
-        from ..validation._model import _check_offset, _Model
-
-        offset = _check_offset(offset)
-        u, y, start = self._data(u, y, hold=False, start=True)
-        known = np.all(np.isfinite(u.reshape(y.size, -1)), axis=1)
-        if known.all():
-            res = validation.compare(
-                self.structure, self.params, u, y, horizon=horizon, K=self.K, offset=offset,
-                dt=self.dt,
-            )
-            return self._show(res, start, plot, ax)
-        edges = np.flatnonzero(np.diff(np.r_[0, known.astype(np.int8), 0]))
-        shortest = fewest_scored(self.structure)  # more data than state
-        stretches = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True)
-                     if b - a > shortest]
-        if not stretches:
-            raise ValueError(f"no stretch of more than {shortest} samples with the input known")
-        y_hat = np.full(y.size, np.nan)
-        parts = []
-        for a, b in stretches:
-            if np.sum(np.isfinite(y[a:b])) <= shortest:  # its own x0 would fit it alone
-                continue
-            part = _compare(_Model(self.structure, self.params, u[a:b]),
-                            np.where(np.isfinite(y[a:b]), y[a:b], np.nan), horizon, self.K,
-                            "estimate", self.dt, offset)
-            y_hat[a:b] = part.y_hat
-            parts.append(part)
-        scored = np.where(np.isfinite(y_hat), y, np.nan)
-        check_scorable(self.structure, scored)  # also when every stretch was too short
-        res = validation.CompareResult(
-            validation.fit_percent(scored, y_hat), y_hat, scored, parts[0].x0,
-            parts[0].horizon, self.structure, self.params, self.dt, parts[0].c,
-        )
-        return self._show(res, start, plot, ax)
-
-    def _show(self, res, start, plot: bool, ax):
-        """A compare result on the record's time axis with the output's name, drawn if
-        asked (``plot`` or an ``ax``)."""
-        from ..data._record import time_axis
-
-        res.time, res.time_label = time_axis(start, res.y.size, self.dt, self.time_unit == "s")
-        res.y_name = self.y_name
-        if plot or ax is not None:
-            res.plot(ax)
-        return res
-
-    def residuals(self, u, y, *, outliers=None, max_lag: int = 25, alpha: float = 0.01,
-                  offset: str = "estimate"):
-        """Residual analysis (MATLAB's ``resid``) of the one-step innovations on ``(u, y)``.
-
-        ``offset``: the operating point, as in :meth:`compare` (by default the record's
-        own, fitted with the initial state).
-        """
-        from .. import validation
-
-        u, y = self._data(u, y)
-        res = validation.residuals(
-            self.structure, self.params, u, y, K=self.K, outliers=outliers, max_lag=max_lag,
-            alpha=alpha, offset=offset,
-        )
-        res.u_names = self.u_names
-        return res
-
     # --------------------------------------------------------------- statistics
     #: The model's fit statistics: a model built by hand or read with :meth:`from_dict` has
     #: no likelihood (``llf`` NaN, ``nobs`` 0); :class:`~robustid.Identification` has the
@@ -437,139 +233,6 @@ class Model(PublicCoefficients, ParameterStatistics):
                 "this model has no parameter covariance (identify with refine='ml')"
             )
         return masked_covariance(self.cov, self.unidentified) if mask else self.cov
-
-    def frequency_response(self, omega=None, *, alpha: float = 0.05) -> FrequencyResponse:
-        r"""``G_j(e^{iω dt})`` with a ``(1 - alpha)`` band by the delta method.
-
-        .. math::
-
-            G_j(z) = \frac{B_j(z)}{A(z) z^{nk_j - 1}}, \qquad
-            \frac{\partial \log G}{\partial \theta} = \frac{\partial G / \partial \theta}{G}
-            = \frac{\partial \log |G|}{\partial \theta}
-            + i \, \frac{\partial \arg G}{\partial \theta}
-
-        The band of the magnitude is the delta-method band of ``log |G|``,
-        ``|G| exp(± z_{1-α/2} sd)`` with ``sd² = g^T Σ g``, ``g = ∂ log|G| / ∂θ``: it is
-        symmetric in dB and never reaches ``|G| = 0`` (a band of ``|G|`` itself would cross
-        zero wherever the standard error exceeds the magnitude); the band of the phase
-        is that of ``arg G``.
-
-        Parameters
-        ----------
-        omega : array_like, optional
-            Frequencies in rad/s (rad/sample when :attr:`time_unit` is ``"sample"``);
-            default 200 log-spaced over the three decades below the Nyquist frequency
-            ``π / dt``.
-        alpha : float
-            Band level (no band without a covariance).
-        """
-        n, m = self.order, self.dim_u
-        alpha = check_alpha(alpha)
-        nyq = math.pi / self.dt
-        if omega is None:
-            omega = np.logspace(math.log10(nyq) - 3.0, math.log10(nyq), 200)
-        omega = as_signal(omega, "omega", allow_nan=False)
-        if omega.size == 0 or np.any(omega < 0.0) or np.any(omega > nyq * (1.0 + 1e-12)):
-            raise ValueError(
-                f"omega must hold frequencies in [0, π / dt] = [0, {nyq:.6g}] "
-                f"{self._frequency_unit}"
-            )
-        z = np.exp(1j * omega * self.dt)
-        a, b, _ = self._split()
-        b0 = self.b0
-        feed = {j: n * (1 + m) + i for i, j in enumerate(self.structure.feedthrough)}
-        powers = z[None, :] ** -np.arange(1, n + 1)[:, None]  # z^{-i}, i = 1…n
-        A = 1.0 + a @ powers
-        G = np.empty((m, omega.size), complex)
-        jac = np.zeros((m, self.structure.n_theta, omega.size), complex)
-        for j in range(m):
-            lag = z ** -self.structure.lags[j]
-            Bj = b0[j] + b[j] @ powers
-            G[j] = Bj * lag / A
-            jac[j, :n] = -G[j] * powers / A
-            jac[j, n * (1 + j) : n * (2 + j)] = powers * lag / A
-            if j in feed:
-                jac[j, feed[j]] = lag / A
-        if self.cov is None:
-            return FrequencyResponse(omega, G, None, None, alpha)
-        from scipy.stats import norm
-
-        zq = norm.ppf(1.0 - alpha / 2.0)
-        dlog = jac / np.where(G != 0, G, 1.0)[:, None, :]  # ∂ log G / ∂θ
-
-        def half_width(g):
-            w = zq * np.sqrt(np.einsum("jpw,pq,jqw->jw", g, self.cov, g).clip(0.0))
-            # no band where the response depends on directions the data do not identify
-            w[unidentified_share(np.moveaxis(g, 1, -1), self.unidentified) > RESPONSE_SHARE] = (
-                np.nan
-            )
-            return w
-
-        mag, phase = np.abs(G), np.unwrap(np.angle(G), axis=-1)
-        w_mag, w_ph = half_width(np.real(dlog)), half_width(np.imag(dlog))
-        mb = np.stack([mag * np.exp(-w_mag), mag * np.exp(w_mag)])
-        pb = np.stack([phase - w_ph, phase + w_ph])
-        return FrequencyResponse(omega, G, mb, pb, alpha)
-
-    @property
-    def _frequency_unit(self) -> str:
-        return "rad/s" if self.time_unit == "s" else "rad/sample"
-
-    def plot_bode(self, omega=None, *, alpha: float = 0.05, fig=None):
-        """Bode plot (magnitude in dB, phase in degrees) with the confidence band.
-
-        One curve per input (``input → output`` by their names), the band of
-        :meth:`frequency_response` shaded (the magnitude axis shows at most
-        :data:`BAND_MARGIN_DB` of it beyond the curves), the Nyquist frequency ``π / dt``
-        dotted; frequencies in rad/s, or rad/sample when the sample time is unknown
-        (:attr:`time_unit`).
-
-        Parameters
-        ----------
-        omega, alpha
-            As in :meth:`frequency_response`.
-        fig : matplotlib.figure.Figure, optional
-            Draw into it (two axes); default a new pyplot-managed figure.
-
-        Returns
-        -------
-        matplotlib.figure.Figure
-            The figure drawn on.
-        """
-        fr = self.frequency_response(omega, alpha=alpha)
-        fig = new_figure(fig, (8, 5))
-        ax_m, ax_p = fig.subplots(2, 1, sharex=True)
-        with np.errstate(divide="ignore"):  # |G| = 0 at a frequency: -inf dB, not drawn
-            db = 20 * np.log10(fr.magnitude)
-            db_band = None if fr.magnitude_bounds is None else 20 * np.log10(
-                fr.magnitude_bounds)
-        for j in range(self.dim_u):
-            label = f"{self.u_names[j]} → {self.y_name}"
-            (line,) = ax_m.semilogx(fr.omega, db[j], label=label)
-            ax_p.semilogx(fr.omega, np.degrees(fr.phase[j]), color=line.get_color())
-            if db_band is not None:
-                ax_m.fill_between(fr.omega, *db_band[:, j], color=line.get_color(),
-                                  alpha=0.25, lw=0)
-                ax_p.fill_between(fr.omega, *np.degrees(fr.phase_bounds[:, j]),
-                                  color=line.get_color(), alpha=0.25, lw=0)
-        ok = None if db_band is None else np.isfinite(db) & np.isfinite(db_band).all(axis=0)
-        if ok is not None and ok.any():
-            low = max(db_band[0][ok].min(), db[ok].min() - BAND_MARGIN_DB)
-            high = min(db_band[1][ok].max(), db[ok].max() + BAND_MARGIN_DB)
-            pad = 0.05 * (high - low) if high > low else 1.0
-            ax_m.set_ylim(low - pad, high + pad)
-        nyq = math.pi / self.dt
-        unit = self._frequency_unit
-        for ax in (ax_m, ax_p):
-            ax.axvline(nyq, color="0.4", ls=":", lw=1.2,
-                       label=f"Nyquist π/dt = {nyq:.4g} {unit}" if ax is ax_m else None)
-        ax_m.set_ylabel("magnitude (dB)")
-        ax_p.set_ylabel("phase (deg)")
-        ax_p.set_xlabel(f"frequency ({unit})")
-        band = "" if fr.magnitude_bounds is None else f", {100 * (1 - alpha):g} % band"
-        ax_m.set_title("frequency response" + band)
-        ax_m.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        return fig
 
     # ------------------------------------------------------------------ records
     def to_dict(self) -> dict:
