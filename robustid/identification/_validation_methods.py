@@ -17,9 +17,6 @@ class ValidationMethods:
     from its ``structure``, ``params``, ``K``, ``dt``, ``time_unit``, ``u_names`` and
     ``y_name``."""
 
-    def _theta_esr(self):
-        return self.structure.from_public(self.params)
-
     def simulate(self, u, *, x0=None) -> np.ndarray:
         """Free-run output for the input ``u`` ``(N,)`` / ``(N, m)``, operating point included.
 
