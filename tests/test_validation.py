@@ -686,3 +686,32 @@ def test_estimate_delay_return_loss_is_deprecated_and_scan_delays_agrees():
         found, loss = estimate_delay(u, y, max_delay=5, return_loss=True)
     assert found == scan.delay
     np.testing.assert_array_equal(loss, scan.loss)
+
+
+def test_delay_scan_returns_its_trial_fits_notes_and_the_public_forms_warn_them_once():
+    """On a staircase input (six levels of 67 samples) order 6 leaves LMS reweightings on
+    collinear rows: the quiet form returns the message and warns nothing; estimate_delay
+    and scan_delays issue it once, as the UserWarning reweighted_fit would, at the
+    caller's line, with the same delay and losses."""
+    import warnings
+
+    from scipy.signal import lfilter
+
+    from robustid.validation._delay import _scan_delays
+
+    u = np.repeat([1.0, -0.5, 0.8, -1.0, 0.2, 0.6], 67)[:400]
+    y = 3.0 + lfilter([0.0, -0.3, 0.5], [1.0, -1.2, 0.36], u)
+    y += 0.002 * np.random.default_rng(1).normal(size=400)
+    options = dict(order=6, max_delay=4, method="lms")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quiet, notes = _scan_delays(u, y, **options)
+    assert [note[:49] for note in notes] == ["LMS: the reweighted fit's rows are rank deficient"]
+    for public in (estimate_delay, scan_delays):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            found = public(u, y, **options)
+        assert [(w.category, str(w.message), w.filename) for w in caught] == [
+            (UserWarning, notes[0], __file__)]
+        assert getattr(found, "delay", found) == quiet.delay
+    np.testing.assert_array_equal(found.loss, quiet.loss)

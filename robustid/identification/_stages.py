@@ -7,7 +7,8 @@ and the maximum-likelihood refinement with its choice of noise model and focus.
 No stage warns: a stage calls the quiet form of a lower layer (the offline start's
 ``_initial_guess``, whose fallbacks are :class:`~robustid.robust.offline.start.Fallback`
 records of the guess; the likelihood's ``_estimate``, whose non-convergence is the
-result's ``converged`` and ``message``) and turns what it returns into :class:`Event`
+result's ``converged`` and ``message``; the delay scan's ``_scan_delays``, whose trial
+fits' rank-deficient reweightings are its notes) and turns what it returns into :class:`Event`
 records that travel up with the stage's result; the public functions emit each once
 (:func:`emit`).
 """
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,18 +50,6 @@ class Event:
     stage: str
     category: type[Warning]
     message: str
-
-
-def collect(stage: str, fn: Callable, *args, **kwargs) -> tuple[object, tuple[Event, ...]]:
-    """``fn(*args, **kwargs)`` and the warnings it issued, as events of ``stage`` (none of
-    them escapes). Used once: :mod:`robustid.identification.selection` estimates the
-    delays of several inputs with :func:`robustid.estimate_delay`, whose robust
-    regressions (statsmodels' included) warn; the refinement's quiet form is
-    :func:`ml_fit`, the excitation check's :func:`~robustid.robust.offline.arx.excitation`."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        value = fn(*args, **kwargs)
-    return value, tuple(Event(stage, w.category, str(w.message)) for w in caught)
 
 
 def ml_fit(stage: str, u, z, structure: esr.Structure, start, **options):

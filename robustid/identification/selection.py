@@ -35,7 +35,7 @@ from .._checks import as_real_array, check_positive
 from ..model import esr
 from ..robust.offline.arx import ExcitationWarning
 from ._fitcheck import estimation_fit, warn_no_fit
-from ._stages import Event, collect, emit, iv_start, ml_fit
+from ._stages import Event, emit, iv_start, ml_fit
 from .pipeline import Options, Problem, run
 
 __all__ = ["StructureSelection", "select_structure"]
@@ -336,17 +336,15 @@ def _delay_order(orders) -> int:
 
 def _default_delays(u, y, m: int, orders, offset: bool, random_state):
     """``delays=None``: ``DELAYS`` for one input; for several, the one combination that
-    :func:`~robustid.estimate_delay` finds at the order :func:`_delay_order`, with the
-    events of its trial fits."""
+    :func:`~robustid.estimate_delay` finds at the order :func:`_delay_order` (its quiet
+    form), with the events of its trial fits."""
     if m == 1:
         return DELAYS, ()
-    from ..validation import estimate_delay
+    from ..validation._delay import _scan_delays
 
-    delay, events = collect(
-        "selection", estimate_delay, u, y, order=_delay_order(orders), offset=offset,
-        random_state=random_state,
-    )
-    return [tuple(delay)], events
+    scan, notes = _scan_delays(u, y, order=_delay_order(orders), offset=offset,
+                               random_state=random_state)
+    return [tuple(scan.delay)], tuple(Event("selection", UserWarning, note) for note in notes)
 
 
 def _best(table, key: str, ascending: bool, nobs: int):

@@ -121,8 +121,9 @@ def estimate_delay(
     >>> estimate_delay(u, y, max_delay=6)
     3
     """
-    scan = scan_delays(u, y, max_delay=max_delay, order=order, method=method, offset=offset,
-                       random_state=random_state)
+    scan, notes = _scan_delays(u, y, max_delay=max_delay, order=order, method=method,
+                               offset=offset, random_state=random_state)
+    _warn(notes)
     if return_loss:
         warnings.warn(
             "estimate_delay(return_loss=True) is deprecated and will be removed in 0.3: "
@@ -186,6 +187,12 @@ def scan_delays(
         ``(m, max_delay + 1)`` with several inputs (each row with the other inputs at
         their chosen delays).
 
+    Warns
+    -----
+    UserWarning
+        Once per message: a trial fit's LTS or LMS reweighting on rank-deficient rows
+        (its parameters are not unique).
+
     See Also
     --------
     robustid.select_structure : The likelihood-based choice of order and delay, slower
@@ -205,6 +212,35 @@ def scan_delays(
     >>> scan.delay, int(np.nanargmin(scan.loss))
     (3, 3)
     """
+    scan, notes = _scan_delays(u, y, max_delay=max_delay, order=order, method=method,
+                               offset=offset, random_state=random_state)
+    _warn(notes)
+    return scan
+
+
+def _warn(notes: tuple[str, ...]) -> None:
+    """The ``UserWarning`` of each of ``notes`` (:func:`_scan_delays`), pointing at the
+    caller of the public function that calls this."""
+    for message in notes:
+        warnings.warn(message, UserWarning, stacklevel=3)  # _warn, the public function
+
+
+def _scan_delays(u, y, *, max_delay: int = 10, order: int = 2, method: str = "lts",
+                 offset: bool = True, random_state=0) -> tuple[DelayScan, tuple[str, ...]]:
+    """:func:`scan_delays` without warnings: the scan and the ``UserWarning`` messages of
+    its trial fits, each once in the order they arose (the rank-deficient reweightings of
+    LTS and LMS, :func:`~robustid.robust.offline._results.reweighting_notes`), for the
+    caller to report. A third-party regression's own warnings (statsmodels', for
+    ``"mm"`` and ``"huber"``) are not robustid's and pass through."""
+    from ..robust.offline._results import reweighting_notes
+
+    with reweighting_notes() as notes:
+        scan = _scan(u, y, max_delay, order, method, offset, random_state)
+    return scan, tuple(dict.fromkeys(notes))
+
+
+def _scan(u, y, max_delay, order, method, offset, random_state) -> DelayScan:
+    """The scan of :func:`scan_delays` (its docstring)."""
     from ..robust.offline import METHODS
 
     D = check_order(max_delay, "max_delay")

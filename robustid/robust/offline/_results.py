@@ -10,6 +10,9 @@ methods (:ref:`theory-start`).
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 
 import numpy as np
 from scipy import stats
@@ -20,6 +23,9 @@ from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 
 #: Start of the warning of a reweighting on rank-deficient rows (callers may filter it).
 RANK_DEFICIENT = "the reweighted fit's rows are rank deficient"
+#: Where :func:`reweighted_fit` reports a rank-deficient reweighting inside
+#: :func:`reweighting_notes` (None outside it: it warns).
+_NOTES: ContextVar[list[str] | None] = ContextVar("reweighting_notes", default=None)
 
 __all__ = ["RobustRegressionResults", "RegressionData", "OUTLIER_CUTOFF"]
 
@@ -219,10 +225,39 @@ def reweighted_fit(data: RegressionData, inliers: np.ndarray, method: str):
         warnings.simplefilter("ignore", SingularMatrixWarning)  # replaced by the one below
         res = model.fit()
     if model.rank < data.k_exog:
-        warnings.warn(
-            f"{method}: {RANK_DEFICIENT} (collinear regressors, e.g. a piecewise "
-            "constant input); the parameters are not unique (minimum-norm solution)",
-            UserWarning,
-            stacklevel=3,  # reweighted_fit, the estimator's fit: its caller
-        )
+        message = (f"{method}: {RANK_DEFICIENT} (collinear regressors, e.g. a piecewise "
+                   "constant input); the parameters are not unique (minimum-norm solution)")
+        notes = _NOTES.get()
+        if notes is None:
+            # reweighted_fit, the estimator's fit: its caller
+            warnings.warn(message, UserWarning, stacklevel=3)
+        else:
+            notes.append(message)
     return res
+
+
+@contextmanager
+def reweighting_notes() -> Iterator[list[str]]:
+    """The quiet form of the LTS and LMS fits run inside: the ``UserWarning`` message of
+    each rank-deficient reweighting (:func:`reweighted_fit`) is appended to the list this
+    yields, in place of the warning, for the caller to report once at its surface.
+
+    The list is of this thread's context (a :class:`~contextvars.ContextVar`): fits run
+    in other threads warn as usual.
+
+    Examples
+    --------
+    >>> x = np.r_[np.zeros(5), np.ones(5)]
+    >>> data = RegressionData(x + np.arange(10.0),
+    ...                       np.column_stack([np.ones(10), x, np.arange(10.0)]))
+    >>> with reweighting_notes() as notes:
+    ...     res = reweighted_fit(data, np.arange(10) < 5, "LTS")  # x is 0 on these rows
+    >>> [note[:49] for note in notes]
+    ["LTS: the reweighted fit's rows are rank deficient"]
+    """
+    notes: list[str] = []
+    token = _NOTES.set(notes)
+    try:
+        yield notes
+    finally:
+        _NOTES.reset(token)
