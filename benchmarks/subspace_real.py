@@ -153,6 +153,7 @@ def simulated_case(seed: int, N: int = 1200):
 def auto(data_dir: Path, plants: int) -> None:
     """model='auto''s hold-out choice against the family of the better validation fit."""
     from robustid.subspace._family import choose_family, holdout_fit
+    from robustid.subspace._structure import SSStructure
 
     cases = []
     for label, file, columns, n, d in AUTO_RECORDS:
@@ -172,8 +173,8 @@ def auto(data_dir: Path, plants: int) -> None:
     for label, ue, ye, uv, yv, n, d in cases:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            chosen, held = choose_family(ue, ye, n, fit_tf=robustid.identify, delay=d,
-                                         random_state=0)
+            chosen, held = choose_family(ue, ye, SSStructure.of(ue, ye, n, delay=d),
+                                         fit_tf=robustid.identify, random_state=0)
             tf = robustid.identify(ue, ye, n, delay=d, random_state=0)
             ss = identify_ss(ue, ye, n, delay=d)
         uv2, yv2 = np.reshape(uv, (len(yv), -1)), np.reshape(yv, (-1, 1))

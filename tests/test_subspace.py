@@ -19,6 +19,7 @@ from robustid.subspace import StateSpaceModel, identify_ss, n4sid, refine_ss, ro
 from robustid.subspace._family import BLOCKS, choose_family
 from robustid.subspace._fit import _Packing, local_coordinates, refinement
 from robustid.subspace._predictor import Patterns
+from robustid.subspace._structure import SSStructure
 
 # a 2-output, 2-input plant of order 4 with direct feedthrough: modes z² − 1.2 z + 0.6
 # and z² − 0.5 z + 0.4, both outputs seeing both modes
@@ -454,7 +455,8 @@ def test_model_auto_on_one_output_fits_the_plant():
     for k in range(2, N):
         y[k] = 1.5 * y[k - 1] - 0.7 * y[k - 2] + u[k - 1] + 0.5 * u[k - 2]
     y = y + 0.1 * y.std() * rng.normal(size=N)
-    family, fits = choose_family(u, y, 2, fit_tf=robustid.identify, random_state=0)
+    family, fits = choose_family(u, y, SSStructure.of(u, y, 2, delay=1),
+                                 fit_tf=robustid.identify, random_state=0)
     assert family in ("tf", "ss") and fits["tf"].shape == fits["ss"].shape == (BLOCKS,)
     assert np.all(np.abs(fits["tf"] - fits["ss"]) < 1.0)  # a tie: both contain the plant
     model = robustid.identify(u, y, 2, model="auto", random_state=0)
@@ -472,7 +474,7 @@ def test_local_coordinates_are_orthogonal_to_a_change_of_basis():
     directions orthogonal to every local coordinate, and leaves the frequency response."""
     model, _, _ = fitted()
     n, (p, m) = model.order, model.shape
-    packing = _Packing(n, m, p, model.delay == 0, True)
+    packing = _Packing(SSStructure(n, m, p, model.delay))
     values = {k: getattr(model, k) for k in ("A", "B", "C", "D", "K", "y0", "x0")}
     Q = local_coordinates(packing, values)
     assert Q.shape == (packing.pack(values).size, packing.pack(values).size - n * n)
@@ -496,8 +498,9 @@ def test_refinement_at_its_cap_warns_and_output_error_focus():
     start = robust_start(u, y, 4)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        capped = refinement(start, u, y, offset=True, huber=3.0, maxiter=1)
-        settled = refinement(start, u, y, offset=True, huber=3.0, maxiter=2)
+        structure = SSStructure.of(u, y, 4)  # robust_start's: delay 0, an offset
+        capped = refinement(structure, start, u, y, huber=3.0, maxiter=1)
+        settled = refinement(structure, start, u, y, huber=3.0, maxiter=2)
     assert not caught and not capped.converged and "maxiter=1" in capped.message
     assert settled.converged and settled.message == ""
     with warnings.catch_warnings(record=True) as caught:

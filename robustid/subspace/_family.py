@@ -36,9 +36,11 @@ import inspect
 
 import numpy as np
 
+from .._checks import check_order
 from ._fit import gross_flags
-from ._identify import identify_ss
+from ._identify import fit_ss, sample_time, warn_ss
 from ._model import StateSpaceModel, as_io
+from ._structure import SSStructure
 
 __all__ = ["BLOCKS", "HOLDOUT", "MODELS", "choose_family", "dispatch", "holdout_fit"]
 
@@ -100,12 +102,14 @@ def holdout_fit(model, u: np.ndarray, y: np.ndarray) -> float:
     return float(np.mean(fit))
 
 
-def choose_family(u, y, order: int, *, fit_tf, delay=1, offset: bool = True,
-                  random_state=None, **options) -> tuple[str, dict]:
-    """``model="auto"``'s choice by the hold-out fit (module docstring).
+def choose_family(u, y, structure: SSStructure, *, fit_tf, random_state=None,
+                  **options) -> tuple[str, dict]:
+    """``model="auto"``'s choice by the hold-out fit (module docstring) for ``structure``.
 
     ``fit_tf`` is the transfer-function family's fit, :func:`robustid.identify` (passed
-    in, so that this lower layer does not import the identify layer above it).
+    in, so that this lower layer does not import the identify layer above it), given the
+    structure whole (:meth:`SSStructure.transfer_function`); the state-space family's is
+    :func:`~robustid.subspace._identify.fit_ss`, its warnings issued here.
 
     Returns
     -------
@@ -122,12 +126,13 @@ def choose_family(u, y, order: int, *, fit_tf, delay=1, offset: bool = True,
     for family in ("tf", "ss"):
         try:
             if family == "tf":
-                m = fit_tf(fit_u, y_arr[:cut, 0], order, delay=delay, offset=offset,
-                             random_state=random_state, **options)
+                m = fit_tf(fit_u, y_arr[:cut, 0], structure.transfer_function(),
+                           random_state=random_state, **options)
             else:
-                m = identify_ss(u_arr[:cut], y_arr[:cut], order, delay=delay, offset=offset,
-                                focus=options.get("focus", "auto"),
-                                refine=options.get("refine", "ml"))
+                m = fit_ss(structure, u_arr[:cut], y_arr[:cut],
+                           focus=options.get("focus", "auto"),
+                           refine=options.get("refine", "ml"))
+                warn_ss(m, u_arr[:cut], y_arr[:cut], stacklevel=1)
         except ValueError:
             fits[family] = np.full(BLOCKS, np.nan)
             continue
@@ -181,12 +186,15 @@ def dispatch(model: str, data, y, order, *, fit_tf, u=None, delay=1, offset: boo
     if isinstance(order, str) or isinstance(delay, str):
         raise ValueError(f"model={model!r} needs an integer order and delay (order='auto' "
                          "and delay='auto' are of model='tf')")
+    u_arr, y_arr = as_io(u_obj, y_obj)
+    structure = SSStructure.of(u_arr, y_arr, check_order(order), delay, offset)
     if model == "auto":
-        model, _ = choose_family(u_obj, y_obj, order, fit_tf=fit_tf, delay=delay, offset=offset,
+        model, _ = choose_family(u_arr, y_arr, structure, fit_tf=fit_tf,
                                  random_state=random_state, focus=focus, refine=refine,
                                  **options)
         if model == "tf":
             return fit_tf(data, y, order, u=u, delay=delay, offset=offset, dt=dt,
                             focus=focus, refine=refine, random_state=random_state, **options)
-    return identify_ss(u_obj, y_obj, order, delay=delay, offset=offset, dt=dt, focus=focus,
-                       refine=refine)
+    fit = fit_ss(structure, u_arr, y_arr, dt=sample_time(y_obj, dt), focus=focus, refine=refine)
+    warn_ss(fit, u_arr, y_arr, stacklevel=1)
+    return fit

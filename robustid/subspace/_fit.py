@@ -58,9 +58,11 @@ from ..robust.offline.screen import CLEAN_CUTOFF
 from ._model import StateSpaceModel
 from ._n4sid import n4sid
 from ._predictor import Patterns, innovations
+from ._structure import SSStructure
 
 __all__ = ["ROUNDS", "OUTER", "SETTLED", "gross_flags", "local_coordinates", "refine_ss",
-           "refinement", "remaining_decrease", "robust_start", "warn_unconverged"]
+           "refinement", "remaining_decrease", "robust_start", "subspace_start",
+           "warn_unconverged"]
 
 #: Re-flag-and-refit rounds of the robust start after the first N4SID.
 ROUNDS = 2
@@ -154,17 +156,30 @@ def robust_start(u, y, order: int, *, delay=0, offset: bool = True,
     -------
     StateSpaceModel
     """
+    structure = SSStructure(order, u.shape[1], y.shape[1], delay, offset)
+    return subspace_start(structure, u, y, robust=robust, dt=dt)
+
+
+def subspace_start(structure: SSStructure, u: np.ndarray, y: np.ndarray, *,
+                   robust: bool = True, dt: float = 1.0) -> StateSpaceModel:
+    """:func:`robust_start` of ``structure`` (its order, input delays and offset).
+
+    Returns
+    -------
+    StateSpaceModel
+    """
+    order, offset = structure.order, structure.offset
     flags = gross_flags(y) if robust else ~np.isfinite(y)
     filled = _interpolate(y, flags)
     u0 = u.mean(axis=0) if offset else np.zeros(u.shape[1])
     model = StateSpaceModel(np.eye(order), np.zeros((order, u.shape[1])),
                             np.zeros((y.shape[1], order)), np.zeros((y.shape[1], u.shape[1])),
                             np.zeros((order, y.shape[1])), np.eye(y.shape[1]), u0,
-                            delay=delay)
+                            delay=structure.delay)
     ud = model._deviations(u)
     for r in range(ROUNDS + 1 if robust else 1):
         y0 = filled.mean(axis=0) if offset else np.zeros(y.shape[1])
-        A, B, C, D, K, Lam, _ = n4sid(ud, filled - y0, order, feedthrough=model.delay == 0)
+        A, B, C, D, K, Lam, _ = n4sid(ud, filled - y0, order, feedthrough=structure.feedthrough)
         if r == ROUNDS or not robust:
             break
         model = StateSpaceModel(A, B, C, D, K, Lam, u0, y0, dt=dt, delay=model.delay)
@@ -175,15 +190,18 @@ def robust_start(u, y, order: int, *, delay=0, offset: bool = True,
 
 
 class _Packing:
-    """The vector ``φ = [A, B, C, (D), (K), (y0), x0]`` of the refinement and back."""
+    """The vector ``φ = [A, B, C, (D), (K), (y0), x0]`` of the refinement of ``structure``
+    and back: ``D``'s columns of the feedthrough inputs, ``y0`` with an offset, ``K``
+    unless ``gain`` is False (the output-error model)."""
 
-    def __init__(self, n, m, p, feedthrough, offset, gain=True):
-        self.d_free = np.asarray(feedthrough, dtype=bool)  # the free columns of D, (m,)
+    def __init__(self, structure: SSStructure, gain: bool = True):
+        n, m, p = structure.order, structure.dim_u, structure.dim_y
+        self.d_free = structure.feedthrough  # the free columns of D, (m,)
         self.shapes = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m), "K": (n, p),
                        "y0": (p,), "x0": (n,)}
         self.sizes = {k: int(np.prod(v)) for k, v in self.shapes.items()}
         self.sizes["D"] = p * int(self.d_free.sum())
-        off = {"y0": offset, "K": gain}
+        off = {"y0": structure.offset, "K": gain}
         self.free = [k for k in self.shapes if self.sizes[k] and off.get(k, True)]
 
     def pack(self, values: dict) -> np.ndarray:
@@ -231,7 +249,7 @@ def local_coordinates(packing: _Packing, values: dict) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> packing = _Packing(2, 1, 1, [False], offset=False)
+    >>> packing = _Packing(SSStructure(2, 1, 1, delay=1, offset=False))
     >>> values = dict(A=np.diag([0.5, 0.2]), B=np.ones((2, 1)), C=np.ones((1, 2)),
     ...               D=np.zeros((1, 1)), K=np.zeros((2, 1)), y0=np.zeros(1), x0=np.zeros(2))
     >>> packing.pack(values).size, local_coordinates(packing, values).shape
@@ -328,7 +346,9 @@ def refine_ss(model: StateSpaceModel, u, y, *, offset: bool = True, huber: float
     robustid.ConvergenceWarning
         The result's ``message``, when it did not converge (:func:`warn_unconverged`).
     """
-    result = refinement(model, u, y, offset=offset, huber=huber, maxiter=maxiter,
+    p, m = model.shape
+    structure = SSStructure(model.order, m, p, model.delay, offset)
+    result = refinement(structure, model, u, y, huber=huber, maxiter=maxiter,
                         outliers=outliers, output_error=output_error)
     warn_unconverged(result, stacklevel=4)  # warn_unconverged, refine_ss, its wrapper
     return result
@@ -341,12 +361,14 @@ def warn_unconverged(model: StateSpaceModel, stacklevel: int) -> None:
         warnings.warn(model.message, ConvergenceWarning, stacklevel=stacklevel)
 
 
-def refinement(model: StateSpaceModel, u, y, *, offset: bool, huber: float | None,
-               maxiter: int, outliers=None, output_error: bool = False) -> StateSpaceModel:
-    """:func:`refine_ss` without the warning: what happened is on the result
-    (``converged``, ``message``), for the caller to report once."""
-    n, (p, m) = model.order, model.shape
-    packing = _Packing(n, m, p, model.delay == 0, offset, gain=not output_error)
+def refinement(structure: SSStructure, model: StateSpaceModel, u, y, *,
+               huber: float | None, maxiter: int, outliers=None,
+               output_error: bool = False) -> StateSpaceModel:
+    """:func:`refine_ss` of ``model``, a model of ``structure`` (its order, inputs, outputs
+    and delays; its offset frees ``y0``), without the warning: what happened is on the
+    result (``converged``, ``message``), for the caller to report once."""
+    n, p = structure.order, structure.dim_y
+    packing = _Packing(structure, gain=not output_error)
     fixed = {"D": model.D, "y0": model.y0, "K": np.zeros((n, p))}
     values = {k: getattr(model, k) for k in ("A", "B", "C", "D", "K", "y0", "x0")}
     u1 = np.column_stack([model._deviations(u), np.ones(u.shape[0])])

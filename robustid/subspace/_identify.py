@@ -9,11 +9,13 @@ import numpy as np
 from .._blas import one_blas_thread
 from .._checks import check_order
 from ..likelihood import FOCUS_RATIO
-from ._fit import refinement, robust_start, warn_unconverged
-from ._model import StateSpaceModel, as_delay, as_io
+from ._fit import refinement, subspace_start, warn_unconverged
+from ._model import StateSpaceModel, as_io
 from ._n4sid import block_rows
+from ._structure import SSStructure
 
-__all__ = ["FOCUS", "focus_margin", "identify_ss", "simulation_error"]
+__all__ = ["FOCUS", "fit_ss", "focus_margin", "identify_ss", "sample_time", "simulation_error",
+           "warn_ss"]
 
 #: The ``focus`` values of :func:`identify_ss` (those of :func:`robustid.identify`).
 FOCUS = ("auto", "prediction", "simulation")
@@ -111,9 +113,25 @@ def identify_ss(
     array([97., 96.])
     """
     u_arr, y_arr = as_io(u, y)
-    n = check_order(order)
-    N, m = u_arr.shape
-    p = y_arr.shape[1]
+    structure = SSStructure.of(u_arr, y_arr, check_order(order), delay, offset)
+    model = fit_ss(structure, u_arr, y_arr, robust=robust, refine=refine, huber=huber,
+                   dt=sample_time(y, dt), maxiter=maxiter, focus=focus)
+    warn_ss(model, u_arr, y_arr, stacklevel=3)  # identify_ss, its wrapper: the caller
+    return model
+
+
+def fit_ss(structure: SSStructure, u_arr: np.ndarray, y_arr: np.ndarray, *,
+           robust: bool = True, refine: str | None = "ml", huber: float | None = 3.0,
+           dt: float = 1.0, maxiter: int = 50, focus: str = "auto") -> StateSpaceModel:
+    """:func:`identify_ss` of ``structure`` on the arrays ``u_arr`` (N, m) and ``y_arr``
+    (N, p), without its warnings: the kept refinement's ``converged`` and ``message`` say
+    whether it converged, and :func:`warn_ss` issues them at the caller's surface.
+
+    Returns
+    -------
+    StateSpaceModel
+    """
+    n, (N, m), p = structure.order, u_arr.shape, y_arr.shape[1]
     i = block_rows(n)
     need = 2 * i + 2 * (m + p) * i
     if N < need:
@@ -125,23 +143,31 @@ def identify_ss(
         raise ValueError(f"refine must be 'ml' or None, got {refine!r}")
     if focus not in FOCUS:
         raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
-    if dt is None:
-        index = getattr(y, "index", None)
-        dt = _index_step(index)
-    model = robust_start(u_arr, y_arr, n, delay=as_delay(delay, m), offset=offset,
-                         robust=robust, dt=dt)
+    model = subspace_start(structure, u_arr, y_arr, robust=robust, dt=dt)
     if refine is not None:
-        options = dict(offset=offset, huber=huber if robust else None, maxiter=maxiter)
-        start, model = model, refinement(model, u_arr, y_arr, **options)
+        options = dict(huber=huber if robust else None, maxiter=maxiter)
+        start, model = model, refinement(structure, model, u_arr, y_arr, **options)
         if focus != "prediction":
-            model = _either_focus(model, start, u_arr, y_arr, focus, options)
-        # the kept refinement's, once: warn_unconverged, identify_ss, its wrapper
-        warn_unconverged(model, stacklevel=4)
-    _warn_no_fit(model, u_arr, y_arr)
+            model = _either_focus(structure, model, start, u_arr, y_arr, focus, options)
     return model
 
 
-def _either_focus(ml, start, u_arr, y_arr, focus, options):
+def warn_ss(model: StateSpaceModel, u_arr: np.ndarray, y_arr: np.ndarray,
+            stacklevel: int) -> None:
+    """The warnings of :func:`identify_ss` for its ``model`` (:func:`fit_ss`'s): the
+    :class:`~robustid.ConvergenceWarning` of a kept refinement that did not converge and
+    the :class:`~robustid.NoFitWarning` of outputs it does not fit; ``stacklevel`` as for
+    :func:`warnings.warn` called where :func:`warn_ss` is."""
+    warn_unconverged(model, stacklevel=stacklevel + 2)  # warn_unconverged, warn_ss
+    _warn_no_fit(model, u_arr, y_arr, stacklevel=stacklevel + 1)
+
+
+def sample_time(y, dt: float | None) -> float:
+    """``dt``, or when None the step of ``y``'s regular pandas time index (seconds), else 1."""
+    return _index_step(getattr(y, "index", None)) if dt is None else dt
+
+
+def _either_focus(structure: SSStructure, ml, start, u_arr, y_arr, focus, options):
     """The output-error refinement from whichever of the prediction-error estimate ``ml``
     and the subspace ``start`` simulates the record better (either ``A`` may be unstable,
     the innovations form's too, and a free run from it diverge: on the clean CD-player arm
@@ -150,7 +176,7 @@ def _either_focus(ml, start, u_arr, y_arr, focus, options):
     better by :func:`focus_margin` (the kept model carries its own ``converged`` and
     ``message``)."""
     first = min((ml, start), key=lambda m: simulation_error(m, u_arr, y_arr))
-    oe = refinement(first, u_arr, y_arr, output_error=True, **options)
+    oe = refinement(structure, first, u_arr, y_arr, output_error=True, **options)
     if focus == "simulation":
         return oe
     margin = focus_margin(ml.flags)
@@ -194,11 +220,13 @@ def focus_margin(flags: np.ndarray) -> float:
     return 1.0 + (FOCUS_RATIO - 1.0) * float(share)
 
 
-def _warn_no_fit(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> None:
+def _warn_no_fit(model: StateSpaceModel, u: np.ndarray, y: np.ndarray,
+                 stacklevel: int) -> None:
     """A :class:`~robustid.NoFitWarning` naming the outputs whose free-run fit on the
     estimation record (flagged entries left out) is not above the chance bound of
     :func:`~robustid.identification._fitcheck.chance_fit` for ``k = n(m + p) + pm + p + n``
-    (the input-output map's parameters, the offsets and the initial state)."""
+    (the input-output map's parameters, the offsets and the initial state);
+    ``stacklevel`` as for :func:`warnings.warn` called where this is."""
     from ..identification._fitcheck import chance_fit, warn_no_fit
 
     n, m, p = model.A.shape[0], u.shape[1], y.shape[1]
@@ -212,9 +240,8 @@ def _warn_no_fit(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> None:
         j = bad[np.argmax(fits[bad] - chances[bad])]
         which = "" if p == 1 else f", output{'s' if bad.size > 1 else ''} " + ", ".join(
             f"y{i + 1}" for i in bad) + f" (the best of them, y{j + 1})"
-        # warn_no_fit, _warn_no_fit, identify_ss, its BLAS-thread wrapper: the caller
         warn_no_fit(fits[j], chances[j], f"the state-space model (order {n}{which})",
-                    stacklevel=4)
+                    stacklevel=stacklevel + 1)
 
 
 def simulation_error(model: StateSpaceModel, u: np.ndarray, y: np.ndarray) -> float:

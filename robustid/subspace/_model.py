@@ -11,6 +11,7 @@ from .._checks import as_real_array
 from .._statistics import LikelihoodStatistics, deprecated_alias, summary
 from ..validation import fit_percent
 from ._predictor import Patterns, free_run, innovations, observability
+from ._structure import as_delay
 
 __all__ = ["SSCompareResult", "StateSpaceModel", "as_io"]
 
@@ -46,20 +47,6 @@ def as_io(u, y, m: int | None = None, p: int | None = None) -> tuple[np.ndarray,
     if np.any(np.isinf(y_arr)):
         raise ValueError("y must be finite or NaN (missing), got inf")
     return u_arr, y_arr
-
-
-def as_delay(delay, m: int) -> np.ndarray:
-    """``delay`` (an int or one per input, MATLAB's ``nk >= 0``) as an int array (m,)."""
-    d = np.asarray(delay)
-    if d.dtype.kind not in "iu" and not (d.dtype.kind == "f" and np.all(d == np.round(d))):
-        raise TypeError(f"delay must be an integer or a sequence of integers, got {delay!r}")
-    d = np.broadcast_to(d, (m,)) if d.ndim == 0 else d
-    if d.shape != (m,):
-        raise ValueError(f"delay must be one integer or {m} (one per input), got shape "
-                         f"{np.shape(delay)}")
-    if np.any(d < 0):
-        raise ValueError(f"delay must be >= 0, got {np.asarray(delay).tolist()}")
-    return d.astype(int)
 
 
 class SSCompareResult(NamedTuple):
