@@ -122,6 +122,7 @@ def test_the_state_space_family_warns_too():
     y2 = np.column_stack([np.r_[0.0, u2[:-1, 0] + 0.5 * u2[:-1, 1]], rng.normal(size=800)])
     _, found = _no_fit_warnings(lambda: robustid.identify(u2, y2, 1, delay=1, model="ss"))
     assert len(found) == 1 and "output y2 " in str(found[0].message)
+    assert found[0].filename == __file__  # identify's caller, as identify_ss's
 
 
 def test_the_state_space_family_is_silent_on_a_record_that_fits():

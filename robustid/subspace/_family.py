@@ -196,5 +196,5 @@ def dispatch(model: str, data, y, order, *, fit_tf, u=None, delay=1, offset: boo
             return fit_tf(data, y, order, u=u, delay=delay, offset=offset, dt=dt,
                             focus=focus, refine=refine, random_state=random_state, **options)
     fit = fit_ss(structure, u_arr, y_arr, dt=sample_time(y_obj, dt), focus=focus, refine=refine)
-    warn_ss(fit, u_arr, y_arr, stacklevel=1)
+    warn_ss(fit, u_arr, y_arr, stacklevel=4)  # dispatch, identify, its wrapper: the caller
     return fit
