@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import math
 
-import numba
-
-from . import _first_use  # noqa: F401  (announces the first compilation)
+from ._jit import helper, kernel
 
 __all__ = ["GRAM_RCOND", "cholesky_lower", "inverse_from_cholesky", "norm1"]
 
@@ -24,7 +22,7 @@ __all__ = ["GRAM_RCOND", "cholesky_lower", "inverse_from_cholesky", "norm1"]
 GRAM_RCOND = 1e-8
 
 
-@numba.njit(cache=True)
+@kernel()
 def cholesky_lower(a, low):
     """Lower Cholesky factor of ``a`` into ``low``; False if a pivot is not positive.
 
@@ -52,7 +50,7 @@ def cholesky_lower(a, low):
     return True
 
 
-@numba.njit(cache=True)
+@helper()
 def inverse_from_cholesky(low, li, inv):
     """``(L Lᵀ)⁻¹ = L⁻ᵀ L⁻¹`` into ``inv`` (``L⁻¹`` into ``li``); False if not finite."""
     p = low.shape[0]
@@ -72,7 +70,7 @@ def inverse_from_cholesky(low, li, inv):
     return math.isfinite(norm1(inv))
 
 
-@numba.njit(cache=True)
+@helper()
 def norm1(a):
     """Largest absolute column sum of a symmetric ``a`` (NaN propagates)."""
     best = 0.0

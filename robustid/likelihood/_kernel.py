@@ -36,15 +36,14 @@ free, so the state at the first used sample is (MATLAB's estimated initial state
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-from .. import _first_use  # noqa: F401  (announces the first compilation)
+from .._jit import helper, kernel
 
 BIG = 1e150  # |x̂| beyond this is a diverged (unstable) predictor
 
 
-@numba.njit(cache=True)
+@helper()
 def _a_times(ta, X, out):
     """``out = A X`` for the companion ``A = J + θa e_nᵀ`` (``X`` (n, n))."""
     n = ta.shape[0]
@@ -55,7 +54,7 @@ def _a_times(ta, X, out):
             out[i, c] = X[i - 1, c] + ta[i] * last
 
 
-@numba.njit(cache=True)
+@helper()
 def _times_at(ta, X, out):
     """``out = X Aᵀ`` for the companion ``A = J + θa e_nᵀ``."""
     n = ta.shape[0]
@@ -66,7 +65,7 @@ def _times_at(ta, X, out):
             out[r, j] = X[r, j - 1] + ta[j] * last
 
 
-@numba.njit(cache=True)
+@kernel()
 def filter_pass(theta, n, m, K, x0, Q, R, innov, ur, y, obs, jac, nu, s, dnu, ds, x0_only=False):
     """One Kalman pass; fills ``nu``, ``s`` (and ``dnu``, ``ds`` with ``jac``) in place.
 

@@ -48,6 +48,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .._jit import helper, kernel
 from ..model import esr
 from ..robust import _kernels
 from ..robust._kernels import lost_definiteness, psi_weight_kernel
@@ -150,7 +151,7 @@ class KernelRecords(NamedTuple):
 # third of a step in argument passing and reference counts.
 
 
-@numba.njit(cache=True, error_model="numpy")
+@helper(error_model="numpy")
 def _update(n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k):
     """Measurement update in place (T 125–135), before the PSD floor.
 
@@ -190,7 +191,7 @@ def _update(n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k):
     return missing, S, scale, nu, nu_clean, w, prediction + nu_clean, loglik, abs(nu) / scale
 
 
-@numba.njit(cache=True, error_model="numpy")
+@helper(error_model="numpy")
 def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work, us, k):
     """Time update in place (:ref:`theory-robust-step`, :ref:`theory-real-plant`), before the
     PSD floor and the divergence check.
@@ -350,7 +351,7 @@ def _divergence_code(d, x, P):
     return EXPLODING
 
 
-@numba.njit(cache=True)
+@helper()
 def _reinitialise(n, d, x, P, x0, P0, level):
     """Divergence guard: plant state of ``x0``, ``P0``; ``θ`` kept when finite and bounded.
 
@@ -396,7 +397,7 @@ def _regressor(us, u_buf, lag, k, j):
     return u_buf[lag - 1 - k, j]
 
 
-@numba.njit(cache=True)
+@helper()
 def _shift_inputs(u_buf, us, count):
     """Advance the input buffer by the first ``count`` rows of ``us``."""
     for i in range(u_buf.shape[0] - 1, -1, -1):  # backwards: row i - count is still old
@@ -554,7 +555,7 @@ def _inlined(dispatcher):
 def _compiled(function, name):
     function.__name__ = function.__qualname__ = name
     function.__doc__ = plid_kernel.__doc__
-    return numba.njit(cache=True, error_model="numpy")(function)
+    return kernel(error_model="numpy")(function)
 
 
 plid_kernel = _compiled(plid_kernel, f"plid_kernel_{KERNELS_DIGEST}")

@@ -11,7 +11,7 @@ import math
 import numba
 import numpy as np
 
-from .. import _first_use  # noqa: F401  (announces the first compilation)
+from .._jit import helper, kernel
 
 # --- psi ---
 # Scalar ψ of the built-in family, the compiled twin of robustid.robust.psi (theory page, "The ψ
@@ -25,7 +25,7 @@ PSI_HARD_REJECTION = 3  # (b, -, -, -)
 PSI_IMQ = 4  # (c, -, -, -), ψ = c x / hypot(c, x)
 
 
-@numba.njit(cache=True)
+@kernel()
 def psi_weight_kernel(code, params, r):
     """``(ψ(r), w)`` with ``w = ψ(r) / r`` (1 at ``r = 0``) for the built-in ψ ``code``.
 
@@ -83,7 +83,7 @@ def psi_weight_kernel(code, params, r):
 # P is kept symmetric positive semi-definite by both the Python path and the kernels.
 
 
-@numba.njit(cache=True)
+@helper()
 def _jacobi_eigh(A, V):
     """Cyclic Jacobi eigen-decomposition of a symmetric ``A`` in place.
 
@@ -157,7 +157,7 @@ def lost_definiteness(P):
     return bad
 
 
-@numba.njit(cache=True)
+@kernel()
 def project_psd(P):
     """The projection of :func:`psd_floor`; False (``P`` unchanged) when not finite.
 

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 import numbers
 
-import numba
 import numpy as np
 
 from .._checks import as_signal, as_vector
+from .._jit import kernel
 from ..model import esr
 
 # --------------------------------------------------------------------------------------
@@ -131,7 +131,7 @@ class _Model:
             return X[:, n - 1, :] + f
 
 
-@numba.njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def _propagate(A, d, X0, y, gain, use):
     """States ``x[0] … x[N]`` ``(N + 1, n, p)`` of ``x[k+1] = A x + d[k] + gain (y[k] - x_n)``
     (the gain term only where ``use[k]``), one column per initial state in ``X0``."""

@@ -26,7 +26,7 @@ import math
 import numba
 import numpy as np
 
-from ... import _first_use  # noqa: F401  (announces the first compilation)
+from ..._jit import helper, kernel
 from ..._linalg import cholesky_lower, inverse_from_cholesky, norm1
 
 __all__ = [
@@ -84,7 +84,7 @@ def _sorted_median(s, c):
     return _mid(s[h - 1 + c % 2], s[h])
 
 
-@numba.njit(cache=True)
+@helper()
 def _mad(s, c, med):
     """Median of ``|s_i - med|`` over the sorted ``s[:c]`` (NaN deviations skipped)."""
     if not (math.isfinite(med) and math.isfinite(s[0]) and math.isfinite(s[c - 1])):
@@ -101,7 +101,7 @@ def _mad(s, c, med):
     return _mid(_kth_deviation(s, c, med, k_lo), _kth_deviation(s, c, med, k_hi))
 
 
-@numba.njit(cache=True)
+@helper()
 def _kth_deviation(s, c, med, k):
     """``k``-th smallest ``|s_i - med|`` (0-based) over the sorted ``s[:c]``, O(log c).
 
@@ -126,7 +126,7 @@ def _kth_deviation(s, c, med, k):
     return best
 
 
-@numba.njit(cache=True)
+@kernel()
 def rolling_median_mad(x, window, mad_to_sigma):
     """Centred rolling median, ``mad_to_sigma * MAD`` and count of the finite values.
 
@@ -182,7 +182,7 @@ def rolling_median_mad(x, window, mad_to_sigma):
     return med, scale, count
 
 
-@numba.njit(cache=True)
+@kernel()
 def subset_normal_fits(x, y, idx, rcond):
     """Least squares on each row subset by Cholesky of its ``p × p`` Gram matrix.
 
@@ -241,7 +241,7 @@ def subset_normal_fits(x, y, idx, rcond):
     return beta, good
 
 
-@numba.njit(cache=True)
+@kernel()
 def _select(a, n, k, guess):
     """The ``k``-th smallest of ``a[:n]`` (0-based; ``a`` reordered; no NaN).
 
@@ -323,7 +323,7 @@ def _select_three_way(a, lo, hi, k):
     return a[k]
 
 
-@numba.njit(cache=True)
+@helper()
 def _trim(x, y, b, h, r2, buf, sel, guess):
     """Squared residuals of ``b`` into ``r2``; ``sel`` the rows of the ``h`` smallest in
     increasing order (ties at the ``h``-th value: the first rows); returns their sum in
@@ -367,7 +367,7 @@ def _trim(x, y, b, h, r2, buf, sel, guess):
 SEEN_CAP = 100_000
 
 
-@numba.njit(cache=True)
+@helper()
 def _subset_hashes(sel, h):
     """Two polynomial hashes (mod 2⁶⁴) of the sorted subset ``sel[:h]``."""
     h1 = np.uint64(1469598103934665603)
@@ -381,7 +381,7 @@ def _subset_hashes(sel, h):
     return h1, h2
 
 
-@numba.njit(cache=True)
+@kernel()
 def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
     """C-steps of FAST-LTS from each start (the compiled
     :func:`robustid.robust.offline.lts.c_steps`).
@@ -506,7 +506,7 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
     return beta, objective, subset, good
 
 
-@numba.njit(cache=True)
+@kernel()
 def independent_subsets(x, order, tol):
     """Elemental subsets of linearly independent rows, one per row ordering.
 
@@ -575,7 +575,7 @@ def independent_subsets(x, order, tol):
     return idx, found
 
 
-@numba.njit(cache=True)
+@kernel()
 def raw_errors(y, ut, gross, alpha, beta, c0, lo, hi):
     """One-step ARX errors of ``y[lo..hi]`` predicted from the measured (not the cleaned)
     past; NaN where ``y`` or a lag is missing or a lag is ``gross``."""
@@ -633,7 +633,7 @@ def _frozen_off_model(y, ut, gross, alpha, beta, c0, lo, hi, follow, cutoff):
                               cutoff * follow[1])
 
 
-@numba.njit(cache=True)
+@kernel()
 def sequential_clean(y, ut, gross, alpha, beta, c0, first, sigma, cutoff, max_run,
                      follow):
     """Forward one-step-prediction cleaner of the ARX model (:eq:`model-screen`).
