@@ -6,8 +6,12 @@ optimised and turned into machine code with its function, and again inside every
 that links it. robustid never takes a kernel's address, so :func:`kernel` (called from
 Python) builds the CPython wrapper only, and :func:`helper` (called from other kernels
 only) neither: less code on the first call (:mod:`benchmarks.cold_start`), the same
-machine code for the function itself. Both cache on disk; importing this module
-registers the first-use notice (:mod:`robustid._first_use`).
+machine code for the function itself. Both use numpy's error model unless told otherwise:
+a division by zero gives ``inf`` / NaN instead of raising ``ZeroDivisionError``, so no
+test and exception path is compiled into every division (the kernels divide only by
+quantities they have checked, or by constants; the results are the same bits). Both
+cache on disk; importing this module registers the first-use notice
+(:mod:`robustid._first_use`).
 
 Examples
 --------
@@ -28,8 +32,9 @@ __all__ = ["kernel", "helper"]
 
 
 def kernel(**options):
-    """``numba.njit(cache=True, **options)`` without the C-callback wrapper."""
-    return numba.njit(cache=True, no_cfunc_wrapper=True, **options)
+    """``numba.njit(cache=True, error_model="numpy", **options)`` without the C-callback
+    wrapper."""
+    return numba.njit(cache=True, no_cfunc_wrapper=True, **{"error_model": "numpy", **options})
 
 
 def helper(**options):

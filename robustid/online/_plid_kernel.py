@@ -151,7 +151,7 @@ class KernelRecords(NamedTuple):
 # third of a step in argument passing and reference counts.
 
 
-@helper(error_model="numpy")
+@helper()
 def _update(n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k):
     """Measurement update in place (T 125–135), before the PSD floor.
 
@@ -191,7 +191,7 @@ def _update(n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k):
     return missing, S, scale, nu, nu_clean, w, prediction + nu_clean, loglik, abs(nu) / scale
 
 
-@helper(error_model="numpy")
+@helper()
 def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work, us, k):
     """Time update in place (:ref:`theory-robust-step`, :ref:`theory-real-plant`), before the
     PSD floor and the divergence check.
@@ -555,7 +555,7 @@ def _inlined(dispatcher):
 def _compiled(function, name):
     function.__name__ = function.__qualname__ = name
     function.__doc__ = plid_kernel.__doc__
-    return kernel(error_model="numpy")(function)
+    return kernel()(function)
 
 
 plid_kernel = _compiled(plid_kernel, f"plid_kernel_{KERNELS_DIGEST}")

@@ -25,7 +25,7 @@ PSI_HARD_REJECTION = 3  # (b, -, -, -)
 PSI_IMQ = 4  # (c, -, -, -), ψ = c x / hypot(c, x)
 
 
-@kernel()
+@kernel(error_model="python")  # Python's error model: ψ(r) / r at r = 0 raises
 def psi_weight_kernel(code, params, r):
     """``(ψ(r), w)`` with ``w = ψ(r) / r`` (1 at ``r = 0``) for the built-in ψ ``code``.
 

@@ -131,7 +131,7 @@ class _Model:
             return X[:, n - 1, :] + f
 
 
-@kernel(error_model="numpy")
+@kernel()
 def _propagate(A, d, X0, y, gain, use):
     """States ``x[0] … x[N]`` ``(N + 1, n, p)`` of ``x[k+1] = A x + d[k] + gain (y[k] - x_n)``
     (the gain term only where ``use[k]``), one column per initial state in ``X0``."""
