@@ -11,7 +11,7 @@ import math
 import numba
 import numpy as np
 
-from .. import _first_use  # noqa: F401  (announces the first compilation)
+from .._jit import helper, kernel
 
 # --- psi ---
 # Scalar ψ of the built-in family, the compiled twin of robustid.robust.psi (theory page, "The ψ
@@ -25,7 +25,7 @@ PSI_HARD_REJECTION = 3  # (b, -, -, -)
 PSI_IMQ = 4  # (c, -, -, -), ψ = c x / hypot(c, x)
 
 
-@numba.njit(cache=True)
+@kernel(error_model="python")  # Python's error model: ψ(r) / r at r = 0 raises
 def psi_weight_kernel(code, params, r):
     """``(ψ(r), w)`` with ``w = ψ(r) / r`` (1 at ``r = 0``) for the built-in ψ ``code``.
 
@@ -83,7 +83,7 @@ def psi_weight_kernel(code, params, r):
 # P is kept symmetric positive semi-definite by both the Python path and the kernels.
 
 
-@numba.njit(cache=True)
+@helper(inline="always")  # called by project_psd only: one library less to optimise
 def _jacobi_eigh(A, V):
     """Cyclic Jacobi eigen-decomposition of a symmetric ``A`` in place.
 
@@ -144,15 +144,27 @@ def psd_floor(P):
     >>> bool(psd_floor(P)), float(P[1, 1])
     (True, 0.0)
     """
+    # the common case: d comparisons per call
+    return project_psd(P) if lost_definiteness(P) else False
+
+
+@numba.njit(cache=True, inline="always")
+def lost_definiteness(P):
+    """Whether some ``P[i, i] < 0``: the test of :func:`psd_floor` (``P`` square)."""
     bad = False
     for i in range(P.shape[0]):
         bad |= P[i, i] < 0.0
-    return _project_psd(P) if bad else False  # the common case: d comparisons per call
+    return bad
 
 
-@numba.njit(cache=True)
-def _project_psd(P):
-    """The projection of :func:`psd_floor`; False (``P`` unchanged) when not finite."""
+@kernel()
+def project_psd(P):
+    """The projection of :func:`psd_floor`; False (``P`` unchanged) when not finite.
+
+    Compiled on its own: :func:`robustid.online._plid_kernel.plid_kernel` tests with
+    :func:`lost_definiteness` only and leaves the projection to its caller, so that the
+    projection (the larger part of the code) compiles only when first needed.
+    """
     d = P.shape[0]
     for i in range(d):
         for j in range(d):
