@@ -83,7 +83,7 @@ def psi_weight_kernel(code, params, r):
 # P is kept symmetric positive semi-definite by both the Python path and the kernels.
 
 
-@helper(inline="always")  # called by project_psd only: one library less to optimise
+@helper()
 def _jacobi_eigh(A, V):
     """Cyclic Jacobi eigen-decomposition of a symmetric ``A`` in place.
 
