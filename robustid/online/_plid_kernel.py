@@ -51,7 +51,7 @@ import numpy as np
 from .._jit import helper, kernel
 from ..model import esr
 from ..robust import _kernels
-from ..robust._kernels import lost_definiteness, psi_weight_kernel
+from ..robust._kernels import psd_floor, psi_weight_kernel
 from .divergence import DIVERGED, EXPLODING, NON_FINITE, REJECTING
 
 #: numba checks a cached kernel against its own source file only, but the ψ and the PSD
@@ -59,10 +59,7 @@ from .divergence import DIVERGED, EXPLODING, NON_FINITE, REJECTING
 #: that a changed ``_kernels.py`` compiles afresh instead of loading a stale copy
 KERNELS_DIGEST = hashlib.sha1(pathlib.Path(_kernels.__file__).read_bytes()).hexdigest()[:12]
 
-__all__ = [
-    "KernelConfig", "KernelState", "KernelData", "KernelRecords", "plid_kernel",
-    "PROJECT_POSTERIOR", "PROJECT_PRIOR",
-]  # fmt: skip
+__all__ = ["KernelConfig", "KernelState", "KernelData", "KernelRecords", "plid_kernel"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -110,18 +107,7 @@ class KernelState(NamedTuple):
     n_resets: int
     n_samples: int
     n_rejected: int  #: current run of rejected non-missing samples
-    #: robustid.online.divergence code of the reset that stopped the kernel (0: none), or
-    #: :data:`PROJECT_POSTERIOR` / :data:`PROJECT_PRIOR`: stopped before a PSD projection
-    reason: int
-
-
-#: ``KernelState.reason`` of a kernel stopped because the posterior (prior) covariance of
-#: sample ``n_samples - 1`` lost definiteness (a negative diagonal entry,
-#: :func:`robustid.robust._kernels.lost_definiteness`): the caller projects ``state.P``
-#: (:func:`robustid.robust._kernels.project_psd`, what ``psd_floor`` does) and calls the
-#: kernel again on the same sample onwards, which resumes after the projection. The
-#: projection, rarely needed, is thus compiled only when first needed, not into the kernel.
-PROJECT_POSTERIOR, PROJECT_PRIOR = -1, -2
+    reason: int  #: robustid.online.divergence code of the reset that stopped the kernel; 0: none
 
 
 class KernelData(NamedTuple):
@@ -413,11 +399,8 @@ def plid_kernel(config, state, data, records):
     module docstring), compiled on its first call and cached on disk. The arrays of
     ``state`` are advanced in place and its scalars returned in a new record. The kernel
     stops after a re-initialisation by the divergence guard (``reason`` of the returned
-    state positive; ``n_samples`` tells how far it got), so that the caller can record
-    the event and call it again on the rest; and before the PSD projection of a
-    covariance that lost definiteness (``reason`` :data:`PROJECT_POSTERIOR` or
-    :data:`PROJECT_PRIOR`; the caller projects ``P`` and calls it again from the sample
-    ``n_samples - 1``, which it finishes without counting it again).
+    state non-zero; ``n_samples`` tells how far it got), so that the caller can record
+    the event and call it again on the rest.
 
     Parameters
     ----------
@@ -476,44 +459,36 @@ def plid_kernel(config, state, data, records):
             for j in range(m):
                 u_buf[i, j] = us[0, j]
     work = np.empty((2 * n + 3, d))
-    phase = -state.reason if state.reason < 0 else 0  # resuming after a projection
     reason = 0
     count = N
     for k in range(N):
+        n_samples += 1
         z = zs[k]
-        if phase == 0:
-            n_samples += 1
-            z_last = z
-            missing, S, scale, nu, nu_clean, w, z_clean, loglik, mahal = _update(
-                n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k
-            )
-            if missing:
-                n_missing += 1
-            elif w == 0.0:
-                n_rejected += 1
-            else:
-                n_rejected = 0
-            if scalars.shape[0] > 0:
-                scalars[k, 0] = w
-                scalars[k, 1] = scale
-                scalars[k, 2] = nu
-                scalars[k, 3] = z_clean
-            if lost_definiteness(P):
-                reason, count = PROJECT_POSTERIOR, k
-                break
-        if phase != -PROJECT_PRIOR:
-            _record(d, means, covs, k, x, P)
-            if k == N - 1:
-                for i in range(d):
-                    x_post[i] = x[i]
-                _copy(d, P_post, P)
-            for j in range(m):
-                u_reg[j] = _regressor(us, u_buf, lags[j], k, j)
-            _predict(n, m, off, u_reg, x, P, PHt, S, w, z_clean, nu_clean, config, work, us, k)
-            if lost_definiteness(P):
-                reason, count = PROJECT_PRIOR, k
-                break
-        phase = 0
+        z_last = z
+        missing, S, scale, nu, nu_clean, w, z_clean, loglik, mahal = _update(
+            n, d, z, x, P, R, code, params, PHt, fpos, fin, us, k
+        )
+        psd_floor(P)  # here rather than in _update / _predict: its code is linked once
+        if missing:
+            n_missing += 1
+        elif w == 0.0:
+            n_rejected += 1
+        else:
+            n_rejected = 0
+        _record(d, means, covs, k, x, P)
+        if scalars.shape[0] > 0:
+            scalars[k, 0] = w
+            scalars[k, 1] = scale
+            scalars[k, 2] = nu
+            scalars[k, 3] = z_clean
+        if k == N - 1:
+            for i in range(d):
+                x_post[i] = x[i]
+            _copy(d, P_post, P)
+        for j in range(m):
+            u_reg[j] = _regressor(us, u_buf, lags[j], k, j)
+        _predict(n, m, off, u_reg, x, P, PHt, S, w, z_clean, nu_clean, config, work, us, k)
+        psd_floor(P)
         reason = _divergence_code(d, x, P)
         if reason == 0 and max_rejections > 0 and n_rejected >= max_rejections:
             reason = REJECTING

@@ -73,7 +73,7 @@ from .._checks import (
     check_positive,
 )
 from ..model import esr
-from ..robust._kernels import project_psd, psd_floor
+from ..robust._kernels import psd_floor
 from ..robust.psi import as_kernel_spec, as_norm, psi_weight
 from . import OnlineIdentifier, check_inputs, divergence
 from ._plid_kernel import (
@@ -552,16 +552,13 @@ class RobustPLID(OnlineIdentifier):
             return
         config, state = self._kernel_config(spec), self._kernel_state()
         events, done = [], 0
-        while done < N:  # the kernel stops after each re-initialisation and projection
+        while done < N:  # the kernel stops after each re-initialisation
             data = KernelData(zs[done:], us[done:])
             rec = KernelRecords(*(r[done:] for r in records))
-            before, resumed = state.n_samples, state.reason < 0
+            before = state.n_samples
             state = kernel(config, state, data, rec)
-            # a sample stopped at before its projection is finished (not counted) next
-            done += state.n_samples - before + resumed - (state.reason < 0)
-            if state.reason < 0:  # PROJECT_POSTERIOR / PROJECT_PRIOR: psd_floor's projection
-                project_psd(state.P)
-            elif state.reason:
+            done += state.n_samples - before
+            if state.reason:
                 events.append((state.n_samples - 1, divergence.REASONS[state.reason]))
         self._load_kernel_state(state)
         if self._structure.feedthrough:  # H_k of the last sample, as update() leaves it

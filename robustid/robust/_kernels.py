@@ -144,27 +144,15 @@ def psd_floor(P):
     >>> bool(psd_floor(P)), float(P[1, 1])
     (True, 0.0)
     """
-    # the common case: d comparisons per call
-    return project_psd(P) if lost_definiteness(P) else False
-
-
-@numba.njit(cache=True, inline="always")
-def lost_definiteness(P):
-    """Whether some ``P[i, i] < 0``: the test of :func:`psd_floor` (``P`` square)."""
     bad = False
     for i in range(P.shape[0]):
         bad |= P[i, i] < 0.0
-    return bad
+    return _project_psd(P) if bad else False  # the common case: d comparisons per call
 
 
-@kernel()
-def project_psd(P):
-    """The projection of :func:`psd_floor`; False (``P`` unchanged) when not finite.
-
-    Compiled on its own: :func:`robustid.online._plid_kernel.plid_kernel` tests with
-    :func:`lost_definiteness` only and leaves the projection to its caller, so that the
-    projection (the larger part of the code) compiles only when first needed.
-    """
+@helper()
+def _project_psd(P):
+    """The projection of :func:`psd_floor`; False (``P`` unchanged) when not finite."""
     d = P.shape[0]
     for i in range(d):
         for j in range(d):
