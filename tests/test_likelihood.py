@@ -205,6 +205,27 @@ def test_output_error_data_unbiased_and_gain_near_zero():
     assert np.abs(np.mean(arx, axis=0) - truth)[0] > 5 * se_mean[0]
 
 
+@pytest.mark.parametrize("noise", ["innovations", "state"])
+def test_the_gauss_newton_stop_ends_within_a_tenth_of_a_standard_error(monkeypatch, noise):
+    """Where the Gauss-Newton step left is below a tenth of a standard error (``SETTLED``)
+    the fit stops, in fewer evaluations than MINPACK's relative tolerance alone needs and
+    within a tenth of a standard error of where that one ends (``SETTLED = 0``)."""
+    import robustid.likelihood._problem as problem
+
+    st, u, y = _record(21, N=800, sigma=0.5, kind="oe")
+    start = arx_lstsq(st, u, y)
+    extra = {"Q": 1.0} if noise == "state" else {}
+    fast = refine(u, y, st, start, noise=noise, **extra)
+    settled = problem.SETTLED
+    monkeypatch.setattr(problem, "SETTLED", 0.0)
+    slow = refine(u, y, st, start, noise=noise, **extra)
+    assert fast.converged and slow.converged
+    assert "Gauss-Newton" in fast.message and "Gauss-Newton" not in slow.message
+    assert fast.n_iter < slow.n_iter
+    assert np.all(np.abs(fast.params - slow.params) < 0.1 * slow.bse)
+    assert abs(fast.llf - slow.llf) < settled
+
+
 def test_standard_errors_match_monte_carlo_spread():
     est, ses = [], []
     for seed in range(30):

@@ -183,11 +183,14 @@ def test_the_start_reports_its_fallbacks_as_data():
 
 
 def test_identify_emits_each_warning_once_at_the_callers_line(monkeypatch):
-    """With every maximum-likelihood fit stopped after one evaluation, identify fits
-    several that do not converge (the noise forms, the starts, the refit after the
-    re-screen): the stages return that as data (``converged`` False, an event), and
-    identify warns one ConvergenceWarning per distinct message, at the caller's line."""
+    """With every maximum-likelihood fit stopped after one evaluation (and no start taken
+    as settled: ``SETTLED = 0``, else a later fit from an earlier one's step may stop
+    there, converged), identify fits several that do not converge (the noise forms, the
+    starts, the refit after the re-screen): the stages return that as data (``converged``
+    False, an event), and identify warns one ConvergenceWarning per distinct message, at
+    the caller's line."""
     import robustid.likelihood as likelihood
+    import robustid.likelihood._problem as problem
 
     quiet = likelihood._estimate
     calls = []
@@ -197,6 +200,7 @@ def test_identify_emits_each_warning_once_at_the_callers_line(monkeypatch):
         return quiet(*args, **{**kwargs, "maxiter": 1})
 
     monkeypatch.setattr(likelihood, "_estimate", stopped)
+    monkeypatch.setattr(problem, "SETTLED", 0.0)
     data = _record_with_spikes()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -27,7 +27,9 @@ Noise models
     :math:`-2\ell = N\log(\sum \nu_k^2/s_k) + \sum\log s_k + \text{const}
     = N \log \sum e_k^2 + \text{const}` with
     :math:`e_k = \nu_k s_k^{-1/2} \bar s^{1/2}` (:math:`\bar s` the geometric mean of
-    :math:`s_k`), minimised by :func:`scipy.optimize.least_squares`. With ``P[0] = 0``
+    :math:`s_k`), minimised by :func:`scipy.optimize.least_squares` (stopped, too, where
+    the Gauss–Newton step left is below a tenth of a standard error:
+    ``likelihood._problem.SETTLED``). With ``P[0] = 0``
     and no gap ``P`` stays 0 and the gain is ``K``; after a gap ``P`` grows and the gain
     is the exact time-varying one.
 ``noise="state"``

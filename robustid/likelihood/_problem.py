@@ -21,6 +21,23 @@ from ._kernel import filter_pass
 # thesis plant's records (N = 2000) agreed with 1e-8 to 1e-4, the parameters to 5e-5
 # (standard errors ≈ 1e-2), in one or two evaluations fewer
 _TOL = 1e-6
+#: Levenberg–Marquardt of the concentrated criterion (:func:`_optimise_innovations`) also
+#: stops at a point where the Gauss-Newton step left (:func:`gauss_newton_decrease`) would
+#: lower ``−ℓ`` by less than this: a step of a tenth of the estimate's standard error (a
+#: step of ``s`` standard errors lowers ``−ℓ`` by ``s² / 2``), far within its noise; never
+#: where the information ``JᵀJ`` is numerically singular (no standard error: a high order
+#: on the heating record's staircase input). The
+#: relative tolerance needs one more evaluation, at the step that confirms it: on the
+#: thesis plant (2000 samples) this stop saves one of the three to five evaluations of a
+#: fit and moves the estimate by a few hundredths of its standard error. The state-space
+#: refinement (:mod:`robustid.subspace`) judges a round at its cap by the same bound.
+SETTLED = 0.5 * 0.1**2
+#: The stop of SETTLED trusts the Gauss-Newton model's prediction only where the step that
+#: reached the point realised at least this share of the decrease the model predicted for
+#: the full Gauss-Newton step there (the ratio by which trust-region methods call their
+#: model good, Nocedal & Wright 2006, Algorithm 4.1): a damped step (a curved valley, where
+#: the model misjudges what is left) realises less, and the fit goes on.
+TRUSTED = 0.75
 
 
 # --------------------------------------------------------------------------------------
@@ -398,6 +415,54 @@ def _ridge(problem, phi0, diagonal) -> np.ndarray:
     return w
 
 
+def gauss_newton_decrease(f: np.ndarray, J: np.ndarray) -> float:
+    r"""The decrease of the cost ``½ Σ f²`` that the Gauss-Newton step from residuals ``f``
+    (M,) with Jacobian ``J`` (M, p) predicts: ``½ gᵀ (JᵀJ)⁻¹ g``, ``g = Jᵀ f``; ``inf``
+    where ``JᵀJ`` is numerically singular (an eigenvalue below numpy's ``pinv`` cut-off:
+    directions without a standard error, along which the prediction means nothing).
+
+    With the concentrated criterion ``−ℓ = (N / 2) log Σ f² + const`` (``N`` samples) the
+    step lowers ``−ℓ`` by about ``N ½ gᵀ (JᵀJ)⁻¹ g / Σ f²``, half the step's squared length
+    in standard errors (``cov θ = σ² (JᵀJ)⁻¹``, ``σ² = Σ f² / N``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> J = np.array([[1.0, 0.0], [0.0, 2.0], [0.0, 0.0]])
+    >>> f = np.array([1.0, 2.0, 3.0])     # the step removes the first two residuals
+    >>> float(gauss_newton_decrease(f, J)), gauss_newton_decrease(f, J[:, [0, 0]])
+    (2.5, inf)
+    """
+    w, V = np.linalg.eigh(J.T @ J)
+    if not w[0] > max(J.shape) * np.finfo(float).eps * w[-1]:
+        return math.inf
+    c = V.T @ (J.T @ f)
+    return float(0.5 * np.sum(c**2 / w))
+
+
+def _settled(achieved: float, predicted: float, left: float) -> bool:
+    """Whether an accepted step ends the fit: the Gauss-Newton step left would lower ``−ℓ``
+    by less than :data:`SETTLED` (``left``), and the quadratic model that predicts it is
+    trusted because the step just taken realised at least :data:`TRUSTED` of the decrease
+    the model predicted for the full Gauss-Newton step there (``achieved`` against
+    ``predicted``). Otherwise the fit goes on to MINPACK's relative tolerance.
+
+    Examples
+    --------
+    >>> _settled(1.2, 1.3, 1e-4), _settled(0.3, 1.3, 1e-4), _settled(1.2, 1.3, 0.1)
+    (True, False, False)
+    """
+    return left < SETTLED and achieved >= TRUSTED * predicted
+
+
+class _Settled(Exception):  # noqa: N818 (a stop, not an error)
+    """Raised by the Jacobian callback to end MINPACK's iterations at the point ``x``."""
+
+    def __init__(self, x: np.ndarray):
+        super().__init__()
+        self.x = x.copy()
+
+
 def _optimise_innovations(problem, phi0, huber, maxiter):
     """MINPACK's Levenberg–Marquardt on the residuals, damped towards the start along a
     thin input's unidentified directions (:data:`RIDGE`: Tikhonov residuals, the
@@ -410,7 +475,11 @@ def _optimise_innovations(problem, phi0, huber, maxiter):
     big = np.full(e0.size + w.size, 1e6 * (np.sqrt(np.mean(e0 * e0)) + 1.0))
     tau = None
 
+    calls = [0]  # evaluations of fun, as least_squares counts them
+    last = {}  # −ℓ and its Gauss-Newton prediction at the last point the Jacobian was asked at
+
     def fun(phi):
+        calls[0] += 1
         if problem.stable(phi):
             ok, e, _ = problem.residuals(phi, True)  # the Jacobian is asked for next
             if ok:
@@ -419,23 +488,44 @@ def _optimise_innovations(problem, phi0, huber, maxiter):
         return big
 
     def jac(phi):
+        # MINPACK asks for the Jacobian at each point it accepts and has not stopped at
         _, e, J = problem.residuals(phi, True)
-        return np.vstack([J if tau is None else _huberise(e, J, tau)[1], np.diag(w)])
+        f, J = (e, J) if tau is None else _huberise(e, J, tau)
+        f = np.concatenate([f, w * (phi - phi0)])
+        J = np.vstack([J, np.diag(w)])
+        cost = float(f @ f)
+        nll = 0.5 * e.size * math.log(cost)  # −ℓ up to a constant
+        left = e.size * gauss_newton_decrease(f, J) / cost  # its decrease the GN step predicts
+        if last and _settled(last["nll"] - nll, last["left"], left):
+            raise _Settled(phi)
+        last.update(nll=nll, left=left)
+        return J
+
+    def solve(x):
+        """``least_squares`` from ``x``, or its result at the point it settled."""
+        first = calls[0]
+        last.clear()  # a new bound τ: a new criterion
+        try:
+            return optimize.least_squares(fun, x, **options)
+        except _Settled as stop:
+            return optimize.OptimizeResult(
+                x=stop.x, status=2, nfev=calls[0] - first, message=(
+                    "the Gauss-Newton step left is below a tenth of a standard error"))
 
     options = dict(
         jac=jac, method="lm", x_scale="jac", max_nfev=maxiter, ftol=_TOL, xtol=_TOL
     )
     if huber is None:
-        res = optimize.least_squares(fun, phi0, **options)
+        res = solve(phi0)
         return res, res.message, res.nfev
     sigma = _robust_scale(e0)
     if not sigma > 0.0:  # a perfect fit: nothing to bound
-        res = optimize.least_squares(fun, phi0, **options)
+        res = solve(phi0)
         return res, res.message, res.nfev
     res, nfev, x = None, 0, phi0
     for _ in range(3):  # σ re-estimated from the fit's innovations
         tau = huber * sigma
-        res = optimize.least_squares(fun, x, **options)
+        res = solve(x)
         nfev += res.nfev
         x = res.x
         ok, e, _ = problem.residuals(x)

@@ -52,6 +52,7 @@ import scipy.optimize
 
 from .._blas import one_blas_thread
 from ..likelihood import ConvergenceWarning
+from ..likelihood._problem import SETTLED
 from ..robust._scale import mad_scale
 from ..robust.offline.arx import gross_screen
 from ..robust.offline.screen import CLEAN_CUTOFF
@@ -69,14 +70,14 @@ OUTER = 2
 #: Relative decrease of the criterion that ends a round: 1e-6 of ``Σ ρ`` (about ``N`` at
 #: the optimum) is a change of the log-likelihood far below its sampling spread (~1).
 FTOL = 1e-6
-#: A round that stops at its evaluation cap has still converged when the Gauss-Newton step
-#: left (:func:`remaining_decrease`) would lower the criterion by less than this: a step of
-#: a tenth of the estimate's standard error (the criterion is the negative log-likelihood
-#: of whitened innovations up to a constant, so a step of ``s`` standard errors lowers it
-#: by ``s² / 2``). The step test of ``FTOL`` alone misses it both ways: at the optimum,
-#: forward-difference noise has the solver reject its tiny steps until the cap, and after
-#: a run of rejected steps (an unstable predictor) an accepted tiny one passes it early.
-SETTLED = 0.5 * 0.1**2
+# SETTLED (the likelihood layer's): a round that stops at its evaluation cap has still
+# converged when the Gauss-Newton step left (remaining_decrease) would lower the criterion
+# by less than this, a step of a tenth of the estimate's standard error (the criterion is
+# the negative log-likelihood of whitened innovations up to a constant, so a step of ``s``
+# standard errors lowers it by ``s² / 2``). The step test of ``FTOL`` alone misses it both
+# ways: at the optimum, forward-difference noise has the solver reject its tiny steps until
+# the cap, and after a run of rejected steps (an unstable predictor) an accepted tiny one
+# passes it early.
 #: Window of the gross screen (that of :func:`robustid.robust.offline.screen.model_screen`).
 SCREEN_WINDOW = 51
 
