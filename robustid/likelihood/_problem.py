@@ -494,6 +494,8 @@ def _optimise_innovations(problem, phi0, huber, maxiter):
         f = np.concatenate([f, w * (phi - phi0)])
         J = np.vstack([J, np.diag(w)])
         cost = float(f @ f)
+        if not cost > 0.0:  # an exact fit: MINPACK's own tests end it
+            return J
         nll = 0.5 * e.size * math.log(cost)  # −ℓ up to a constant
         left = e.size * gauss_newton_decrease(f, J) / cost  # its decrease the GN step predicts
         if last and _settled(last["nll"] - nll, last["left"], left):
