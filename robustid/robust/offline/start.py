@@ -62,7 +62,7 @@ from ..._linalg import GRAM_RCOND
 from ...model import esr
 from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA, median
 from ._fallbacks import Fallback, fallback_warnings
-from ._results import RANK_DEFICIENT
+from ._results import reweighting_notes
 from .arx import (
     ExcitationWarning,
     _rolling_median_mad,
@@ -409,9 +409,9 @@ def _regression(target, phi, method, random_state, fit_options, thin: int = 0):
 
     for m in (method, *(f for f in FALLBACKS if f != method)):
         try:
-            with np.errstate(all="ignore"), warnings.catch_warnings():
-                # collinear rows kept (a staircase input) are the 2SLS step's concern
-                warnings.filterwarnings("ignore", message=f".*{RANK_DEFICIENT}")
+            # the quiet form of the LTS / LMS fits: collinear rows kept (a staircase
+            # input) are the 2SLS step's concern, so their reweighting notes are dropped
+            with np.errstate(all="ignore"), warnings.catch_warnings(), reweighting_notes():
                 warnings.simplefilter("ignore", SingularMatrixWarning)  # statsmodels' RLM
                 opts = fit_options if m == method else {}
                 if m == "lts":
