@@ -329,6 +329,22 @@ def test_to_dict_round_trip():
     back = StateSpaceModel.from_dict(json.loads(json.dumps(model.to_dict())))
     assert np.allclose(back.simulate(u), model.simulate(u))
     assert back.llf == model.llf
+    assert np.array_equal(back.x0, model.x0) and np.array_equal(back.cov, model.cov)
+    assert (back.converged, back.message) == (model.converged, model.message)
+    # the uncertainty the JSON now keeps is usable: the same frequency band
+    w = np.linspace(0.1, 3.0, 5)
+    bands = zip(back.frequency_band(w), model.frequency_band(w), strict=True)
+    assert all(np.allclose(a, b) for a, b in bands)
+
+
+def test_from_dict_reads_a_dict_without_the_fit_report():
+    model, u, _ = fitted()
+    old = {k: v for k, v in model.to_dict().items()
+           if k not in ("x0", "cov", "converged", "message")}
+    back = StateSpaceModel.from_dict(old)
+    assert back.converged and back.message == "" and back.cov is None
+    assert np.array_equal(back.x0, np.zeros(model.order))
+    assert np.allclose(back.simulate(u), model.simulate(u))
 
 
 def test_pandas_input_and_missing_output():

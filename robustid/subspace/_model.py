@@ -432,17 +432,36 @@ class StateSpaceModel(LikelihoodStatistics):
     _MATRICES = ("A", "B", "C", "D", "K", "Lam", "u0", "y0", "delay")
 
     def to_dict(self) -> dict:
-        """The model as plain lists and numbers (JSON-ready; flags and residuals left out)."""
+        """The model as plain lists and numbers (JSON-ready; flags and residuals left out):
+        its matrices, ``x0``, ``cov`` (None for a start), ``converged`` and ``message``."""
         out = {k: getattr(self, k).tolist() for k in self._MATRICES}
-        out.update(dt=self.dt, loglike=self.llf, nobs=self.nobs, stage=self.stage)
+        out.update(dt=self.dt, loglike=self.llf, nobs=self.nobs, stage=self.stage,
+                   x0=self.x0.tolist(), cov=None if self.cov is None else self.cov.tolist(),
+                   converged=self.converged, message=self.message)
         return out
 
     @classmethod
     def from_dict(cls, d: dict) -> StateSpaceModel:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict`; a dict written before these keys (no ``x0``, ``cov``,
+        ``converged``, ``message``) reads as a converged model with ``x0 = 0``, no
+        covariance.
+
+        Examples
+        --------
+        >>> model = StateSpaceModel([[0.5]], [[1.0]], [[1.0]], [[0.0]], [[0.2]], [[0.01]])
+        >>> model.converged, model.message = False, "stopped at its evaluation cap"
+        >>> back = StateSpaceModel.from_dict(model.to_dict())
+        >>> back.converged, back.message
+        (False, 'stopped at its evaluation cap')
+        """
         *matrices, delay = (d[k] for k in cls._MATRICES)
-        return cls(*matrices, dt=d["dt"], loglike=d["loglike"], nobs=d["nobs"],
-                   stage=d["stage"], delay=delay)
+        model = cls(*matrices, dt=d["dt"], loglike=d["loglike"], nobs=d["nobs"],
+                    stage=d["stage"], delay=delay, x0=d.get("x0"))
+        if d.get("cov") is not None:
+            model.cov = np.asarray(d["cov"], dtype=float)
+        model.converged = bool(d.get("converged", True))
+        model.message = str(d.get("message", ""))
+        return model
 
     def __repr__(self) -> str:
         p, m = self.shape
