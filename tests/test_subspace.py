@@ -456,9 +456,13 @@ def test_identify_model_auto_checks_the_options_before_any_fit():
     for option, message in (({"R": -1.0}, "R must be"), ({"window": -3}, "window must be"),
                             ({"instruments": -1}, "instruments must be"),
                             ({"instruments": 3}, r"instruments must be 0 or >= 2 \* order = 4"),
-                            ({"focus": "fast"}, "focus must be one of")):
+                            ({"focus": "fast"}, "focus must be one of"),
+                            ({"fading": 2.0}, r"fading must be in \(0, 1\]"),
+                            ({"x0": np.zeros(3)}, r"x0 must have shape \(7,\)")):
         with pytest.raises(ValueError, match=message):
             robustid.identify(u1, y1, 2, model="auto", **option)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'fadeing'"):
+        robustid.identify(u1, y1, 2, model="auto", fadeing=0.99)
 
 
 def test_model_auto_on_one_output_fits_the_plant():

@@ -35,6 +35,7 @@ sample missing and the filters hold the last finite input (zero-order hold).
 
 from __future__ import annotations
 
+import functools
 import warnings
 from types import MappingProxyType
 
@@ -45,6 +46,7 @@ from .._checks import check_nonnegative, check_order, check_positive
 from ..data._record import as_record
 from ..exceptions import RobustIDWarning
 from ..model import esr
+from ..online.plid import RobustPLID
 from ..robust.offline import METHODS
 from ..robust.offline.arx import check_excitation
 from ..robust.offline.start import instrument_lags
@@ -84,8 +86,8 @@ class OutlierWarning(RobustIDWarning, UserWarning):
 def _check_options(order, model, init, psi, refine, dt, R, Q, focus, window, instruments):
     """identify's options that do not depend on the data, checked before any fit (the
     family choice of ``model="auto"`` fits both families and must not take a bad option
-    for a failed fit; the RobustPLID keywords are checked by the fit); returns ``init``
-    (``"none"`` read as None)."""
+    for a failed fit; the RobustPLID keywords, which need the structure, by
+    :func:`_check_plid_options`); returns ``init`` (``"none"`` read as None)."""
     if focus not in FOCUS:
         raise ValueError(f"focus must be one of {FOCUS}, got {focus!r}")
     if window is not None:
@@ -108,6 +110,21 @@ def _check_options(order, model, init, psi, refine, dt, R, Q, focus, window, ins
     if init is None and R is None and model != "ss":  # (for "ss", init is refused itself)
         raise ValueError("R must be given when init is None (it is estimated by the start)")
     return init
+
+
+def _check_plid_options(options: dict, structure: esr.Structure) -> None:
+    """identify's ``**plid_options`` checked on the transfer-function ``structure`` before
+    any fit: ``model="auto"`` gives them to its family choice's transfer-function fit,
+    which must not take a bad keyword for a failed fit (and choose the other family).
+
+    Examples
+    --------
+    >>> _check_plid_options({"fading": 2.0}, esr.Structure(2))
+    Traceback (most recent call last):
+    ...
+    ValueError: fading must be in (0, 1], got 2.0
+    """
+    RobustPLID(structure, **options)
 
 
 @one_blas_thread
@@ -211,7 +228,7 @@ def identify(
         ``"auto"`` the family of the better hold-out fit on the estimation data
         (:mod:`robustid.subspace._family`; several outputs: ``"ss"``); its
         transfer-function fits take every option. identify's own options are checked
-        before any fit, for each family (the RobustPLID keywords by the fit).
+        before any fit, for each family (with ``"auto"`` the RobustPLID keywords too).
     **plid_options
         Passed to the :class:`~robustid.RobustPLID` passes (``stochastic``,
         ``open_loop_correction``, ``fading``, ``Q_theta``, ``R_u``; ``x0`` and ``P0``
@@ -289,7 +306,9 @@ def identify(
     if model != "tf" or np.ndim(y) == 2 and np.shape(y)[1] > 1:  # the state-space family
         from ..subspace._family import dispatch
 
-        return dispatch(model, data, y, order, fit_tf=identify, u=u, delay=delay,
+        return dispatch(model, data, y, order, fit_tf=identify,
+                        check_tf=functools.partial(_check_plid_options, plid_options),
+                        u=u, delay=delay,
                         offset=offset, dt=dt, focus=focus, random_state=random_state,
                         psi=psi, init=init, refine=refine, window=window, R=R, Q=Q,
                         instruments=instruments, criterion=criterion, **plid_options)

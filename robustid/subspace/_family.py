@@ -169,11 +169,14 @@ def _same(value, default) -> bool:
                                 isinstance(default, (str, int, float)) and value == default)
 
 
-def dispatch(model: str, data, y, order, *, fit_tf, u=None, delay=1, offset: bool = True,
-             dt=None, focus: str = "auto", refine: str | None = "ml", random_state=None,
-             **options):
+def dispatch(model: str, data, y, order, *, fit_tf, check_tf=None, u=None, delay=1,
+             offset: bool = True, dt=None, focus: str = "auto", refine: str | None = "ml",
+             random_state=None, **options):
     """``identify(..., model=model)`` for ``model`` "ss" or "auto" (module docstring);
-    ``fit_tf`` as in :func:`choose_family`.
+    ``fit_tf`` as in :func:`choose_family`; ``check_tf(structure)`` (optional) raises for
+    options the transfer-function fit of ``structure`` (an
+    :class:`~robustid.model.esr.Structure`) would refuse, before ``"auto"`` fits either
+    family.
 
     Returns
     -------
@@ -189,6 +192,8 @@ def dispatch(model: str, data, y, order, *, fit_tf, u=None, delay=1, offset: boo
     u_arr, y_arr = as_io(u_obj, y_obj)
     structure = SSStructure.of(u_arr, y_arr, check_order(order), delay, offset)
     if model == "auto":
+        if check_tf is not None and structure.dim_y == 1:
+            check_tf(structure.transfer_function())
         model, _ = choose_family(u_arr, y_arr, structure, fit_tf=fit_tf,
                                  random_state=random_state, focus=focus, refine=refine,
                                  **options)
