@@ -28,7 +28,7 @@ level of ``y`` (a step response is dynamics, not an outlier):
    delayed inputs :math:`\tilde u_j[k] \dots \tilde u_j[k-L+1]` of every input (and the
    constant with an offset) as instruments is consistent in open loop; iterated three
    times on the rows whose 2SLS residual is within ``IV_CUTOFF = 3.5`` robust standard
-   deviations;
+   deviations (:mod:`.iv`);
 4. **model-based cleaner** (:func:`._kernels.sequential_clean`): walk forward, predict
    ``y[k+1]`` from the *cleaned* past, flag it when
    :math:`|y[k+1] - \hat y[k+1]| > 3.5\,σ_e \sqrt{1 + α^T C α}` (``C`` the error
@@ -58,9 +58,8 @@ import numpy as np
 from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 
 from ..._checks import as_signal, check_nonnegative, check_order
-from ..._linalg import GRAM_RCOND
 from ...model import esr
-from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA, median
+from .._scale import GROSS_SIGMAS, MAD_TO_SIGMA
 from ._fallbacks import Fallback, fallback_warnings
 from ._results import reweighting_notes
 from .arx import (
@@ -71,6 +70,10 @@ from .arx import (
     excitation,
     gross_screen,
 )
+from .iv import IV_CUTOFF as IV_CUTOFF
+from .iv import SVD_RCOND as SVD_RCOND
+from .iv import instrument_lags as instrument_lags
+from .iv import instrument_matrix, iv_fit
 from .lts import SubsetError
 from .mm import METHODS, fit_robust
 from .screen import CLEAN_CUTOFF as CLEAN_CUTOFF
@@ -81,11 +84,6 @@ __all__ = ["Fallback", "InitialGuess", "initial_guess", "minimum_samples", "mode
 #: Lower bound on the parameter variances of ``P0`` (the regression covariance ignores the
 #: colour of the equation error and would make the PLID over-confident in its start).
 P0_FLOOR = 0.01
-#: Rows whose 2SLS residual exceeds this many robust standard deviations are left out.
-IV_CUTOFF = CLEAN_SIGMAS
-_IV_ITERATIONS = 3
-#: Singular values below this share of the largest count as 0 in the 2SLS by least squares.
-SVD_RCOND = 1e-8
 #: Thresholds of the gross pre-screen, tried in turn while too few usable rows remain.
 GROSS_THRESHOLDS = (GROSS_SIGMAS, 8.0)
 #: Order in which the regressions are tried after the requested one fails.
@@ -263,106 +261,6 @@ def _esr_index(structure: esr.Structure) -> np.ndarray:
     idx = [rev + j * n for j in range(1 + m)]
     idx.append(np.arange(n * (1 + m), structure.n_theta))  # b0 (and c): in place
     return np.concatenate(idx)
-
-
-def _instruments(ut: np.ndarray, rows: np.ndarray, lags: int, first: int, offset: bool,
-                 feed=()):
-    """Instruments ``ũ_j[k] … ũ_j[k-L+1]`` of every input, ``u_j[k+1]`` of the inputs
-    ``feed`` with direct feedthrough (their regressor is ``u_j`` itself) and 1, NaN before
-    ``first``."""
-    back = rows[:, None] - np.arange(lags)
-    Z = np.concatenate([ut[np.maximum(back, 0), j] for j in range(ut.shape[1])]
-                       + [ut[rows + 1, j][:, None] for j in feed], axis=1)
-    Z[back.min(axis=1) < first] = np.nan
-    if offset:
-        Z = np.column_stack([Z, np.ones(rows.size)])
-    return Z
-
-
-def _two_stage(Z, phi, target, thin: int = 0):
-    """2SLS of ``target`` on ``phi`` with instruments ``Z``; None if unusable.
-
-    With ``A = (ZᵀZ)⁻¹ Zᵀφ`` (first stage, ``φ̂ = Z A``) the second stage needs only
-    ``p × p`` and ``q × q`` matrices: ``φ̂ᵀφ̂ = (Zᵀφ)ᵀ A`` and ``φ̂ᵀy = Aᵀ Zᵀy``. These
-    normal equations are solved when both Gram matrices are well conditioned
-    (:func:`_solve_gram`), else the SVD-based least squares of :func:`_two_stage_lstsq`.
-    Returns ``(params, cov, resid, ok)``, ``ok`` the rows with complete instruments.
-    """
-    ok = np.all(np.isfinite(Z), axis=1)
-    Z, phi, target = Z[ok], phi[ok], target[ok]
-    if Z.shape[0] <= 2 * phi.shape[1]:
-        return None
-    z_phi = Z.T @ phi
-    first = _solve_gram(Z.T @ Z, z_phi)
-    gram = None if first is None else z_phi.T @ first
-    gram_inv = None if gram is None else _solve_gram(gram, np.eye(gram.shape[0]))
-    if gram_inv is None:
-        step = _two_stage_lstsq(Z, phi, target, thin)
-        return None if step is None else (*step, ok)
-    params = gram_inv @ (first.T @ (Z.T @ target))
-    resid = target - phi @ params
-    cov = np.mean(resid**2) * gram_inv
-    return params, 0.5 * (cov + cov.T), resid, ok
-
-
-def _solve_gram(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
-    """``gram⁻¹ rhs`` for a Gram matrix of condition below ``1 / GRAM_RCOND``, else None."""
-    ev = np.linalg.eigvalsh(gram)
-    if not ev[0] > GRAM_RCOND * ev[-1]:
-        return None
-    return np.linalg.solve(gram, rhs)
-
-
-def _two_stage_lstsq(Z, phi, target, thin: int = 0):
-    """2SLS by SVD-based least squares (ill-conditioned instruments or regressors).
-
-    Rank-revealing: the first stage projects ``φ`` on the column space of ``Z`` whatever
-    its rank (a thin input's lagged instruments are rank deficient). A projection of rank
-    ``p - thin`` (an order the input does not excite, ``thin`` directions unidentified)
-    gives the minimum-norm solution on unit-scaled columns, which fixes the identified
-    combinations of ``θ`` and leaves the others at 0 (:ref:`theory-ml-covariance`); a
-    lower rank (rows kept that miss the input's excitation, e.g. a step's transient
-    trimmed) gives None.
-    """
-    if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(phi)) and np.all(np.isfinite(target))):
-        return None  # e.g. a cleaned signal that an unstable model blew up
-    try:
-        if not np.linalg.matrix_rank(Z):
-            return None
-        phi_hat = Z @ np.linalg.lstsq(Z, phi, rcond=SVD_RCOND)[0]
-        if np.linalg.matrix_rank(phi_hat) < phi.shape[1] - thin:
-            return None
-        scale = np.max(np.abs(phi), axis=0)
-        scale = np.where(scale > 0, scale, 1.0)
-        params = np.linalg.lstsq(phi_hat / scale, target, rcond=SVD_RCOND)[0] / scale
-        resid = target - phi @ params
-        cov = np.mean(resid**2) * np.linalg.pinv(phi_hat.T @ phi_hat)
-    except np.linalg.LinAlgError:
-        return None
-    if not (np.all(np.isfinite(params)) and np.all(np.isfinite(cov))):
-        return None
-    return params, 0.5 * (cov + cov.T), resid
-
-
-def _iv_fit(Z, phi, target, keep, thin: int = 0):
-    """2SLS on the rows ``keep``, re-selected on the 2SLS residuals; None if unusable.
-
-    The rows are re-selected on the 2SLS residuals, which are (nearly) the equation error
-    itself and independent of the instruments; selecting on the biased regression's
-    residuals would correlate the kept rows' error with the inputs.
-    """
-    fitted = None
-    for _ in range(_IV_ITERATIONS):
-        step = _two_stage(Z[keep], phi[keep], target[keep], thin)
-        if step is None:
-            break
-        fitted = step
-        r = target - phi @ step[0]
-        new = np.abs(r - median(r)) <= IV_CUTOFF * _robust_scale(step[2])
-        if np.array_equal(new, keep):  # the same rows again: the same fit
-            break
-        keep = new
-    return None if fitted is None else fitted[:3]
 
 
 def _reason(err: Exception) -> str:
@@ -670,26 +568,6 @@ def initial_guess(
     return guess
 
 
-def instrument_lags(instruments: int | None, order: int) -> int:
-    """The instruments' lags of the 2SLS step at ``order``: ``4 n`` for None, 0 (no 2SLS)
-    or ``instruments >= 2 n``; otherwise a ValueError.
-
-    Examples
-    --------
-    >>> instrument_lags(None, 3), instrument_lags(0, 3), instrument_lags(8, 3)
-    (12, 0, 8)
-    """
-    if instruments is None:
-        return 4 * order
-    if instruments == 0 and not isinstance(instruments, bool):
-        return 0
-    if check_order(instruments, "instruments") < 2 * order:
-        raise ValueError(
-            f"instruments must be 0 or >= 2 * order = {2 * order}, got {instruments}"
-        )
-    return int(instruments)
-
-
 def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=None,
                    random_state=None, instruments=None, Q=None, screen_window=51, dt=1.0,
                    gross=None, **fit_options) -> tuple[InitialGuess, str | None]:
@@ -758,14 +636,14 @@ def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=N
     first = n - 1 + first_input
     feed = structure.feedthrough
     floor = _scale_floor(y)
-    Z = _instruments(ut, rows, lags, first_input, structure.offset, feed) if lags else None
+    Z = instrument_matrix(ut, rows, lags, first_input, structure.offset, feed) if lags else None
     cand1, iv = (params, cov), False
     if Z is not None:
-        fitted = _iv_fit(Z, phi, target, keep, thin)
+        fitted = iv_fit(Z, phi, target, keep, thin)
         if fitted is not None:
             cand1, iv = fitted[:2], True
     name = used
-    fitted = _iv_fit(phi if Z is None else Z, phi, target, np.ones(rows.size, dtype=bool),
+    fitted = iv_fit(phi if Z is None else Z, phi, target, np.ones(rows.size, dtype=bool),
                      thin)
     if fitted is not None:
         # keep the one whose cleaner accepts clearly more samples at a common threshold
@@ -792,11 +670,11 @@ def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=N
     keep2 = ~flags[rows2 + 1] & np.isfinite(y[rows2 + 1])
     refit = None
     if lags:
-        Z2 = _instruments(ut, rows2, lags, first_input, structure.offset, feed)
-        refit = _iv_fit(Z2, phi2, target2, keep2, thin)
+        Z2 = instrument_matrix(ut, rows2, lags, first_input, structure.offset, feed)
+        refit = iv_fit(Z2, phi2, target2, keep2, thin)
         if refit is None:  # rank deficient without the flagged targets: the cleaned signal
             keep2 = np.ones(rows2.size, dtype=bool)
-            refit = _iv_fit(Z2, phi2, target2, keep2, thin)
+            refit = iv_fit(Z2, phi2, target2, keep2, thin)
             if refit is not None:
                 why.append(Fallback("refit", "2SLS on the unflagged rows",
                                     "2SLS on the cleaned signal",
@@ -814,7 +692,7 @@ def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=N
             keep2[keep2] = k2
             result = res2 if res2 is not None else result
     elif name == "ls":
-        refit = _iv_fit(phi2, phi2, target2, keep2, thin)
+        refit = iv_fit(phi2, phi2, target2, keep2, thin)
     if refit is not None:
         params, cov = refit[0], refit[1]
         flags, y_clean, err = _clean(structure, params, y, ut, gross, first, sigma)
