@@ -52,8 +52,10 @@ to make that equal to ``σ_e²``: :math:`\hat R = (σ_e^2 - nQ) / (1 + \lVert a\
 
 from __future__ import annotations
 
+import functools
 import warnings
 
+import control
 import numpy as np
 from statsmodels.tools.sm_exceptions import SingularMatrixWarning
 
@@ -126,7 +128,10 @@ class InitialGuess:
     c : float
         Offset (0 without one).
     tf : control.TransferFunction
-        ``B_j(z) / (A(z) z^(nk_j - 1))`` (1×m for several inputs), sample time ``dt``.
+        ``B_j(z) / (A(z) z^(nk_j - 1))`` (1×m for several inputs), sample time ``dt``
+        (built when first read).
+    dt : float
+        The sample time of :attr:`tf`.
     outliers : ndarray of bool, shape (window,)
         Samples of the window judged outliers by the model-based cleaner.
     gross_outliers : ndarray of bool, shape (window,)
@@ -201,7 +206,7 @@ class InitialGuess:
         self.b0 = s.b0(theta_esr)
         self.c = float(c)
         self.theta = s.public(theta_esr)
-        self.tf = s.tf(a, b, dt=dt, b0=self.b0)
+        self.dt = dt
         self.x0 = np.concatenate([state, theta_esr])
         P0 = np.zeros((s.dim_x, s.dim_x))
         P0[:n, :n] = max(sigma_e**2, P0_FLOOR) * np.eye(n)
@@ -218,6 +223,12 @@ class InitialGuess:
         self.start = outliers.size
         self.screen_window = screen
         self.screened = bool(screened)
+
+    @functools.cached_property
+    def tf(self) -> control.TransferFunction:
+        """``B_j(z) / (A(z) z^(nk_j - 1))`` (class docstring), built when first asked for: most
+        starts (those of :func:`robustid.identify`) never are."""
+        return self.structure.tf(self.a, self.b, dt=self.dt, b0=self.b0)
 
     @property
     def method(self) -> str:
