@@ -32,7 +32,6 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..data._record import hold_inputs
-from ..likelihood._riccati import kalman_gain
 from ..model import esr
 from ..online.divergence import DivergenceWarning
 from ..online.plid import RobustPLID
@@ -315,7 +314,7 @@ class MaximumLikelihood:
         if not np.array_equal(new, flags):
             flags = new
             ml, _, events, scores = fit(ml.params, flags, form)
-        K = ml.K if ml.K is not None else kalman_gain(st, ml.params, ml.Q, ml.R)
+        K = ml.predictor_gain
         return Refined(ml.params, ml.cov_params(mask=False), K, ml.R, flags, robust.plid,
                        robust.history, ml, {"robust": list(robust.plid.divergence_events)},
                        events, scores.get(ml.params.tobytes()))

@@ -97,7 +97,6 @@ from ._problem import (
     _vector,
 )
 from ._result import MLResult, _fallback, _result
-from ._riccati import kalman_gain
 
 __all__ = ["refine", "loglike", "MLResult", "ConvergenceWarning", "NOISE_MODELS"]
 
@@ -365,7 +364,7 @@ def _auto(u, y, st, theta0, *, outliers, Q, R, K0, **options) -> MLResult:
         extra = {"K0": K0} if form == "innovations" else {"Q": 1.0 if Q is None else Q}
         if form == "innovations" and K0 is None and fits["state"].converged:
             state = fits["state"]
-            gain = kalman_gain(st, state.params, state.Q, state.R)
+            gain = state.predictor_gain
             if gain is not None:
                 start, extra = state.params, {"K0": gain}
         fits[form] = _estimate(u, y, st, start, outliers=outliers, noise=form, **extra,

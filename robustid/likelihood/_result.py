@@ -7,6 +7,7 @@ statistics.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -17,6 +18,7 @@ from ..model._coefficients import PublicCoefficients
 from ..model._identifiability import masked_covariance, pseudo_covariance
 from ..model.esr import Structure
 from ._problem import _huber_factor, _mad, _Problem, _robust_scale, _safe_inv
+from ._riccati import kalman_gain
 
 
 @dataclass(eq=False)
@@ -138,6 +140,29 @@ class MLResult(PublicCoefficients, ParameterStatistics):
     def df_model(self) -> int:
         """``k`` of :attr:`aic` / :attr:`bic`: :attr:`n_params`."""
         return self.n_params
+
+    @functools.cached_property
+    def predictor_gain(self) -> np.ndarray | None:
+        """The gain of the one-step predictor: :attr:`K` (innovations form), else the
+        steady-state Kalman gain of the state-noise model
+        (:func:`~robustid.likelihood._riccati.kalman_gain`; None if its Riccati recursion
+        does not settle), computed once.
+
+        Examples
+        --------
+        >>> from robustid.model.esr import Structure
+        >>> fit = MLResult(params=np.array([-0.5, 1.0]), cov=np.eye(2),
+        ...                unidentified=np.empty((2, 0)), K=None, R=1.0, Q=np.zeros((1, 1)),
+        ...                x0=np.zeros(1), llf=0.0, innovations=np.zeros(3),
+        ...                innovation_variance=np.ones(3), scale=1.0, structure=Structure(1),
+        ...                noise="state", huber=None, converged=True, message="", n_iter=1,
+        ...                nobs=3, n_flagged=0, n_missing=0, n_params=3, dt=1.0)
+        >>> fit.predictor_gain.tolist()                     # no state noise: no gain
+        [0.0]
+        """
+        if self.K is not None:
+            return self.K
+        return kalman_gain(self.structure, self.params, self.Q, self.R)
 
     def cov_params(self, mask: bool = True) -> np.ndarray:
         """Covariance matrix of ``params`` (public order): with ``mask``, NaN in the rows
