@@ -136,15 +136,16 @@ def iv_start(structure: esr.Structure, u, y, flags) -> np.ndarray | None:
             x = simulate(structure, theta, u_held)
         return x if np.all(np.abs(x) < bound) else None
 
+    # the instruments: phi with the simulated output, missing where y is, in its output
+    # columns (its first n); a simulation that is kept is finite, so phi's rows are theirs
+    lags = rows[:, None] - np.arange(structure.order)
+    missing = np.isnan(y)
     x_sim = simulation(theta)
     for _ in range(IV_STEPS):
         if x_sim is None:
             break
-        Z, _, z_rows = arx_regressors(  # the rows of phi: missing where y is
-            u, np.where(np.isnan(y), np.nan, x_sim), structure, mask=flags
-        )
-        if not np.array_equal(rows, z_rows):
-            break
+        Z = phi.copy()
+        Z[:, : structure.order] = np.where(missing, np.nan, x_sim)[lags]
         try:
             step = _public(structure, np.linalg.solve(Z.T @ phi, Z.T @ target))
         except np.linalg.LinAlgError:
