@@ -359,6 +359,6 @@ def test_excitation_ranks_remembered_by_content():
         assert excitation_ranks(thin, 3, offset=True).tolist() == [3]
     thin[:] = rich  # the same array, new content: not the remembered rank
     assert excitation_ranks(thin, 3, offset=True).tolist() == [7]
-    for shift in range(2 * arx._RANKS_KEPT):
+    for shift in range(2 * arx._lagged_rank.kept):
         excitation_ranks(np.roll(rich, shift), 2)
-    assert len(arx._RANKS) <= arx._RANKS_KEPT
+    assert len(arx._lagged_rank.memory) <= arx._lagged_rank.kept

@@ -9,13 +9,12 @@ unflagged samples.
 
 from __future__ import annotations
 
-import hashlib
-import threading
 import warnings
 
 import numpy as np
 
 from ..._checks import as_real_array, as_signal, check_order, check_positive
+from ..._memo import by_content
 from ...exceptions import RobustIDWarning
 from ...model import esr
 from .._scale import CLEAN_SIGMAS, GROSS_SIGMAS, MAD_TO_SIGMA, mad_scale
@@ -197,34 +196,14 @@ class ExcitationWarning(RobustIDWarning, UserWarning):
     """
 
 
-#: The last ranks :func:`_lagged_rank` computed, by a digest of their samples: one
-#: :func:`robustid.identify` asks for the same input's rank five times (its own check,
-#: the start's and each likelihood fit's).
-_RANKS: dict[tuple, int] = {}
-_RANKS_KEPT = 8
-_RANKS_LOCK = threading.Lock()  # identify_many may run in threads
-
-
+# one identify asks for the same input's rank five times (its own check, the start's and
+# each likelihood fit's)
+@by_content(kept=8)
 def _lagged_rank(v: np.ndarray, L: int, offset: bool) -> int:
     """Rank of the ``L``-lag (Hankel) matrix of the finite samples ``v`` (plus a constant
     column with ``offset``), columns scaled to a unit maximum (no dependence on units);
     from the Gram matrix: eigenvalues above ``EXCITATION_RCOND`` of the largest.
-    Remembered for the last ``_RANKS_KEPT`` inputs (:data:`_RANKS`)."""
-    v = np.ascontiguousarray(v, dtype=float)
-    key = (hashlib.blake2b(v.tobytes(), digest_size=16).digest(), v.size, L, offset)
-    with _RANKS_LOCK:
-        rank = _RANKS.get(key)
-    if rank is None:
-        rank = _hankel_rank(v, L, offset)
-        with _RANKS_LOCK:
-            if len(_RANKS) >= _RANKS_KEPT:
-                _RANKS.pop(next(iter(_RANKS)))
-            _RANKS[key] = rank
-    return rank
-
-
-def _hankel_rank(v: np.ndarray, L: int, offset: bool) -> int:
-    """:func:`_lagged_rank`, computed."""
+    Remembered for the last 8 inputs (:func:`robustid._memo.by_content`)."""
     L = min(L, v.size)
     if L == 0:
         return 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..._memo import by_content
 from .._scale import CLEAN_SIGMAS, mad_scale, median
 from ._kernels import raw_errors, sequential_clean
 from .arx import arx_regressors, gross_screen
@@ -25,10 +26,13 @@ def _robust_scale(resid: np.ndarray) -> float:
     return mad_scale(resid, empty=0.0)
 
 
+# the start and each model screen of one identify ask for the same record's floor
+@by_content(kept=4)
 def _scale_floor(y: np.ndarray) -> float:
     """Smallest residual scale: rounding of ``y`` (a noise-free record fits exactly), and
     half the step of a quantised record (:func:`resolution`): where most one-step errors
-    are exactly 0 their MAD is 0, and every change by one step would be an outlier."""
+    are exactly 0 their MAD is 0, and every change by one step would be an outlier.
+    Remembered for the last 4 records (:func:`robustid._memo.by_content`)."""
     finite = np.abs(y[np.isfinite(y)])
     rounding = 1e-9 * max(float(finite.max()) if finite.size else 1.0, 1e-300)
     return max(rounding, 0.5 * resolution(y))
