@@ -83,7 +83,8 @@ class MLResult(PublicCoefficients, ParameterStatistics):
 
     Derived: ``param_names`` (:meth:`robustid.model.esr.Structure.names`), ``df_model``
     (``n_params``), ``aic = −2 llf + 2 df_model``, ``bic = −2 llf + df_model log(nobs)``,
-    ``bse``, ``zvalues``, ``pvalues``, ``conf_int()``, ``a``, ``b``, ``c``, ``tf``. ``b``
+    ``bse``, ``zvalues``, ``pvalues``, ``conf_int()``, ``a``, ``b``, ``c``, ``tf``,
+    ``predictor_gain`` (:attr:`K` or the state form's Kalman gain). ``b``
     follows :attr:`robustid.Model.b`: ``(n,)`` for one input, ``(m, n)`` for several.
     The 0.1 spellings ``names`` and ``loglike`` are deprecated aliases (removed in 0.3).
 
