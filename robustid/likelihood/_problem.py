@@ -415,11 +415,13 @@ def _ridge(problem, phi0, diagonal) -> np.ndarray:
     return w
 
 
-def gauss_newton_decrease(f: np.ndarray, J: np.ndarray) -> float:
-    r"""The decrease of the cost ``½ Σ f²`` that the Gauss-Newton step from residuals ``f``
-    (M,) with Jacobian ``J`` (M, p) predicts: ``½ gᵀ (JᵀJ)⁻¹ g``, ``g = Jᵀ f``; ``inf``
-    where ``JᵀJ`` is numerically singular (an eigenvalue below numpy's ``pinv`` cut-off:
-    directions without a standard error, along which the prediction means nothing).
+def gauss_newton_decrease(g: np.ndarray, J: np.ndarray, *, pseudo: bool = False) -> float:
+    r"""The decrease of the cost ``½ Σ f²`` that the Gauss-Newton step predicts from the
+    gradient ``g = Jᵀ f`` (p,) and the Jacobian ``J`` (M, p): ``½ gᵀ (JᵀJ)⁻¹ g``. Where
+    ``JᵀJ`` is numerically singular (an eigenvalue below numpy's ``pinv`` cut-off:
+    directions without a standard error) it is ``inf``, along which the prediction means
+    nothing; with ``pseudo`` the pseudo-inverse instead (the state-space refinement's
+    local coordinates, :func:`robustid.subspace._fit.remaining_decrease`).
 
     With the concentrated criterion ``−ℓ = (N / 2) log Σ f² + const`` (``N`` samples) the
     step lowers ``−ℓ`` by about ``N ½ gᵀ (JᵀJ)⁻¹ g / Σ f²``, half the step's squared length
@@ -430,13 +432,18 @@ def gauss_newton_decrease(f: np.ndarray, J: np.ndarray) -> float:
     >>> import numpy as np
     >>> J = np.array([[1.0, 0.0], [0.0, 2.0], [0.0, 0.0]])
     >>> f = np.array([1.0, 2.0, 3.0])     # the step removes the first two residuals
-    >>> float(gauss_newton_decrease(f, J)), gauss_newton_decrease(f, J[:, [0, 0]])
+    >>> float(gauss_newton_decrease(J.T @ f, J)), gauss_newton_decrease(f[:2], J[:, [0, 0]])
     (2.5, inf)
+    >>> round(gauss_newton_decrease(J[:, [0, 0]].T @ f, J[:, [0, 0]], pseudo=True), 12)
+    0.5
     """
-    w, V = np.linalg.eigh(J.T @ J)
+    gram = J.T @ J
+    if pseudo:
+        return float(0.5 * g @ np.linalg.pinv(gram, hermitian=True) @ g)
+    w, V = np.linalg.eigh(gram)
     if not w[0] > max(J.shape) * np.finfo(float).eps * w[-1]:
         return math.inf
-    c = V.T @ (J.T @ f)
+    c = V.T @ g
     return float(0.5 * np.sum(c**2 / w))
 
 
@@ -497,7 +504,8 @@ def _optimise_innovations(problem, phi0, huber, maxiter):
         if not cost > 0.0:  # an exact fit: MINPACK's own tests end it
             return J
         nll = 0.5 * e.size * math.log(cost)  # −ℓ up to a constant
-        left = e.size * gauss_newton_decrease(f, J) / cost  # its decrease the GN step predicts
+        # the decrease of −ℓ that the Gauss-Newton step predicts
+        left = e.size * gauss_newton_decrease(J.T @ f, J) / cost
         if last and _settled(last["nll"] - nll, last["left"], left):
             raise _Settled(phi)
         last.update(nll=nll, left=left)

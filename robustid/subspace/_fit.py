@@ -52,7 +52,7 @@ import scipy.optimize
 
 from .._blas import one_blas_thread
 from ..likelihood import ConvergenceWarning
-from ..likelihood._problem import SETTLED
+from ..likelihood._problem import SETTLED, gauss_newton_decrease
 from ..robust._scale import mad_scale
 from ..robust.offline.arx import gross_screen
 from ..robust.offline.screen import CLEAN_CUTOFF
@@ -457,7 +457,8 @@ def _residual_cov(e: np.ndarray, flags: np.ndarray, fallback: np.ndarray) -> np.
 def remaining_decrease(res) -> float:
     r"""The decrease of the criterion that the Gauss-Newton step from the solver's result
     ``res`` (scipy's ``least_squares``) predicts: ``½ gᵀ (JᵀJ)⁺ g``, ``g`` the gradient of
-    the cost and ``J`` its (loss-weighted) Jacobian.
+    the cost and ``J`` its (loss-weighted) Jacobian
+    (:func:`~robustid.likelihood._problem.gauss_newton_decrease` with the pseudo-inverse).
 
     Returns
     -------
@@ -472,8 +473,7 @@ def remaining_decrease(res) -> float:
     >>> float(res.cost)                              # step left would remove the whole cost
     2.5
     """
-    g = res.grad
-    return float(0.5 * g @ np.linalg.pinv(res.jac.T @ res.jac, hermitian=True) @ g)
+    return gauss_newton_decrease(res.grad, res.jac, pseudo=True)
 
 
 def _plant_cov(packing: _Packing, Q: np.ndarray, res, huber) -> np.ndarray:
