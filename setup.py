@@ -1,5 +1,6 @@
 """Build hook: compile robustid's numba kernels into the built package (see
-``robustid/_warmup.py``). Everything else about the package is in ``pyproject.toml``."""
+``robustid/_warmup.py`` and ``robustid/_first_use.py``). Everything else about the package
+is in ``pyproject.toml``."""
 
 import os
 import subprocess
@@ -23,7 +24,8 @@ class BuildPyWithKernels(build_py):
         print("robustid: compiling the numba kernels into the build (once, about 30 s)")
         try:
             subprocess.run(
-                [sys.executable, "-c", "from robustid._warmup import warm_up; warm_up()"],
+                [sys.executable, "-c",
+                 "from robustid._warmup import compile_kernels; compile_kernels()"],
                 check=True, cwd=build_lib, env=env, timeout=1800,
             )
         except (OSError, subprocess.SubprocessError) as exc:  # never fail the install

@@ -55,6 +55,9 @@ fi
 mathjax_dir="$(fetch_mathjax)"
 
 export MPLBACKEND=Agg
+# the gallery runs the compiled kernels (compiled here if the cache has none), as the
+# tests that check its figures do
+export ROBUSTID_KERNELS=compiled
 sphinx-build -W --keep-going -b html docs docs/_build/html
 
 # conf.py's mathjax_path is "mathjax/tex-chtml.js", relative to _static/.

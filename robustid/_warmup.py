@@ -1,33 +1,63 @@
-"""Compile robustid's numba kernels ahead of their first use (run at build time).
+"""Compile robustid's numba kernels ahead of their use: at build time, or in the
+background process of a first use.
 
-``pip install .`` runs :func:`warm_up` on the built copy of the package (``setup.py``), so
-numba writes its cache next to the sources that the wheel then installs: the first
-:func:`robustid.identify` of a new installation loads the kernels instead of compiling
-them for half a minute. numba checks a cached kernel against the content of its source
-file and the machine it was compiled for, so a cache that does not fit (another
-processor, another numba) is simply compiled again on first use.
+``pip install .`` runs :func:`compile_kernels` on the built copy of the package
+(``setup.py``), so numba writes its cache (and the marker of :mod:`robustid._first_use`)
+next to the sources that the wheel then installs: the first :func:`robustid.identify` of a
+new installation loads the kernels instead of compiling them. numba checks a cached
+kernel against the content of its source file and the machine it was compiled for, so a
+cache that does not fit (another processor, another numba) is compiled again, in the
+background process that a first use starts (:func:`background`).
 """
 
 from __future__ import annotations
 
+import os
 import warnings
 
-__all__ = ["warm_up"]
+from . import _first_use
+
+__all__ = ["warm_up", "compile_kernels", "background"]
 
 
 def warm_up() -> None:
     """Run the calls a first session makes: ``identify`` of a record with outliers
     (the robust start, the robust PLID pass, the screens, the likelihood refinement), the
     model's validation and ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
-    :data:`robustid.online._plid_kernel.FAST_SIZES`). ``setup.py`` calls it; it takes about half
-    a minute when nothing is cached yet."""
+    :data:`robustid.online._plid_kernel.FAST_SIZES`), with every kernel compiled at its
+    first call."""
     from .data.simulation import simulate, thesis_plant
     from .identification import identify
     from .online.plid import RobustPLID
 
+    _first_use.STATE.compiled = True
     data = simulate(thesis_plant(), 600, epsilon=0.05, magnitude=1000.0, random_state=0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = identify(data.u, data.z, 3, random_state=0)
         model.compare(data.u, data.y)
         RobustPLID(3, psi="hampel_tanh").batch_filter(data.z, us=data.u)
+
+
+def compile_kernels() -> None:
+    """:func:`warm_up`, then the marker that tells every process the compiled kernels
+    are in the cache (:mod:`robustid._first_use`). ``setup.py`` and the background
+    process of a first use call it."""
+    warm_up()
+    marker = _first_use.STATE.paths()[0]
+    partial = marker.with_suffix(f".{os.getpid()}")
+    partial.write_text("compiled\n")
+    os.replace(partial, marker)
+
+
+def background(fd: int) -> None:
+    """The background process of a first use: :func:`compile_kernels` while it holds the
+    lock ``fd`` it inherited; on an error, the ``failed`` file with the error (processes
+    that come later compile the kernels themselves, and meet the error)."""
+    try:
+        compile_kernels()
+    except BaseException as exc:
+        _first_use.STATE.paths()[2].write_text(f"{type(exc).__name__}: {exc}\n")
+        raise
+    finally:
+        os.close(fd)

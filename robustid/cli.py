@@ -129,10 +129,12 @@ def _demo(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     err = metrics.parameter_error(result.tf, data.theta)
     _print_estimate("identify() (noise unknown)", result.tf, err, elapsed)
-    from ._first_use import _LISTENER
+    from ._first_use import _LISTENER, STATE
 
     if _LISTENER.printed:  # a kernel was compiled in this run, not loaded from the cache
         print("(timings include the one-off compilation of the numba kernels on first use)")
+    elif STATE.announced:  # the kernels ran as Python while they compiled in the background
+        print("(timings of the kernels' Python source: they were still compiling, once)")
     return 0
 
 

@@ -4,9 +4,16 @@ Every hypothesis test runs with ``derandomize=True`` and no example database, so
 of the suite depends only on the code under test (a fresh clone, CI and a developer's
 checkout see the same examples). ``HYPOTHESIS_PROFILE=explore`` switches to random
 exploration with the database, for hunting new counterexamples by hand.
+
+The kernels compile at their first call (``ROBUSTID_KERNELS=compiled``, numba's own
+behaviour), so that every test of a compiled path runs it compiled; set
+``ROBUSTID_KERNELS=interpreted`` to run a test file on the kernels' Python source instead
+(``tests/test_first_use.py`` checks the default, ``auto``).
 """
 
 import os
+
+os.environ.setdefault("ROBUSTID_KERNELS", "compiled")
 
 from hypothesis import HealthCheck, settings
 

@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from .._jit import kernel
 from .._linalg import cholesky_lower, inverse_from_cholesky
 from ..robust._kernels import psi_weight_kernel
 
 
-@numba.njit(cache=True)
+@kernel(error_model="python")
 def _robust_update_kernel(x, P, z, H, R, code, params, wolf):
     """The Masreliez–Martin update of the module docstring, compiled, for one measurement.
 
@@ -104,7 +104,7 @@ def _robust_update_kernel(x, P, z, H, R, code, params, wolf):
     return 0, x_new, P_new, y, S, SI, K, w
 
 
-@numba.njit(cache=True)
+@kernel(error_model="python")
 def _wolf_kernel_update(x, P, y, PHT, HPH, R, c):
     """WoLF-IMQ's ``(status, x⁺, P⁺, w)`` from the innovation moments (see ``_wolf_step``).
 

@@ -45,7 +45,6 @@ import pathlib
 import types
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
 from .._jit import helper, kernel
@@ -318,7 +317,7 @@ def _predict(n, m, off, u, x, P, PHt, S, w, z, nu_clean, c, work, us, k):
         x[i] = v + x[i - 1] if i > 0 else v
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _divergence_code(d, x, P):
     """0 when the prior ``(x, P)`` is finite and bounded, else NON_FINITE or EXPLODING."""
     sane = True  # one comparison per entry: False for NaN, ±inf and |v| >= 1e100
@@ -355,7 +354,7 @@ def _reinitialise(n, d, x, P, x0, P0, level):
     _copy(d, P, P0)
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _copy(d, dst, src):
     """``dst[:d, :d] = src`` by loops: a slice assignment compiles a costly shape check."""
     for i in range(d):
@@ -363,7 +362,7 @@ def _copy(d, dst, src):
             dst[i, j] = src[i, j]
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _record(d, means, covs, k, x, P):
     """``means[k] = x``, ``covs[k] = P`` for records with a non-zero first dimension."""
     if means.shape[0] > 0:
@@ -373,7 +372,7 @@ def _record(d, means, covs, k, x, P):
         _copy(d, covs[k], P)
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _regressor(us, u_buf, lag, k, j):
     """``ũ_j[k] = u_j[k - lag]``, from the buffer of earlier calls where ``k < lag``."""
     if lag == 0:
@@ -524,7 +523,7 @@ def _fast_path(sizes):
 
 
 def _inlined(dispatcher):
-    return numba.njit(cache=True, error_model="numpy", inline="always")(dispatcher.py_func)
+    return helper(inline="always")(dispatcher.py_func)
 
 
 def _compiled(function, name):

@@ -24,9 +24,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from .._jit import kernel
 from ..robust._kernels import psd_floor, psi_weight_kernel
 from ._plid_kernel import KERNELS_DIGEST
 from .divergence import DIVERGED
@@ -200,4 +200,4 @@ def rls_kernel(config, state, data, records):
 # named after the digest of robustid/robust/_kernels.py, whose ψ it compiles in (see
 # robustid.online._plid_kernel.KERNELS_DIGEST): a changed ψ is never loaded stale from the cache
 rls_kernel.__name__ = rls_kernel.__qualname__ = f"rls_kernel_{KERNELS_DIGEST}"
-rls_kernel = numba.njit(cache=True)(rls_kernel)
+rls_kernel = kernel(error_model="python")(rls_kernel)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from .._jit import helper, kernel
@@ -128,7 +127,7 @@ def _jacobi_eigh(A, V):
                     V[k, q] = s * vkp + c * vkq
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always", error_model="python")
 def psd_floor(P):
     """Project ``P`` in place onto the PSD cone when a diagonal entry is negative.
 

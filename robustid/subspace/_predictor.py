@@ -16,8 +16,9 @@ samples 100 times the SISO ``identify``.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from .._jit import kernel
 
 __all__ = ["Patterns", "free_run", "innovations", "observability"]
 
@@ -91,7 +92,7 @@ def innovations(A, B, C, D, K, x0, u, y, gain) -> tuple[np.ndarray, np.ndarray]:
     return e, X
 
 
-@numba.njit(cache=True)
+@kernel(error_model="python")
 def _innovations_kernel(A, B, C, D, K, x0, u, y, gain, e, X):  # pragma: no cover - compiled
     """The loop of :func:`innovations`, model by model (compiled)."""
     b, n = x0.shape

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from ..._jit import helper, kernel
@@ -47,7 +46,7 @@ __all__ = [
 # each optimised and turned into machine code on its own and again inside its caller).
 # Inlining larger or hot helpers (the PLID update and time update, the likelihood's
 # companion products, _subset_hashes) compiled slower, not faster.
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _insert(buf, c, v):
     """Insert ``v`` into the sorted ``buf[:c]`` (returns the new count)."""
     i = c
@@ -58,7 +57,7 @@ def _insert(buf, c, v):
     return c + 1
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _delete(buf, c, v):
     """Remove one copy of ``v`` from the sorted ``buf[:c]`` (returns the new count)."""
     lo, hi = 0, c  # first index with buf[i] >= v (a binary search; compiles faster than
@@ -73,12 +72,12 @@ def _delete(buf, c, v):
     return c - 1
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _mid(lo, hi):
     return (lo + hi) / 2.0
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _sorted_median(s, c):
     h = c // 2
     return _mid(s[h - 1 + c % 2], s[h])
@@ -294,7 +293,7 @@ def _select(a, n, k, guess):
     return a[k]
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _select_three_way(a, lo, hi, k):
     """The ``k``-th smallest of ``a[lo:hi + 1]``: quickselect with a three-way partition
     (``<``, ``==``, ``>`` the pivot), linear however many values are equal."""
@@ -361,6 +360,57 @@ def _trim(x, y, b, h, r2, buf, sel, guess):
                 c += 1
                 obj += v
     return obj, t
+
+
+@_trim.python_form
+def _trim_numpy(x, y, b, h, r2, buf, sel, guess):
+    """:func:`_trim` with numpy, one column at a time: the residuals subtract the same
+    products in the same order, the ``h``-th smallest is the same value, the sum runs in
+    row order (a cumulative sum), so the same bits."""
+    n, p = x.shape
+    acc = y[:n].astype(np.float64)
+    for j in range(p):
+        acc -= x[:, j] * b[j]
+    r2[:n] = acc * acc
+    t = np.partition(r2[:n], h - 1)[h - 1]
+    take = r2[:n] <= t
+    if np.count_nonzero(take) != h:  # values equal to the h-th one: the first rows of them
+        take = r2[:n] < t
+        take[np.flatnonzero(r2[:n] == t)[: h - np.count_nonzero(take)]] = True
+    rows = np.flatnonzero(take)
+    sel[:h] = rows
+    return np.cumsum(np.concatenate(([0.0], r2[rows])))[-1], t
+
+
+@helper()
+def _normal_equations(x, y, sel, h, gram, rhs):
+    """``XᵀX`` and ``Xᵀy`` of the rows ``sel[:h]`` into ``gram`` and ``rhs``, summed in
+    the order of ``sel``."""
+    p = x.shape[1]
+    gram[:] = 0.0
+    rhs[:] = 0.0
+    for t in range(h):
+        row = sel[t]
+        yr = y[row]
+        for i in range(p):
+            xi = x[row, i]
+            rhs[i] += xi * yr
+            for j in range(i + 1):
+                gram[i, j] += xi * x[row, j]
+    for i in range(p):
+        for j in range(i):
+            gram[j, i] = gram[i, j]
+
+
+@_normal_equations.python_form
+def _normal_equations_numpy(x, y, sel, h, gram, rhs):
+    """:func:`_normal_equations` with numpy: the same products summed in the same order
+    from 0 (a cumulative sum), so the same bits."""
+    xs, ys = x[sel[:h]], y[sel[:h]]
+    p = xs.shape[1]
+    rhs[:] = np.cumsum(np.concatenate((np.zeros((1, p)), xs * ys[:, None])), axis=0)[-1]
+    products = xs[:, :, None] * xs[:, None, :]
+    gram[:] = np.cumsum(np.concatenate((np.zeros((1, p, p)), products)), axis=0)[-1]
 
 
 #: Subsets :func:`concentrate` remembers when iterating to convergence.
@@ -457,19 +507,7 @@ def concentrate(x, y, h, beta0, n_steps, max_iter, rcond):
                     n_seen += 1
             if step == steps:
                 break
-            gram[:] = 0.0
-            rhs[:] = 0.0
-            for t in range(h):
-                row = sel[t]
-                yr = y[row]
-                for i in range(p):
-                    xi = x[row, i]
-                    rhs[i] += xi * yr
-                    for j in range(i + 1):
-                        gram[i, j] += xi * x[row, j]
-            for i in range(p):
-                for j in range(i):
-                    gram[j, i] = gram[i, j]
+            _normal_equations(x, y, sel, h, gram, rhs)
             if not (cholesky_lower(gram, low) and inverse_from_cholesky(low, li, inv)
                     and norm1(gram) * norm1(inv) * rcond < 1.0):
                 good[k] = False
@@ -600,7 +638,7 @@ def raw_errors(y, ut, gross, alpha, beta, c0, lo, hi):
     return out
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _follows_model(y, ut, gross, alpha, beta, c0, lo, hi, center, bound):
     """Whether at least half of the testable ``y[lo..hi]`` have a one-step error from the
     measured past (:func:`raw_errors`) within ``bound`` of ``center`` (True if none is)."""
@@ -615,7 +653,7 @@ def _follows_model(y, ut, gross, alpha, beta, c0, lo, hi, center, bound):
     return tested == 0 or 2 * near >= tested
 
 
-@numba.njit(cache=True, inline="always")
+@helper(inline="always", error_model="python")
 def _frozen_off_model(y, ut, gross, alpha, beta, c0, lo, hi, follow, cutoff):
     """Whether ``y[lo..hi]`` is a frozen reading (a sensor dropout to a constant): its
     finite values are all equal, and the model does not follow it from the measured past
