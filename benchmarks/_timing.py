@@ -57,11 +57,12 @@ def filterpy_pass(zs: np.ndarray) -> None:
 def fresh_process_runs(code: str) -> list[list[str]]:
     """Run ``code`` in two new processes sharing an initially empty ``NUMBA_CACHE_DIR``.
 
-    Returns the whitespace-split standard output of each: the first run compiles, the
-    second loads the cache.
+    Returns the whitespace-split standard output of each: the first run compiles (each
+    kernel at its first call, ``ROBUSTID_KERNELS=compiled``: what is measured here is the
+    compilation, not the background compilation of a first use), the second loads the cache.
     """
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "ROBUSTID_KERNELS": "compiled"}
         return [
             subprocess.run(
                 [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True

@@ -6,13 +6,18 @@ every numba kernel is compiled as on a fresh installation; it measures
 
 (a) ``import robustid`` plus the first ``identify(u, z, 3)`` on 2000 samples of the thesis
     plant (15 % one-sided outliers of 1000), and the same call again (bar: import + first
-    call <= 10 s on a 2-core machine);
-(b) in the same process, the first and the second ``identify`` of each of: orders 5 and 7
+    call <= 10 s on a 2-core machine); with the default ``ROBUSTID_KERNELS=auto`` the
+    kernels compile in a background process meanwhile (``robustid/_first_use.py``): when
+    they were ready, counted from the start of the first call;
+(b) in the same process, once the compiled kernels are ready (``_first_use.wait()``: the
+    calls below run compiled), the first and the second ``identify`` of each of: orders 5 and 7
     (one input), order 4 with two inputs and delays (1, 2), order 3 with three inputs (bar:
     each first call <= 1 s more than its second call: a new structure compiles nothing);
-(c) where the cold time goes: the CPU seconds spent compiling each robustid kernel
-    (numba's ``numba:compile`` events, nested compilations counted in the outermost kernel), and
-    when the first-use notice reached stderr (bar: within 1 s of the first call).
+(c) when the first-use notice reached stderr (bar: within 1 s of the first call), and
+    where the compile time goes: one more cold process with ``ROBUSTID_KERNELS=compiled``
+    (each kernel compiled at its first call, in the calling process): its first
+    ``identify`` and the CPU seconds spent compiling each robustid kernel (numba's
+    ``numba:compile`` events, nested compilations counted in the outermost kernel).
 
 A last new process sharing the cache of the first shows the cached start. Figures are the
 medians over the repeats (a shared machine is noisy); the bars are checked on the medians.
@@ -74,8 +79,11 @@ def timed(*args, **kw):
 t_call, c_call = time.perf_counter(), time.process_time()
 first = timed(d.u, d.z, 3)
 out = {"import": t_import, "first": first, "first_cpu": time.process_time() - c_call,
-       "second": timed(d.u, d.z, 3), "notice": notice[0] - t_call if notice else None,
-       "compiles": dict(compiles)}
+       "second": timed(d.u, d.z, 3), "notice": notice[0] - t_call if notice else None}
+from robustid import _first_use
+_first_use.wait()  # the compiled kernels from here on (compiling in the background, if so)
+out["ready"] = time.perf_counter() - t_call
+out["compiles"] = dict(compiles)
 compiles.clear()
 rng = np.random.default_rng(1)
 a = np.poly([0.8, -0.5, 0.6, 0.3, -0.2, 0.4, 0.1])
@@ -94,8 +102,9 @@ print(json.dumps(out))
 """
 
 
-def _child(cache: str | None, python: str = sys.executable, cwd: str | None = None) -> dict:
-    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+def _child(cache: str | None, python: str = sys.executable, cwd: str | None = None,
+           kernels: str = "auto") -> dict:
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "ROBUSTID_KERNELS": kernels}
     env.pop("NUMBA_CACHE_DIR", None)
     if cache is None:
         env.pop("PYTHONPATH", None)  # the installed package, not this checkout
@@ -142,6 +151,8 @@ def main(argv=None) -> int:
             with tempfile.TemporaryDirectory() as cache:
                 runs.append(_child(keep if i == 0 else cache))
         cached = _child(keep)
+    with tempfile.TemporaryDirectory() as cache:
+        compiling = _child(cache, kernels="compiled")
     med = lambda key: statistics.median(r[key] for r in runs)  # noqa: E731
     cold = med("import") + med("first")
     ok = cold <= COLD_BAR
@@ -150,6 +161,7 @@ def main(argv=None) -> int:
           f"together {cold:6.2f} s (bar <= {COLD_BAR:g} s: {_verdict(ok)}); "
           f"second identify {med('second'):6.3f} s")
     print(f"CPU time of the first identify {med('first_cpu'):6.2f} s (less sensitive to load)")
+    print(f"compiled kernels ready {med('ready'):6.2f} s after the first call started")
     print(f"cached (new process): import {cached['import']:6.2f} s, "
           f"first identify {cached['first']:6.3f} s")
     print("\n== (b) first call of a new structure, same process (bar: <= 1 s over the second)")
@@ -162,13 +174,16 @@ def main(argv=None) -> int:
               f"extra {first - second:+6.3f} s: {_verdict(good)}")
     new = sorted({k for r in runs for k in r["new_compiles"]})
     print(f"kernels compiled by these calls: {', '.join(new) if new else 'none'}")
-    print("\n== (c) where the cold time goes: CPU s compiling each robustid kernel (outermost)")
-    names = sorted({k for r in runs for k in r["compiles"]})
-    per = {k: statistics.median(r["compiles"].get(k, 0.0) for r in runs) for k in names}
+    print("\n== (c) where the compile time goes: ROBUSTID_KERNELS=compiled, one cold process")
+    print(f"import {compiling['import']:6.2f} s, first identify {compiling['first']:6.2f} s "
+          f"(compiling); CPU s compiling each robustid kernel (outermost):")
+    per = compiling["compiles"]
     for name, t in sorted(per.items(), key=lambda kv: -kv[1]):
         if t >= 0.05:
             print(f"  {t:6.2f} s  {name}")
     print(f"  {sum(per.values()):6.2f} s  in all ({len(per)} kernels)")
+    print(f"kernels compiled by the first process of (a) itself: "
+          f"{', '.join(sorted(runs[0]['compiles'])) or 'none'}")
     # a run that waited over NOTICE_BAR must have said so within NOTICE_BAR
     late = [r["notice"] if r["notice"] is not None else r["first"] for r in runs]
     waits = [r["first"] > NOTICE_BAR for r in runs]
