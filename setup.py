@@ -20,7 +20,9 @@ class BuildPyWithKernels(build_py):
             return
         build_lib = os.path.abspath(self.build_lib)
         env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-        env["PYTHONPATH"] = build_lib
+        # before the build environment's own path (pip's isolated build puts the build
+        # requirements there: replacing it would hide numpy and numba)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (build_lib, env.get("PYTHONPATH")) if p)
         print("robustid: compiling the numba kernels into the build (once, about 30 s)")
         try:
             subprocess.run(
