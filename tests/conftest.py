@@ -13,6 +13,8 @@ behaviour), so that every test of a compiled path runs it compiled; set
 
 import os
 
+import pytest
+
 os.environ.setdefault("ROBUSTID_KERNELS", "compiled")
 
 from hypothesis import HealthCheck, settings
@@ -33,3 +35,16 @@ def pytest_configure(config):
     config.addinivalue_line(
         "markers", "slow: compiles kernels or starts subprocesses (deselect: -m 'not slow')"
     )
+    config.addinivalue_line(
+        "markers", "background: its module's BACKGROUND.start() runs when it is collected"
+    )
+
+
+@pytest.hookimpl(trylast=True)  # after -m / -k have deselected
+def pytest_collection_modifyitems(config, items):
+    """Start the subprocess of a test marked ``background`` once the tests are collected:
+    it runs on the core the sequential suite leaves idle, and the test collects its result
+    (``tests/test_first_use.py``: a first use that compiles in the background)."""
+    for item in items:
+        if item.get_closest_marker("background"):
+            item.module.BACKGROUND.start()

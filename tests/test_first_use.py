@@ -6,6 +6,7 @@ import os
 import pathlib
 import subprocess
 import sys
+import tempfile
 import textwrap
 
 import numpy as np
@@ -147,24 +148,55 @@ print(json.dumps(out))
 """
 
 
+class _FirstUse:
+    """The first process of the end-to-end test below, with an empty cache of its own. The
+    test is marked ``background``: ``conftest.py`` starts this process when the test is
+    collected, so that its compilation runs on the core the sequential suite leaves idle."""
+
+    def __init__(self):
+        self.cache = None
+        self.process = None
+
+    def env(self):
+        return {**os.environ, "NUMBA_CACHE_DIR": self.cache.name, "ROBUSTID_KERNELS": "auto"}
+
+    def start(self):
+        if self.process is None:
+            self.cache = tempfile.TemporaryDirectory()
+            self.process = self.run("wait", wait=False)
+
+    def run(self, how, wait=True):
+        process = subprocess.Popen([sys.executable, "-c", textwrap.dedent(CHILD), how],
+                                   env=self.env(), stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True)
+        return self.result(process) if wait else process
+
+    @staticmethod
+    def result(process):
+        out, err = process.communicate(timeout=900)
+        assert process.returncode == 0, err
+        return json.loads(out), err
+
+
+BACKGROUND = _FirstUse()
+
+
 @pytest.mark.slow  # compiles the kernels once, in a background process
-def test_a_first_use_runs_at_once_and_leaves_the_compiled_kernels_for_later(tmp_path):
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "ROBUSTID_KERNELS": "auto"}
-
-    def child(how):
-        run = subprocess.run([sys.executable, "-c", textwrap.dedent(CHILD), how], env=env,
-                             capture_output=True, text=True, timeout=900, check=True)
-        return json.loads(run.stdout), run.stderr
-
-    first, stderr = child("wait")
-    assert _first_use.BACKGROUND_NOTICE in stderr and _first_use.NOTICE not in stderr
-    assert first["first_compiles"] == []  # the first call ran the Python source
-    assert first["ready"]  # the background process left its marker
-    assert first["compiles"] == []  # ... and the compiled kernels: loaded, not compiled
-    assert first["after"] == first["first"]
-    again, stderr = child("no-wait")  # a new process: the compiled kernels at once
-    assert again["compiles"] == [] and "robustid:" not in stderr
-    assert again["first"] == first["first"]
+@pytest.mark.background
+def test_a_first_use_runs_at_once_and_leaves_the_compiled_kernels_for_later():
+    BACKGROUND.start()
+    try:
+        first, stderr = BACKGROUND.result(BACKGROUND.process)
+        assert _first_use.BACKGROUND_NOTICE in stderr and _first_use.NOTICE not in stderr
+        assert first["first_compiles"] == []  # the first call ran the Python source
+        assert first["ready"]  # the background process left its marker
+        assert first["compiles"] == []  # ... and the compiled kernels: loaded, not compiled
+        assert first["after"] == first["first"]
+        again, stderr = BACKGROUND.run("no-wait")  # a new process: the compiled kernels
+        assert again["compiles"] == [] and "robustid:" not in stderr
+        assert again["first"] == first["first"]
+    finally:
+        BACKGROUND.cache.cleanup()
 
 
 def test_the_user_guide_quotes_the_interpret_limit():
