@@ -11,17 +11,17 @@ variable ``ROBUSTID_KERNELS`` says what a first call does:
 ``auto`` (the default)
     The first call of a kernel that is not compiled yet starts one background process
     that compiles the kernels of a first session (:func:`robustid._warmup.warm_up`) into
-    numba's cache and then leaves a marker there
-    (:func:`robustid._warmup.compile_kernels`). Until the
-    marker is there, calls run the kernels' Python source (:func:`interpreted`: the same
-    code, every kernel it calls interpreted too; the same results to rounding, bit for
-    bit on the paths the tests check). One line on stderr (:data:`BACKGROUND_NOTICE`) says
-    so. A call on more than :data:`INTERPRET_LIMIT` samples waits for the compiled
-    kernels instead (interpreted, it would take about as long as the compilation).
-    Once the marker is there, every kernel runs compiled, loaded from the cache. Several
-    processes share one background compilation (a lock file next to the marker); where
-    there is no ``fcntl`` (Windows) or the cache directory is not writable, ``auto`` is
-    ``compiled``.
+    numba's cache and then leaves a marker there (:func:`robustid._warmup.compile_kernels`).
+    Until the marker is there, calls run the kernels' Python source (:func:`interpreted`:
+    the same code, every kernel it calls interpreted too, so the same results; bit for bit
+    on the paths the tests check). One line on stderr (:data:`BACKGROUND_NOTICE`) says so.
+    A call on more than :data:`INTERPRET_LIMIT` samples, and every call after
+    :data:`INTERPRET_BUDGET` seconds of interpreted kernels in the process, waits for the
+    compiled kernels instead (interpreted, the rest would take longer than the
+    compilation). Once the marker is there, every kernel runs compiled, loaded from the
+    cache. Several processes share one background compilation (a lock file next to the
+    marker); where there is no ``fcntl`` (Windows) or the cache directory is not
+    writable, ``auto`` is ``compiled``.
 ``compiled``
     numba's own behaviour: a kernel compiles at its first call, announced by one line on
     stderr (:data:`NOTICE`). The test suite runs so.
@@ -40,6 +40,7 @@ import pathlib
 import subprocess
 import sys
 import threading
+import time
 import types
 
 import numpy as np
@@ -71,6 +72,16 @@ MODES = ("auto", "compiled", "interpreted")
 #: 0.3 ms per sample and call, and the PLID pass 0.25 ms, so such a call takes seconds
 INTERPRET_LIMIT = 10_000
 
+#: seconds a process runs interpreted kernels (in all) before it waits for the compiled
+#: ones: beyond a first call or two, a record that keeps it busy (a structure search,
+#: many streams) is done sooner compiled, and a waiting process leaves the background
+#: compilation the processor
+INTERPRET_BUDGET = 10.0
+
+#: how often a waiting process looks whether the background compilation has ended (s),
+#: and how long it waits at most before it compiles what it needs itself
+_POLL, _PATIENCE = 0.05, 600.0
+
 
 class _State:
     """The process's view: ``compiled`` once the compiled kernels are to be called."""
@@ -79,6 +90,7 @@ class _State:
         self.compiled = False
         self.process: subprocess.Popen | None = None
         self.announced = False
+        self.interpreted_seconds = 0.0
         self.lock = threading.Lock()
         self._paths: tuple[pathlib.Path, pathlib.Path, pathlib.Path] | None = None
 
@@ -118,10 +130,14 @@ def call(dispatcher, args: tuple, kwargs: dict):
     if dispatcher._from_python and _use_compiled(dispatcher, args):
         return dispatcher.call_compiled(*args, **kwargs)
     function = interpreted(dispatcher)
-    if dispatcher.targetoptions.get("error_model") == "numpy":
-        with np.errstate(all="ignore"):  # numpy's error model: inf / NaN, no warning
-            return function(*args, **kwargs)
-    return function(*args, **kwargs)
+    start = time.perf_counter()
+    try:
+        if dispatcher.targetoptions.get("error_model") == "numpy":
+            with np.errstate(all="ignore"):  # numpy's error model: inf / NaN, no warning
+                return function(*args, **kwargs)
+        return function(*args, **kwargs)
+    finally:
+        STATE.interpreted_seconds += time.perf_counter() - start
 
 
 def _use_compiled(dispatcher, args: tuple) -> bool:
@@ -136,7 +152,8 @@ def _use_compiled(dispatcher, args: tuple) -> bool:
     if not _compiling():
         STATE.compiled = True  # the background compilation failed or cannot start
         return True
-    if _samples(args) > INTERPRET_LIMIT:
+    if (_samples(args) > INTERPRET_LIMIT
+            or STATE.interpreted_seconds > INTERPRET_BUDGET and kind == "auto"):
         wait()
         return True
     if not STATE.announced:
@@ -190,12 +207,19 @@ def _start(fd: int, failed: pathlib.Path) -> subprocess.Popen | None:
 
 
 def wait() -> None:
-    """Wait until no background compilation runs; the compiled kernels are called from
-    then on (loaded from the cache, or compiled here if the compilation failed)."""
+    """Wait until no background compilation runs (at most ``_PATIENCE`` seconds); the
+    compiled kernels are called from then on (loaded from the cache, or compiled here if
+    the compilation failed)."""
     lock = STATE.paths()[1]
     if fcntl is not None and lock.exists():
         with open(lock, "rb") as handle:
-            fcntl.flock(handle, fcntl.LOCK_EX)  # released when the compiling process ends
+            deadline = time.monotonic() + _PATIENCE
+            while time.monotonic() < deadline:
+                try:  # free once the compiling process has ended
+                    fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    time.sleep(_POLL)
     STATE.compiled = True
 
 

@@ -23,12 +23,16 @@ __all__ = ["warm_up", "compile_kernels", "background"]
 def warm_up() -> None:
     """Run the calls a first session makes: ``identify`` of a record with outliers
     (the robust start, the robust PLID pass, the screens, the likelihood refinement), the
-    model's validation and ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
-    :data:`robustid.online._plid_kernel.FAST_SIZES`), with every kernel compiled at its
-    first call."""
+    model's validation, ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
+    :data:`robustid.online._plid_kernel.FAST_SIZES`) and the rank-revealing starts a
+    structure search meets on a staircase input, with every kernel compiled at its first
+    call."""
+    import numpy as np
+
     from .data.simulation import simulate, thesis_plant
     from .identification import identify
     from .online.plid import RobustPLID
+    from .robust.offline.lts import independent_fits
 
     _first_use.STATE.compiled = True
     data = simulate(thesis_plant(), 600, epsilon=0.05, magnitude=1000.0, random_state=0)
@@ -37,6 +41,8 @@ def warm_up() -> None:
         model = identify(data.u, data.z, 3, random_state=0)
         model.compare(data.u, data.y)
         RobustPLID(3, psi="hampel_tanh").batch_filter(data.z, us=data.u)
+        rng = np.random.default_rng(0)
+        independent_fits(rng.standard_normal((20, 3)), rng.standard_normal(20), 2, rng)
 
 
 def compile_kernels() -> None:
