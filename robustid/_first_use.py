@@ -192,18 +192,25 @@ def _compiling() -> bool:
 
 
 def _start(fd: int, failed: pathlib.Path) -> subprocess.Popen | None:
-    """The background process: it inherits the locked ``fd`` and keeps it until it ends."""
+    """The background process: it inherits the locked ``fd`` and keeps it until it ends.
+
+    The process started here forks at once and ends: the compiling process is its child,
+    adopted by init when it ends, so this process has nothing to wait for (no zombie, no
+    "subprocess still running" at exit) and the compilation outlives it if it ends first.
+    """
     root = str(pathlib.Path(__file__).resolve().parent.parent)
-    code = (f"import sys; sys.path.insert(0, {root!r}); "
+    code = (f"import os, sys; os.fork() and os._exit(0); sys.path.insert(0, {root!r}); "
             f"from robustid._warmup import background; background({fd})")
     env = {**os.environ, "ROBUSTID_KERNELS": "compiled"}
     try:
         with open(failed.with_suffix(".log"), "wb") as log:
-            return subprocess.Popen([sys.executable, "-c", code], pass_fds=(fd,), env=env,
-                                    stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                                    start_new_session=True)
-    except OSError:
+            process = subprocess.Popen([sys.executable, "-c", code], pass_fds=(fd,), env=env,
+                                       stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                                       start_new_session=True)
+        process.wait(timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
         return None
+    return process if process.returncode == 0 else None
 
 
 def wait() -> None:
