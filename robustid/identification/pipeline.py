@@ -23,7 +23,6 @@ once. :func:`robustid.select_structure` flags the outliers shared by all candida
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -33,7 +32,6 @@ import numpy as np
 
 from ..data._record import hold_inputs
 from ..model import esr
-from ..online.divergence import DivergenceWarning
 from ..online.plid import RobustPLID
 from ..robust._scale import GROSS_SIGMAS, mad_scale
 from ..robust.offline.arx import gross_screen
@@ -221,9 +219,11 @@ def _run(plid: RobustPLID, z: np.ndarray, u: np.ndarray):
     """``plid.run`` without its :class:`~robustid.online.divergence.DivergenceWarning`:
     the re-initialisations are data, ``plid.divergence_events``, which the result reports
     (:attr:`Identification.divergence_events <robustid.Identification>`)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DivergenceWarning)
+    plid._warns = False
+    try:
         return plid.run(z, u)
+    finally:
+        del plid._warns  # the filter the result hands out warns again
 
 
 class RobustPass:

@@ -476,8 +476,14 @@ class RobustPLID(OnlineIdentifier):
         self.n_resets += 1
         self._n_rejected = 0
         self.divergence_events.append((self.n_samples - 1, divergence.REASONS[reason]))
-        divergence._warn(type(self).__name__, self.divergence_events[-1:], stacklevel=4)
+        if self._warns:
+            divergence._warn(type(self).__name__, self.divergence_events[-1:], stacklevel=4)
         return s, self._P0.copy()
+
+    #: whether a re-initialisation warns (:class:`~robustid.online.divergence.DivergenceWarning`);
+    #: :func:`robustid.identify` turns it off on its own filters and reports
+    #: ``divergence_events`` in its result instead
+    _warns = True
 
     # ------------------------------------------------------- the compiled path
     def _kernel_config(self, spec) -> KernelConfig:
@@ -564,7 +570,7 @@ class RobustPLID(OnlineIdentifier):
         if self._structure.feedthrough:  # H_k of the last sample, as update() leaves it
             self.H = self._structure.measurement_matrix(us[N - 1])
         self.divergence_events.extend(events)
-        if events:
+        if events and self._warns:
             divergence._warn(type(self).__name__, events, stacklevel=3)
 
     def _records(self, N: int, means=None, covs=None, means_p=None, covs_p=None, scalars=None):
