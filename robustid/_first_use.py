@@ -152,8 +152,7 @@ def _use_compiled(dispatcher, args: tuple) -> bool:
     if not _compiling():
         STATE.compiled = True  # the background compilation failed or cannot start
         return True
-    if (_samples(args) > INTERPRET_LIMIT
-            or STATE.interpreted_seconds > INTERPRET_BUDGET and kind == "auto"):
+    if _samples(args) > INTERPRET_LIMIT or STATE.interpreted_seconds > INTERPRET_BUDGET:
         wait()
         return True
     if not STATE.announced:
