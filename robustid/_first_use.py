@@ -15,10 +15,9 @@ variable ``ROBUSTID_KERNELS`` says what a first call does:
     Until the marker is there, calls run the kernels' Python source (:func:`interpreted`:
     the same code, every kernel it calls interpreted too, so the same results; bit for bit
     on the paths the tests check). One line on stderr (:data:`BACKGROUND_NOTICE`) says so.
-    A call on more than :data:`INTERPRET_LIMIT` samples, and every call after
-    :data:`INTERPRET_BUDGET` seconds of interpreted kernels in the process, waits for the
-    compiled kernels instead (interpreted, the rest would take longer than the
-    compilation). Once the marker is there, every kernel runs compiled, loaded from the
+    A call on more than :data:`INTERPRET_LIMIT` samples waits for the compiled kernels
+    instead (interpreted, it alone would take about as long as the compilation). Once
+    the marker is there, every kernel runs compiled, loaded from the
     cache. Several processes share one background compilation (a lock file next to the
     marker); where there is no ``fcntl`` (Windows) or the cache directory is not
     writable, ``auto`` is ``compiled``.
@@ -72,12 +71,6 @@ MODES = ("auto", "compiled", "interpreted")
 #: 0.3 ms per sample and call, and the PLID pass 0.25 ms, so such a call takes seconds
 INTERPRET_LIMIT = 10_000
 
-#: seconds a process runs interpreted kernels (in all) before it waits for the compiled
-#: ones: beyond a first call or two, a record that keeps it busy (a structure search,
-#: many streams) is done sooner compiled, and a waiting process leaves the background
-#: compilation the processor
-INTERPRET_BUDGET = 10.0
-
 #: how often a waiting process looks whether the background compilation has ended (s),
 #: and how long it waits at most before it compiles what it needs itself
 _POLL, _PATIENCE = 0.05, 600.0
@@ -90,7 +83,6 @@ class _State:
         self.compiled = False
         self.process: subprocess.Popen | None = None
         self.announced = False
-        self.interpreted_seconds = 0.0
         self.lock = threading.Lock()
         self._paths: tuple[pathlib.Path, pathlib.Path, pathlib.Path] | None = None
 
@@ -130,14 +122,10 @@ def call(dispatcher, args: tuple, kwargs: dict):
     if dispatcher._from_python and _use_compiled(dispatcher, args):
         return dispatcher.call_compiled(*args, **kwargs)
     function = interpreted(dispatcher)
-    start = time.perf_counter()
-    try:
-        if dispatcher.targetoptions.get("error_model") == "numpy":
-            with np.errstate(all="ignore"):  # numpy's error model: inf / NaN, no warning
-                return function(*args, **kwargs)
-        return function(*args, **kwargs)
-    finally:
-        STATE.interpreted_seconds += time.perf_counter() - start
+    if dispatcher.targetoptions.get("error_model") == "numpy":
+        with np.errstate(all="ignore"):  # numpy's error model: inf / NaN, no warning
+            return function(*args, **kwargs)
+    return function(*args, **kwargs)
 
 
 def _use_compiled(dispatcher, args: tuple) -> bool:
@@ -152,7 +140,7 @@ def _use_compiled(dispatcher, args: tuple) -> bool:
     if not _compiling():
         STATE.compiled = True  # the background compilation failed or cannot start
         return True
-    if _samples(args) > INTERPRET_LIMIT or STATE.interpreted_seconds > INTERPRET_BUDGET:
+    if _samples(args) > INTERPRET_LIMIT:
         wait()
         return True
     if not STATE.announced:

@@ -116,11 +116,6 @@ def test_a_call_too_large_to_interpret_waits_for_the_compiled_kernels(first_use,
     large = (np.zeros(3), ((np.zeros((n + 1, 2)),),))
     assert not _first_use._use_compiled(_total, small) and waited == []
     assert _first_use._use_compiled(_total, large) and waited == [True]
-    monkeypatch.setattr(_first_use.STATE, "interpreted_seconds", _first_use.INTERPRET_BUDGET)
-    assert not _first_use._use_compiled(_total, small) and len(waited) == 1
-    monkeypatch.setattr(_first_use.STATE, "interpreted_seconds",
-                        _first_use.INTERPRET_BUDGET + 0.1)  # a process busy interpreting
-    assert _first_use._use_compiled(_total, small) and len(waited) == 2
 
 
 def test_with_the_marker_there_the_compiled_kernels_run(first_use):
@@ -204,10 +199,8 @@ def test_a_first_use_runs_at_once_and_leaves_the_compiled_kernels_for_later():
         BACKGROUND.cache.cleanup()
 
 
-def test_the_user_guide_quotes_the_interpret_limit_and_budget():
+def test_the_user_guide_quotes_the_interpret_limit():
     guide = (pathlib.Path(__file__).parents[1] / "docs" / "user_guide.rst").read_text()
     guide = " ".join(guide.split())
     limit = f"{_first_use.INTERPRET_LIMIT:,}".replace(",", " ")
-    budget = f"{_first_use.INTERPRET_BUDGET:g}"
-    assert (f"a call on a record of more than {limit} samples, and every call once a process "
-            f"has run interpreted kernels for {budget} s, waits for the compiled kernels") in guide
+    assert f"a call on a record of more than {limit} samples waits for the compiled" in guide
