@@ -10,8 +10,8 @@ variable ``ROBUSTID_KERNELS`` says what a first call does:
 
 ``auto`` (the default)
     The first call of a kernel that is not compiled yet starts one background process
-    that compiles the kernels of a first session (:func:`robustid._warmup.warm_up`) into
-    numba's cache and then leaves a marker there (:func:`robustid._warmup.compile_kernels`).
+    that compiles the kernels of a first session into numba's cache and then leaves a
+    marker there (:func:`robustid._warmup.compile_kernels`).
     Until the marker is there, calls run the kernels' Python source (:func:`interpreted`:
     the same code, every kernel it calls interpreted too, so the same results; bit for bit
     on the paths the tests check). One line on stderr (:data:`BACKGROUND_NOTICE`) says so.
@@ -201,14 +201,14 @@ def _start(fd: int, failed: pathlib.Path) -> subprocess.Popen | None:
 
 
 def wait() -> None:
-    """Wait until no background compilation runs (at most ``_PATIENCE`` seconds); the
-    compiled kernels are called from then on (loaded from the cache, or compiled here if
-    the compilation failed)."""
-    lock = STATE.paths()[1]
+    """Wait until the compiled kernels are ready (the marker) or no background
+    compilation runs (at most ``_PATIENCE`` seconds); the compiled kernels are called from
+    then on (loaded from the cache, or compiled here if the compilation failed)."""
+    marker, lock, _ = STATE.paths()
     if fcntl is not None and lock.exists():
         with open(lock, "rb") as handle:
             deadline = time.monotonic() + _PATIENCE
-            while time.monotonic() < deadline:
+            while time.monotonic() < deadline and not marker.exists():
                 try:  # free once the compiling process has ended
                     fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
                     break

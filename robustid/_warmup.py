@@ -17,21 +17,17 @@ import warnings
 
 from . import _first_use
 
-__all__ = ["warm_up", "compile_kernels", "background"]
+__all__ = ["compile_kernels", "background"]
 
 
-def warm_up() -> None:
-    """Run the calls a first session makes: ``identify`` of a record with outliers
-    (the robust start, the robust PLID pass, the screens, the likelihood refinement), the
-    model's validation, ``RobustPLID.batch_filter`` of the thesis plant (its fast path,
-    :data:`robustid.online._plid_kernel.FAST_SIZES`) and the rank-revealing starts a
-    structure search meets on a staircase input, with every kernel compiled at its first
-    call."""
+def _first_session() -> None:
+    """``identify`` of a record with outliers (the robust start, the robust PLID pass, the
+    screens, the likelihood refinement), the model's validation and the rank-revealing
+    starts a structure search meets on a staircase input."""
     import numpy as np
 
     from .data.simulation import simulate, thesis_plant
     from .identification import identify
-    from .online.plid import RobustPLID
     from .robust.offline.lts import independent_fits
 
     _first_use.STATE.compiled = True
@@ -40,20 +36,32 @@ def warm_up() -> None:
         warnings.simplefilter("ignore")
         model = identify(data.u, data.z, 3, random_state=0)
         model.compare(data.u, data.y)
-        RobustPLID(3, psi="hampel_tanh").batch_filter(data.z, us=data.u)
-        rng = np.random.default_rng(0)
-        independent_fits(rng.standard_normal((20, 3)), rng.standard_normal(20), 2, rng)
+    rng = np.random.default_rng(0)
+    independent_fits(rng.standard_normal((20, 3)), rng.standard_normal(20), 2, rng)
+
+
+def _fast_path() -> None:
+    """``RobustPLID.batch_filter`` of order 3, one input: the copy of the kernel with those
+    sizes compiled in (:data:`robustid.online._plid_kernel.FAST_SIZES`)."""
+    from .data.simulation import simulate, thesis_plant
+    from .online.plid import RobustPLID
+
+    _first_use.STATE.compiled = True
+    data = simulate(thesis_plant(), 100, random_state=0)
+    RobustPLID(3, psi="hampel_tanh").batch_filter(data.z, us=data.u)
 
 
 def compile_kernels() -> None:
-    """:func:`warm_up`, then the marker that tells every process the compiled kernels
-    are in the cache (:mod:`robustid._first_use`). ``setup.py`` and the background
-    process of a first use call it."""
-    warm_up()
+    """The kernels of :func:`_first_session`, then the marker that tells every process
+    the compiled kernels are in the cache (:mod:`robustid._first_use`), then those of
+    :func:`_fast_path` (a process that needs them before they are there compiles them
+    itself). ``setup.py`` and the background process of a first use call it."""
+    _first_session()
     marker = _first_use.STATE.paths()[0]
     partial = marker.with_suffix(f".{os.getpid()}")
     partial.write_text("compiled\n")
     os.replace(partial, marker)
+    _fast_path()
 
 
 def background(fd: int) -> None:

@@ -143,6 +143,9 @@ if sys.argv[1] == "wait":
     _first_use.wait()
     out["ready"] = _first_use.STATE.paths()[0].exists()
     out["after"] = identify(d.u, d.z, 3, random_state=0).params.tolist()
+    import fcntl  # the background process goes on with the fast path: wait for its end
+    with open(_first_use.STATE.paths()[1]) as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
 out["compiles"] = compiles
 print(json.dumps(out))
 """
