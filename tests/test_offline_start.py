@@ -108,7 +108,7 @@ def test_rank_deficient_reweighting_warns_in_robustids_words():
     res, caught = _warnings_of(reweighted_fit, data, inliers, "LTS")
     assert [(c[0], c[1][:49]) for c in caught] == [
         (UserWarning, "LTS: the reweighted fit's rows are rank deficient")]  # only ours
-    assert not reweighted_fit(data, np.ones(10, bool), "LTS").model.rank < 3
+    assert not reweighted_fit(data, np.ones(10, bool), "LTS").rank < 3
     assert np.all(np.isfinite(res.params))
     u = np.repeat([1.0, -0.5, 0.8, -1.0, 0.2, 0.6], 67)[:400]
     y = 3.0 + lfilter([0.0, -0.3, 0.5], [1.0, -1.2, 0.36], u)

@@ -16,10 +16,9 @@ from contextvars import ContextVar
 
 import numpy as np
 from scipy import stats
-from statsmodels.regression.linear_model import OLS
 from statsmodels.robust import norms
 from statsmodels.robust.robust_linear_model import RLM
-from statsmodels.tools.sm_exceptions import SingularMatrixWarning
+from statsmodels.tools.tools import pinv_extended
 
 #: Start of the warning of a reweighting on rank-deficient rows (callers may filter it).
 RANK_DEFICIENT = "the reweighted fit's rows are rank deficient"
@@ -212,19 +211,49 @@ def from_rlm(data: RegressionData, res, method: str, **raw) -> RobustRegressionR
     )
 
 
-def reweighted_fit(data: RegressionData, inliers: np.ndarray, method: str):
+class LeastSquares:
+    """Ordinary least squares by the pseudo-inverse, computed as statsmodels'
+    ``OLS(endog, exog).fit()`` (its default ``method="pinv"``) computes it, bit for bit,
+    without its model and results machinery (which took four fifths of the time of the LTS
+    start's two reweighted fits on 2000 samples).
+
+    With ``X⁺`` the pseudo-inverse (singular values below ``1e-15`` of the largest
+    dropped), ``params = X⁺ y`` (p,), ``rank`` the numerical rank of ``X``,
+    ``scale = ‖y − X params‖² / (n − rank)`` and ``cov_params() = scale X⁺ X⁺ᵀ`` (p, p).
+
+    Examples
+    --------
+    >>> x = np.column_stack([np.ones(4), np.arange(4.0)])
+    >>> fit = LeastSquares(x @ [1.0, 2.0] + [0.0, 0.1, -0.1, 0.0], x)
+    >>> np.round(fit.params, 6).tolist(), int(fit.rank), round(float(fit.scale), 6)
+    ([1.03, 1.98], 2, 0.009)
+    """
+
+    __slots__ = ("params", "rank", "scale", "_normalized_cov")
+
+    def __init__(self, endog: np.ndarray, exog: np.ndarray):
+        pinv, singular = pinv_extended(exog)
+        self._normalized_cov = np.dot(pinv, np.transpose(pinv))
+        self.rank = np.linalg.matrix_rank(np.diag(singular))
+        self.params = np.dot(pinv, endog)
+        resid = endog - np.dot(exog, self.params)
+        self.scale = np.dot(resid, resid) / (float(exog.shape[0]) - self.rank)
+
+    def cov_params(self) -> np.ndarray:
+        """``scale X⁺ X⁺ᵀ``, shape (p, p)."""
+        return self._normalized_cov * self.scale
+
+
+def reweighted_fit(data: RegressionData, inliers: np.ndarray, method: str) -> LeastSquares:
     """OLS on the rows with ``inliers`` True (the 0/1-weighted least squares of ltsReg).
 
-    On rank-deficient rows (the model's ``rank`` below the columns) the minimum-norm
+    On rank-deficient rows (the fit's ``rank`` below the columns) the minimum-norm
     solution, with a ``UserWarning`` in the estimator's words (``method``) pointing at the
-    caller of its ``fit``, in place of statsmodels' ``SingularMatrixWarning`` from inside
-    robustid (which statsmodels 0.15 issues for the same rank, and older ones not at all).
+    caller of its ``fit`` (statsmodels' own OLS would issue its ``SingularMatrixWarning``
+    from inside robustid).
     """
-    model = OLS(data.endog[inliers], data.exog[inliers])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SingularMatrixWarning)  # replaced by the one below
-        res = model.fit()
-    if model.rank < data.k_exog:
+    res = LeastSquares(data.endog[inliers], data.exog[inliers])
+    if res.rank < data.k_exog:
         message = (f"{method}: {RANK_DEFICIENT} (collinear regressors, e.g. a piecewise "
                    "constant input); the parameters are not unique (minimum-norm solution)")
         notes = _NOTES.get()
