@@ -105,21 +105,31 @@ def _two_stage_lstsq(Z, phi, target, thin: int = 0):
     return params, 0.5 * (cov + cov.T), resid
 
 
-def iv_fit(Z, phi, target, keep, thin: int = 0):
+def iv_fit(Z, phi, target, keep, thin: int = 0, steps: dict | None = None):
     """2SLS on the rows ``keep``, re-selected on the 2SLS residuals; None if unusable.
 
     The rows are re-selected on the 2SLS residuals, which are (nearly) the equation error
     itself and independent of the instruments; selecting on the biased regression's
-    residuals would correlate the kept rows' error with the inputs.
+    residuals would correlate the kept rows' error with the inputs. ``steps``: a dict
+    shared by fits of the same ``Z``, ``phi``, ``target`` and ``thin`` that remembers the
+    2SLS of each row selection and the rows it selects (fits from other rows whose
+    selections meet compute the rest once).
     """
+    steps = {} if steps is None else steps
     fitted = None
     for _ in range(_IV_ITERATIONS):
-        step = _two_stage(Z[keep], phi[keep], target[keep], thin)
+        key = keep.tobytes()
+        if key not in steps:
+            step = _two_stage(Z[keep], phi[keep], target[keep], thin)
+            new = None
+            if step is not None:
+                r = target - phi @ step[0]
+                new = np.abs(r - median(r)) <= IV_CUTOFF * _robust_scale(step[2])
+            steps[key] = step, new
+        step, new = steps[key]
         if step is None:
             break
         fitted = step
-        r = target - phi @ step[0]
-        new = np.abs(r - median(r)) <= IV_CUTOFF * _robust_scale(step[2])
         if np.array_equal(new, keep):  # the same rows again: the same fit
             break
         keep = new

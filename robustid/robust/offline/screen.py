@@ -70,37 +70,53 @@ def resolution(y) -> float:
     return q if np.mean(on_grid) >= 0.9 else 0.0
 
 
-def _clean(structure, params, y, ut, gross, first, sigma):
+class _Cleaner:
     """:func:`._kernels.sequential_clean` with the ARX coefficients ``params``
-    (:func:`~robustid.robust.offline.arx.arx_regressors` order).
+    (:func:`~robustid.robust.offline.arx.arx_regressors` order) on one record: called with
+    a scale ``sigma``, it returns ``(flags, y_clean, err)`` of the kernel.
+
+    What does not depend on ``sigma`` is prepared once: the kernel's coefficients and
+    inputs, and the centre and scale of the raw one-step errors (how the measured past
+    typically misses: a run of flags that the model follows like this, an unmodelled
+    transient, is withdrawn, one it misses by far is not). The result of each ``sigma``
+    is remembered (a screen that re-takes its scale and finds the same one, or the start's
+    cleaning at the scale its candidates were counted at, runs the kernel once).
 
     A direct feedthrough ``b0_j u_j[t]`` enters the cleaner as one more input,
     ``u_j[t]`` one sample early (``ũ'[t - 1] = u_j[t]``, weights ``[b0_j, 0, …]``): the
     regressor of an ``nk_j = 0`` input is ``u_j`` itself.
     """
-    n, m = structure.order, structure.dim_u
-    alpha = np.ascontiguousarray(params[:n])
-    beta = params[n : n * (1 + m)].reshape(m, n)
-    feed = list(structure.feedthrough)
-    if feed:
-        early = np.vstack([ut[1:, feed], ut[-1:, feed]])
-        ut = np.column_stack([ut, early])
-        b0 = np.zeros((len(feed), n))
-        b0[:, 0] = params[n * (1 + m) : n * (1 + m) + len(feed)]
-        beta = np.vstack([beta, b0])
-    beta = np.ascontiguousarray(beta)
-    c0 = float(params[-1]) if structure.offset else 0.0
-    max_run = 2 * n + 3
-    y, ut, gross = (np.ascontiguousarray(v) for v in (y, ut, gross))
-    # how the measured past typically misses: a run of flags that the model follows like
-    # this (an unmodelled transient) is withdrawn, one it misses by far is not
-    raw = raw_errors(y, ut, gross, alpha, beta, c0, first + 1, y.size - 1)
-    raw = raw[np.isfinite(raw)]
-    follow = (median(raw) if raw.size else 0.0,
-              max(float(sigma), _robust_scale(raw)))
-    return sequential_clean(
-        y, ut, gross, alpha, beta, c0, first, float(sigma), CLEAN_CUTOFF, max_run, follow
-    )
+
+    def __init__(self, structure, params, y, ut, gross, first):
+        n, m = structure.order, structure.dim_u
+        self.params = params
+        alpha = np.ascontiguousarray(params[:n])
+        beta = params[n : n * (1 + m)].reshape(m, n)
+        feed = list(structure.feedthrough)
+        if feed:
+            early = np.vstack([ut[1:, feed], ut[-1:, feed]])
+            ut = np.column_stack([ut, early])
+            b0 = np.zeros((len(feed), n))
+            b0[:, 0] = params[n * (1 + m) : n * (1 + m) + len(feed)]
+            beta = np.vstack([beta, b0])
+        beta = np.ascontiguousarray(beta)
+        c0 = float(params[-1]) if structure.offset else 0.0
+        y, ut, gross = (np.ascontiguousarray(v) for v in (y, ut, gross))
+        raw = raw_errors(y, ut, gross, alpha, beta, c0, first + 1, y.size - 1)
+        raw = raw[np.isfinite(raw)]
+        self._raw = (median(raw) if raw.size else 0.0, _robust_scale(raw))
+        self._kernel_args = (y, ut, gross, alpha, beta, c0, first)
+        self._max_run = 2 * n + 3
+        self._done: dict[float, tuple] = {}
+
+    def __call__(self, sigma):
+        sigma = float(sigma)
+        if sigma not in self._done:
+            follow = (self._raw[0], max(sigma, self._raw[1]))
+            self._done[sigma] = sequential_clean(
+                *self._kernel_args, sigma, CLEAN_CUTOFF, self._max_run, follow
+            )
+        return self._done[sigma]
 
 
 def model_screen(
@@ -172,10 +188,10 @@ def model_screen(
     resid = resid[clean_rows & np.isfinite(resid)]
     floor = _scale_floor(y)
     sigma = max(_robust_scale(resid) if resid.size else floor, floor)
-    flags, _, err = _clean(structure, params, y, ut, gross, first, sigma)
+    clean = _Cleaner(structure, params, y, ut, gross, first)
+    flags, _, err = clean(sigma)
     accepted = err[~flags & np.isfinite(err)]
     if accepted.size:
-        sigma = max(_robust_scale(accepted), floor)
-        flags = _clean(structure, params, y, ut, gross, first, sigma)[0]
+        flags = clean(max(_robust_scale(accepted), floor))[0]
     return flags & np.isfinite(y)
 

@@ -79,7 +79,7 @@ from .iv import instrument_matrix, iv_fit
 from .lts import SubsetError
 from .mm import METHODS, fit_robust
 from .screen import CLEAN_CUTOFF as CLEAN_CUTOFF
-from .screen import _clean, _robust_scale, _scale_floor, model_screen
+from .screen import _Cleaner, _robust_scale, _scale_floor, model_screen
 
 __all__ = ["Fallback", "InitialGuess", "initial_guess", "minimum_samples", "model_screen"]
 
@@ -494,33 +494,49 @@ def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=N
     floor = _scale_floor(y)
     Z = instrument_matrix(ut, rows, lags, first_input, structure.offset, feed) if lags else None
     cand1, iv = (params, cov), False
+    steps = {}  # the 2SLS of each row selection, shared by the two fits with instruments Z
     if Z is not None:
-        fitted = iv_fit(Z, phi, target, keep, thin)
+        fitted = iv_fit(Z, phi, target, keep, thin, steps)
         if fitted is not None:
             cand1, iv = fitted[:2], True
     name = used
+
+    def cleaner(params, others=()) -> _Cleaner:
+        """The cleaner of ``params``: one of ``others`` if it has the same."""
+        for other in others:
+            if np.array_equal(other.params, params):
+                return other
+        return _Cleaner(structure, params, y, ut, gross, first)
+
+    def scale(params) -> float:
+        return _robust_scale(target - phi @ params)
+
+    clean, sigma = cleaner(cand1[0]), None
     fitted = iv_fit(phi if Z is None else Z, phi, target, np.ones(rows.size, dtype=bool),
-                     thin)
+                     thin, None if Z is None else steps)
     if fitted is not None:
         # keep the one whose cleaner accepts clearly more samples at a common threshold
         # (a consensus criterion): on a staircase input the robust fit can take the few
         # rows after the input steps, which carry the dynamics, for outliers
-        scales = [_robust_scale(target - phi @ c[0]) for c in (cand1, fitted)]
+        cleaners = [clean, cleaner(fitted[0], [clean])]
+        scales = [scale(cand1[0])]
+        scales.append(scales[0] if cleaners[1] is clean else scale(fitted[0]))
         ref = max(min(scales), floor)
-        counts = [
-            int(_clean(structure, c[0], y, ut, gross, first, ref)[0].sum())
-            for c in (cand1, fitted)
-        ]
+        counts = [int(c(ref)[0].sum()) for c in cleaners]
+        choice = 0
         if counts[0] - counts[1] > max(3, 0.01 * size):
             other = f"{'2SLS' if Z is not None else 'least squares'} on the screened rows"
             why.append(Fallback("candidates", used + "+iv" if iv else used, other,
                                 f"flagged {counts[0]} samples, {other} {counts[1]}"))
             cand1, iv, name = fitted[:2], Z is not None, "ls"
             result = None
+            choice = 1
+        clean, sigma = cleaners[choice], max(scales[choice], floor)
     params, cov = cand1
-    sigma = max(_robust_scale(target - phi @ params), floor)
+    if sigma is None:
+        sigma = max(scale(params), floor)
     # 4.-5. model-based cleaning, refit on the cleaned rows, clean again
-    flags, y_clean, err = _clean(structure, params, y, ut, gross, first, sigma)
+    flags, y_clean, err = clean(sigma)
     sigma = max(_robust_scale(err[~flags]), floor)
     phi2, target2, rows2 = arx_regressors(u, y_clean, structure)
     keep2 = ~flags[rows2 + 1] & np.isfinite(y[rows2 + 1])
@@ -551,7 +567,7 @@ def _initial_guess(u, y, order, method="lts", *, delay=1, offset=False, window=N
         refit = iv_fit(phi2, phi2, target2, keep2, thin)
     if refit is not None:
         params, cov = refit[0], refit[1]
-        flags, y_clean, err = _clean(structure, params, y, ut, gross, first, sigma)
+        flags, y_clean, err = _Cleaner(structure, params, y, ut, gross, first)(sigma)
         rows_used = rows2[keep2]
     else:
         rows_used = rows[keep]
