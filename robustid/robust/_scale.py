@@ -35,6 +35,12 @@ def median(x) -> float:
     v = np.array(x, dtype=float)  # a copy: partitioned in place
     if np.isnan(v).any():
         return math.nan
+    return _partitioned_median(v)
+
+
+def _partitioned_median(v: np.ndarray) -> float:
+    """The median of the non-empty 1-D float array ``v`` without NaN, which it reorders
+    (partitions in place): its value depends on the values only, not on their order."""
     half = v.size // 2
     if v.size % 2:
         v.partition(half)
@@ -59,7 +65,8 @@ def mad_scale(x, empty: float = float("nan"), *, center: bool = True) -> float:
     0.0
     """
     v = np.asarray(x, dtype=float)
-    v = v[np.isfinite(v)]
+    v = v[np.isfinite(v)]  # a copy, without NaN: its medians may reorder it
     if v.size == 0:
         return empty
-    return float(MAD_TO_SIGMA * median(np.abs(v - median(v) if center else v)))
+    return float(MAD_TO_SIGMA * _partitioned_median(
+        np.abs(v - _partitioned_median(v) if center else v)))
