@@ -22,6 +22,7 @@ once. :func:`robustid.select_structure` flags the outliers shared by all candida
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Mapping
@@ -37,7 +38,7 @@ from ..online.divergence import DivergenceWarning
 from ..online.plid import RobustPLID
 from ..robust._scale import GROSS_SIGMAS, mad_scale
 from ..robust.offline.arx import gross_screen
-from ..robust.offline.screen import model_screen
+from ..robust.offline.screen import ScreenRecord
 from ..robust.offline.start import Fallback, InitialGuess, _initial_guess, fallback_warnings
 from ..robust.psi import HardRejection
 from ._stages import Event, _flag, _refine, _rest_state
@@ -111,6 +112,11 @@ class Problem:
             raise ValueError("y is constant (a dead sensor, or the wrong column?): it "
                              "carries nothing to identify")
         return cls(structure, uu, hold_inputs(uu), np.where(missing, np.nan, y), missing)
+
+    @functools.cached_property
+    def screen(self) -> ScreenRecord:
+        """The model screen of this record (:class:`ModelScreen`), prepared once."""
+        return ScreenRecord(self.structure, self.held, self.z)
 
     def input_argument(self, u: np.ndarray) -> np.ndarray:
         """``u`` (N, m) as the filters take it: (N,) for one input."""
@@ -256,8 +262,7 @@ class ModelScreen:
     """Stage 4: the model-based screen of ``theta`` (public order) from ``prior`` flags."""
 
     def __call__(self, problem: Problem, theta, prior: np.ndarray, gross) -> np.ndarray:
-        return model_screen(problem.structure, theta, problem.held, problem.z, prior=prior,
-                            gross=gross) & ~problem.missing
+        return problem.screen(theta, prior, gross) & ~problem.missing
 
 
 @dataclass(frozen=True)

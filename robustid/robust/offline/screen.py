@@ -15,7 +15,7 @@ from .._scale import CLEAN_SIGMAS, mad_scale, median
 from ._kernels import raw_errors, sequential_clean
 from .arx import arx_regressors, gross_screen
 
-__all__ = ["model_screen"]
+__all__ = ["ScreenRecord", "model_screen"]
 
 #: Cut-off of the model-based cleaner, in robust standard deviations of the one-step error.
 CLEAN_CUTOFF = CLEAN_SIGMAS
@@ -167,31 +167,64 @@ def model_screen(
     >>> np.flatnonzero(model_screen(esr.Structure(1), [-0.8, 1.0], u, y))
     array([ 50, 200])
     """
-    n = structure.order
-    y = np.asarray(y, dtype=float)
-    ut = structure.regressors(u)
-    a, b, c = structure.split(structure.from_public(theta))
-    b0 = structure.b0(structure.from_public(theta))[list(structure.feedthrough)]
-    params = np.concatenate([-a, b.reshape(-1), b0, [c] if structure.offset else []])
-    first = n - 1 + max(structure.lags)
-    if gross is None:
-        gross = gross_screen(y, min(screen_window, max(3, y.size // 5)))
-    gross = np.asarray(gross, dtype=bool)
-    try:
-        phi, target, rows = arx_regressors(u, y, structure)
-    except ValueError:  # no complete row (e.g. every other sample missing): no scale
-        return gross & np.isfinite(y)
-    suspect = gross if prior is None else (gross | np.asarray(prior, dtype=bool))
-    lags = rows[:, None] - np.arange(n)
-    clean_rows = ~suspect[rows + 1] & ~np.any(suspect[lags], axis=1)
-    resid = target - phi @ params
-    resid = resid[clean_rows & np.isfinite(resid)]
-    floor = _scale_floor(y)
-    sigma = max(_robust_scale(resid) if resid.size else floor, floor)
-    clean = _Cleaner(structure, params, y, ut, gross, first)
-    flags, _, err = clean(sigma)
-    accepted = err[~flags & np.isfinite(err)]
-    if accepted.size:
-        flags = clean(max(_robust_scale(accepted), floor))[0]
-    return flags & np.isfinite(y)
+    return ScreenRecord(structure, u, y, screen_window)(theta, prior, gross)
 
+
+class ScreenRecord:
+    """:func:`model_screen` of one record and structure, for any ``theta``: what does not
+    depend on ``theta`` (the regressors, the ARX rows, the scale floor) is prepared once,
+    and ``record(theta, prior, gross)`` is ``model_screen(structure, theta, u, y,
+    prior=prior, screen_window=screen_window, gross=gross)`` (repeated screens of one
+    record: :class:`robustid.identification.pipeline.ModelScreen`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid import esr
+    >>> u = np.repeat([1.0, -1.0] * 10, 20)
+    >>> y = np.zeros(400)
+    >>> for k in range(1, 400):
+    ...     y[k] = 0.8 * y[k - 1] + u[k - 1] + 0.01 * np.cos(k)
+    >>> y[[50, 200]] += 8.0
+    >>> record = ScreenRecord(esr.Structure(1), u, y)
+    >>> np.flatnonzero(record([-0.8, 1.0])), np.flatnonzero(record([-0.8, 1.0], prior=y > 5))
+    (array([ 50, 200]), array([ 50, 200]))
+    """
+
+    def __init__(self, structure, u, y, screen_window: int = 51):
+        self.structure = structure
+        self.y = y = np.asarray(y, dtype=float)
+        self.ut = structure.regressors(u)
+        self.first = structure.order - 1 + max(structure.lags)
+        self.window = min(screen_window, max(3, y.size // 5))
+        try:
+            self.rows = arx_regressors(u, y, structure)
+        except ValueError:  # no complete row (e.g. every other sample missing): no scale
+            self.rows = None
+        self.floor = None if self.rows is None else _scale_floor(y)
+
+    def __call__(self, theta, prior=None, gross=None) -> np.ndarray:
+        structure, y = self.structure, self.y
+        n = structure.order
+        a, b, c = structure.split(structure.from_public(theta))
+        b0 = structure.b0(structure.from_public(theta))[list(structure.feedthrough)]
+        params = np.concatenate([-a, b.reshape(-1), b0, [c] if structure.offset else []])
+        if gross is None:
+            gross = gross_screen(y, self.window)
+        gross = np.asarray(gross, dtype=bool)
+        if self.rows is None:
+            return gross & np.isfinite(y)
+        phi, target, rows = self.rows
+        suspect = gross if prior is None else (gross | np.asarray(prior, dtype=bool))
+        lags = rows[:, None] - np.arange(n)
+        clean_rows = ~suspect[rows + 1] & ~np.any(suspect[lags], axis=1)
+        resid = target - phi @ params
+        resid = resid[clean_rows & np.isfinite(resid)]
+        floor = self.floor
+        sigma = max(_robust_scale(resid) if resid.size else floor, floor)
+        clean = _Cleaner(structure, params, y, self.ut, gross, self.first)
+        flags, _, err = clean(sigma)
+        accepted = err[~flags & np.isfinite(err)]
+        if accepted.size:
+            flags = clean(max(_robust_scale(accepted), floor))[0]
+        return flags & np.isfinite(y)
