@@ -15,6 +15,9 @@ from . import Identification, identify
 
 __all__ = ["identify_many"]
 
+#: Chunks per worker of :func:`identify_many` (:func:`robustid._parallel.map_ordered`).
+STREAM_CHUNKS = 128
+
 
 def _one(args) -> Identification:
     u, y, order, seed, options = args
@@ -103,6 +106,10 @@ def identify_many(
         (u, y, order, seed, identify_options)
         for u, y, seed in zip(us, ys, root.spawn(len(us)), strict=True)
     ]
-    results = map_ordered(_one, jobs, executor=executor, progress=progress, desc="identify")
+    # small chunks (1000 streams on 2 workers: 250 chunks of 4, about 0.2 s each): the
+    # workers finish within a chunk of each other (chunks of 32 left one idle for up to
+    # 1.3 s at the end), and a chunk's scheduling (below a millisecond) stays negligible
+    results = map_ordered(_one, jobs, executor=executor, progress=progress, desc="identify",
+                          chunks_per_worker=STREAM_CHUNKS)
     return results if keys is None else dict(zip(keys, results, strict=True))
 
