@@ -34,8 +34,8 @@ def kalman_gain(structure, theta, Q, R) -> np.ndarray | None:
     for _ in range(RICCATI_ITERATIONS):
         APc = A @ P[:, n - 1]
         K_new = APc / (P[n - 1, n - 1] + R)
-        P = A @ P @ A.T + Qm - np.outer(K_new, APc)
-        if np.all(np.abs(K_new - K) <= 1e-12 + 1e-10 * np.abs(K)):  # np.allclose, lean
+        P = A @ P @ A.T + Qm - K_new[:, None] * APc  # np.outer, lean
+        if (np.abs(K_new - K) <= 1e-12 + 1e-10 * np.abs(K)).all():  # np.allclose, lean
             return K_new
         K = K_new
     return None
