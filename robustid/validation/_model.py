@@ -253,9 +253,10 @@ def _fit_x0(
         return x0, drive, c
     # columns scaled to unit norm: the initial states, the past inputs and the constant
     # act in other units, and lstsq's rank cut-off must not drop one kind for another's size
-    norms = np.linalg.norm(Phi[rows], axis=0)
+    Phi = Phi[rows]
+    norms = np.linalg.norm(Phi, axis=0)
     norms = np.where((norms > 0) & np.isfinite(norms), norms, 1.0)
-    sol = np.linalg.lstsq(Phi[rows] / norms, target[rows], rcond=None)[0] / norms
+    sol = np.linalg.lstsq(Phi / norms, target[rows], rcond=None)[0] / norms
     sol = np.where(np.isfinite(sol), sol, 0.0)
     if offset == "estimate":
         c = float(sol[-1])
