@@ -25,7 +25,7 @@ import numpy as np
 from ..data._record import hold_inputs
 from ..likelihood import FOCUS_RATIO
 from ..model import esr
-from ..robust._scale import GROSS_SIGMAS, mad_scale
+from ..robust._scale import GROSS_SIGMAS, mad_scale, median
 
 #: A sample is flagged when its prediction error exceeds this many robust standard
 #: deviations of the prediction errors.
@@ -90,8 +90,9 @@ def _flag(errors: np.ndarray) -> np.ndarray:
     scale = mad_scale(errors)
     if not scale > 0.0:
         return np.zeros(errors.size, bool)
+    centre = median(errors[~np.isnan(errors)])  # np.nanmedian's value (a scale: not empty)
     with np.errstate(invalid="ignore"):
-        return np.abs(errors - np.nanmedian(errors)) > FLAG_SIGMAS * scale
+        return np.abs(errors - centre) > FLAG_SIGMAS * scale
 
 
 def _rest_state(structure: esr.Structure, theta_esr, u0, y0) -> np.ndarray:

@@ -469,13 +469,15 @@ def screen_outliers(
         return np.abs(y - med) > threshold * np.maximum(scale, floor)
 
 
-def _floor(y: np.ndarray, min_scale: float | None) -> float:
+def _floor(y: np.ndarray, min_scale: float | None, spread: float | None = None) -> float:
+    """``min_scale``, else a quarter of the robust spread of ``y`` (``spread`` when the
+    caller has it: ``mad_scale`` of the finite ``y``), at least ``y``'s rounding."""
     if min_scale is not None:
         return check_positive(min_scale, "min_scale")
     finite = y[np.isfinite(y)]
     if finite.size == 0:
         return np.finfo(float).tiny
-    spread = mad_scale(finite)
+    spread = mad_scale(finite) if spread is None else spread
     return max(0.25 * spread, 1e-12 * max(1.0, float(np.max(np.abs(finite)))))
 
 
@@ -520,5 +522,5 @@ def gross_screen(y, window: int = 51, threshold: float = GROSS_THRESHOLD) -> np.
     if finite.size == 0:
         raise ValueError("y is all NaN")
     spread = mad_scale(finite)
-    floor = max(spread, _floor(y, None))
+    floor = max(spread, _floor(y, None, spread))
     return screen_outliers(y, window=window, threshold=threshold, min_scale=floor)
