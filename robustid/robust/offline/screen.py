@@ -15,7 +15,7 @@ from .._scale import CLEAN_SIGMAS, mad_scale, median
 from ._kernels import raw_errors, sequential_clean
 from .arx import arx_regressors, gross_screen
 
-__all__ = ["model_screen"]
+__all__ = ["ScreenRecord", "model_screen"]
 
 #: Cut-off of the model-based cleaner, in robust standard deviations of the one-step error.
 CLEAN_CUTOFF = CLEAN_SIGMAS
@@ -70,37 +70,53 @@ def resolution(y) -> float:
     return q if np.mean(on_grid) >= 0.9 else 0.0
 
 
-def _clean(structure, params, y, ut, gross, first, sigma):
+class _Cleaner:
     """:func:`._kernels.sequential_clean` with the ARX coefficients ``params``
-    (:func:`~robustid.robust.offline.arx.arx_regressors` order).
+    (:func:`~robustid.robust.offline.arx.arx_regressors` order) on one record: called with
+    a scale ``sigma``, it returns ``(flags, y_clean, err)`` of the kernel.
+
+    What does not depend on ``sigma`` is prepared once: the kernel's coefficients and
+    inputs, and the centre and scale of the raw one-step errors (how the measured past
+    typically misses: a run of flags that the model follows like this, an unmodelled
+    transient, is withdrawn, one it misses by far is not). The result of each ``sigma``
+    is remembered (a screen that re-takes its scale and finds the same one, or the start's
+    cleaning at the scale its candidates were counted at, runs the kernel once).
 
     A direct feedthrough ``b0_j u_j[t]`` enters the cleaner as one more input,
     ``u_j[t]`` one sample early (``ũ'[t - 1] = u_j[t]``, weights ``[b0_j, 0, …]``): the
     regressor of an ``nk_j = 0`` input is ``u_j`` itself.
     """
-    n, m = structure.order, structure.dim_u
-    alpha = np.ascontiguousarray(params[:n])
-    beta = params[n : n * (1 + m)].reshape(m, n)
-    feed = list(structure.feedthrough)
-    if feed:
-        early = np.vstack([ut[1:, feed], ut[-1:, feed]])
-        ut = np.column_stack([ut, early])
-        b0 = np.zeros((len(feed), n))
-        b0[:, 0] = params[n * (1 + m) : n * (1 + m) + len(feed)]
-        beta = np.vstack([beta, b0])
-    beta = np.ascontiguousarray(beta)
-    c0 = float(params[-1]) if structure.offset else 0.0
-    max_run = 2 * n + 3
-    y, ut, gross = (np.ascontiguousarray(v) for v in (y, ut, gross))
-    # how the measured past typically misses: a run of flags that the model follows like
-    # this (an unmodelled transient) is withdrawn, one it misses by far is not
-    raw = raw_errors(y, ut, gross, alpha, beta, c0, first + 1, y.size - 1)
-    raw = raw[np.isfinite(raw)]
-    follow = (median(raw) if raw.size else 0.0,
-              max(float(sigma), _robust_scale(raw)))
-    return sequential_clean(
-        y, ut, gross, alpha, beta, c0, first, float(sigma), CLEAN_CUTOFF, max_run, follow
-    )
+
+    def __init__(self, structure, params, y, ut, gross, first):
+        n, m = structure.order, structure.dim_u
+        self.params = params
+        alpha = np.ascontiguousarray(params[:n])
+        beta = params[n : n * (1 + m)].reshape(m, n)
+        feed = list(structure.feedthrough)
+        if feed:
+            early = np.vstack([ut[1:, feed], ut[-1:, feed]])
+            ut = np.column_stack([ut, early])
+            b0 = np.zeros((len(feed), n))
+            b0[:, 0] = params[n * (1 + m) : n * (1 + m) + len(feed)]
+            beta = np.vstack([beta, b0])
+        beta = np.ascontiguousarray(beta)
+        c0 = float(params[-1]) if structure.offset else 0.0
+        y, ut, gross = (np.ascontiguousarray(v) for v in (y, ut, gross))
+        raw = raw_errors(y, ut, gross, alpha, beta, c0, first + 1, y.size - 1)
+        raw = raw[np.isfinite(raw)]
+        self._raw = (median(raw) if raw.size else 0.0, _robust_scale(raw))
+        self._kernel_args = (y, ut, gross, alpha, beta, c0, first)
+        self._max_run = 2 * n + 3
+        self._done: dict[float, tuple] = {}
+
+    def __call__(self, sigma):
+        sigma = float(sigma)
+        if sigma not in self._done:
+            follow = (self._raw[0], max(sigma, self._raw[1]))
+            self._done[sigma] = sequential_clean(
+                *self._kernel_args, sigma, CLEAN_CUTOFF, self._max_run, follow
+            )
+        return self._done[sigma]
 
 
 def model_screen(
@@ -151,31 +167,64 @@ def model_screen(
     >>> np.flatnonzero(model_screen(esr.Structure(1), [-0.8, 1.0], u, y))
     array([ 50, 200])
     """
-    n = structure.order
-    y = np.asarray(y, dtype=float)
-    ut = structure.regressors(u)
-    a, b, c = structure.split(structure.from_public(theta))
-    b0 = structure.b0(structure.from_public(theta))[list(structure.feedthrough)]
-    params = np.concatenate([-a, b.reshape(-1), b0, [c] if structure.offset else []])
-    first = n - 1 + max(structure.lags)
-    if gross is None:
-        gross = gross_screen(y, min(screen_window, max(3, y.size // 5)))
-    gross = np.asarray(gross, dtype=bool)
-    try:
-        phi, target, rows = arx_regressors(u, y, structure)
-    except ValueError:  # no complete row (e.g. every other sample missing): no scale
-        return gross & np.isfinite(y)
-    suspect = gross if prior is None else (gross | np.asarray(prior, dtype=bool))
-    lags = rows[:, None] - np.arange(n)
-    clean_rows = ~suspect[rows + 1] & ~np.any(suspect[lags], axis=1)
-    resid = target - phi @ params
-    resid = resid[clean_rows & np.isfinite(resid)]
-    floor = _scale_floor(y)
-    sigma = max(_robust_scale(resid) if resid.size else floor, floor)
-    flags, _, err = _clean(structure, params, y, ut, gross, first, sigma)
-    accepted = err[~flags & np.isfinite(err)]
-    if accepted.size:
-        sigma = max(_robust_scale(accepted), floor)
-        flags = _clean(structure, params, y, ut, gross, first, sigma)[0]
-    return flags & np.isfinite(y)
+    return ScreenRecord(structure, u, y, screen_window)(theta, prior, gross)
 
+
+class ScreenRecord:
+    """:func:`model_screen` of one record and structure, for any ``theta``: what does not
+    depend on ``theta`` (the regressors, the ARX rows, the scale floor) is prepared once,
+    and ``record(theta, prior, gross)`` is ``model_screen(structure, theta, u, y,
+    prior=prior, screen_window=screen_window, gross=gross)`` (repeated screens of one
+    record: :class:`robustid.identification.pipeline.ModelScreen`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robustid import esr
+    >>> u = np.repeat([1.0, -1.0] * 10, 20)
+    >>> y = np.zeros(400)
+    >>> for k in range(1, 400):
+    ...     y[k] = 0.8 * y[k - 1] + u[k - 1] + 0.01 * np.cos(k)
+    >>> y[[50, 200]] += 8.0
+    >>> record = ScreenRecord(esr.Structure(1), u, y)
+    >>> np.flatnonzero(record([-0.8, 1.0])), np.flatnonzero(record([-0.8, 1.0], prior=y > 5))
+    (array([ 50, 200]), array([ 50, 200]))
+    """
+
+    def __init__(self, structure, u, y, screen_window: int = 51):
+        self.structure = structure
+        self.y = y = np.asarray(y, dtype=float)
+        self.ut = structure.regressors(u)
+        self.first = structure.order - 1 + max(structure.lags)
+        self.window = min(screen_window, max(3, y.size // 5))
+        try:
+            self.rows = arx_regressors(u, y, structure)
+        except ValueError:  # no complete row (e.g. every other sample missing): no scale
+            self.rows = None
+        self.floor = None if self.rows is None else _scale_floor(y)
+
+    def __call__(self, theta, prior=None, gross=None) -> np.ndarray:
+        structure, y = self.structure, self.y
+        n = structure.order
+        a, b, c = structure.split(structure.from_public(theta))
+        b0 = structure.b0(structure.from_public(theta))[list(structure.feedthrough)]
+        params = np.concatenate([-a, b.reshape(-1), b0, [c] if structure.offset else []])
+        if gross is None:
+            gross = gross_screen(y, self.window)
+        gross = np.asarray(gross, dtype=bool)
+        if self.rows is None:
+            return gross & np.isfinite(y)
+        phi, target, rows = self.rows
+        suspect = gross if prior is None else (gross | np.asarray(prior, dtype=bool))
+        lags = rows[:, None] - np.arange(n)
+        clean_rows = ~suspect[rows + 1] & ~np.any(suspect[lags], axis=1)
+        resid = target - phi @ params
+        resid = resid[clean_rows & np.isfinite(resid)]
+        floor = self.floor
+        sigma = max(_robust_scale(resid) if resid.size else floor, floor)
+        clean = _Cleaner(structure, params, y, self.ut, gross, self.first)
+        flags, _, err = clean(sigma)
+        accepted = err[~flags & np.isfinite(err)]
+        if accepted.size:
+            flags = clean(max(_robust_scale(accepted), floor))[0]
+        return flags & np.isfinite(y)
