@@ -125,7 +125,8 @@ def test_with_the_marker_there_the_compiled_kernels_run(first_use):
 
 
 CHILD = r"""
-import json, sys, time
+import json, os, sys, time
+os.nice(10)  # beside the suite (and its background compilation after it): yield to the suite
 from numba.core import event
 compiles = []
 class L(event.Listener):
