@@ -42,9 +42,12 @@ def pytest_configure(config):
 
 @pytest.hookimpl(trylast=True)  # after -m / -k have deselected
 def pytest_collection_modifyitems(config, items):
-    """Start the subprocess of a test marked ``background`` once the tests are collected:
-    it runs on the core the sequential suite leaves idle, and the test collects its result
-    (``tests/test_first_use.py``: a first use that compiles in the background)."""
-    for item in items:
-        if item.get_closest_marker("background"):
-            item.module.BACKGROUND.start()
+    """Start the subprocess of a test marked ``background`` once the tests are collected,
+    and run the test last: the process runs on the core the sequential suite leaves idle,
+    and the test collects its result (``tests/test_first_use.py``: a first use that
+    compiles in the background)."""
+    background = [item for item in items if item.get_closest_marker("background")]
+    for item in background:
+        item.module.BACKGROUND.start()
+    # last, so that their processes have had the whole suite's time to finish
+    items[:] = [item for item in items if item not in background] + background
