@@ -30,7 +30,6 @@ def _first_session() -> None:
     from .identification import identify
     from .robust.offline.lts import independent_fits
 
-    _first_use.STATE.compiled = True
     data = simulate(thesis_plant(), 600, epsilon=0.05, magnitude=1000.0, random_state=0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -46,7 +45,6 @@ def _fast_path() -> None:
     from .data.simulation import simulate, thesis_plant
     from .online.plid import RobustPLID
 
-    _first_use.STATE.compiled = True
     data = simulate(thesis_plant(), 100, random_state=0)
     RobustPLID(3, psi="hampel_tanh").batch_filter(data.z, us=data.u)
 
@@ -55,7 +53,9 @@ def compile_kernels() -> None:
     """The kernels of :func:`_first_session`, then the marker that tells every process
     the compiled kernels are in the cache (:mod:`robustid._first_use`), then those of
     :func:`_fast_path` (a process that needs them before they are there compiles them
-    itself). ``setup.py`` and the background process of a first use call it."""
+    itself), every kernel compiled at its first call. ``setup.py`` and the background
+    process of a first use call it."""
+    _first_use.STATE.compiled = True
     _first_session()
     marker = _first_use.STATE.paths()[0]
     partial = marker.with_suffix(f".{os.getpid()}")
